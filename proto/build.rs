@@ -1,0 +1,20 @@
+//! Compiles `uavsim/v1/uavsim.proto` with protox (pure Rust, no system
+//! protoc) and generates the prost messages and tonic client and server.
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let proto = "uavsim/v1/uavsim.proto";
+    println!("cargo:rerun-if-changed={proto}");
+    let fds = protox::compile([proto], ["."])?;
+    let out = std::path::PathBuf::from(std::env::var("OUT_DIR")?);
+    // The descriptor set feeds gRPC reflection.
+    std::fs::write(
+        out.join("uavsim_descriptor.bin"),
+        prost::Message::encode_to_vec(&fds),
+    )?;
+    tonic_prost_build::configure()
+        .bytes(".uavsim.v1")
+        .build_client(true)
+        .build_server(true)
+        .compile_fds(fds)?;
+    Ok(())
+}

@@ -1,0 +1,14 @@
+//! The uavsim.v1 protocol: prost messages and tonic client/server, generated
+//! at build time from `proto/uavsim/v1/uavsim.proto` (the one source of truth).
+#![allow(missing_docs, clippy::all)]
+
+/// Package `uavsim.v1`.
+pub mod v1 {
+    tonic::include_proto!("uavsim.v1");
+
+    /// Encoded `FileDescriptorSet` of the protocol, for gRPC reflection.
+    pub const FILE_DESCRIPTOR_SET: &[u8] = tonic::include_file_descriptor_set!("uavsim_descriptor");
+}
+
+/// The protocol version string servers report.
+pub const PROTOCOL_VERSION: &str = "uavsim.v1";

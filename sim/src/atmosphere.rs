@@ -1,0 +1,88 @@
+//! The ISA troposphere: density and the thrust ratio it implies.
+
+use crate::config::AtmosphereParams;
+
+/// Air density rho(H) in kg/m^3 at geopotential height `h` metres:
+/// rho0 * (1 - L H / T0)^k.
+pub fn density(p: &AtmosphereParams, h: f64) -> f64 {
+    p.rho0 * density_ratio(p, h)
+}
+
+/// rho(H) / rho(0).
+pub fn density_ratio(p: &AtmosphereParams, h: f64) -> f64 {
+    base(p, h).powf(p.exponent)
+}
+
+/// Fmax(H) / Fmax(0) = cbrt(rho(H) / rho(0)).
+pub fn thrust_ratio(p: &AtmosphereParams, h: f64) -> f64 {
+    base(p, h).powf(p.exponent / 3.0)
+}
+
+/// 1 - L H / T0, kept positive so that a state far outside the arena (the
+/// episode has ended by then) cannot produce NaN.
+#[inline]
+fn base(p: &AtmosphereParams, h: f64) -> f64 {
+    (1.0 - p.lapse_rate * h / p.t0).max(1e-6)
+}
+
+/// Density and thrust ratio near a reference height, as exact series in the
+/// height offset.
+///
+/// Inside one control period the height moves by a few metres, so
+/// `(b / b0)^k = (1 + u)^k` with |u| < 1e-4; five terms of the binomial series
+/// reproduce `powf` to the last bit while costing a handful of
+/// multiplications, which keeps the two `powf` calls out of the integrator's
+/// inner loop.
+#[derive(Clone, Copy, Debug)]
+pub struct LocalAtmosphere {
+    h0: f64,
+    rho0: f64,
+    thrust0: f64,
+    du_dh: f64,
+    k: f64,
+    k3: f64,
+}
+
+impl LocalAtmosphere {
+    /// Expansion about height `h0`.
+    #[inline]
+    pub fn new(p: &AtmosphereParams, h0: f64) -> Self {
+        let b0 = base(p, h0);
+        let ln_b0 = b0.ln();
+        Self {
+            h0,
+            rho0: p.rho0 * (p.exponent * ln_b0).exp(),
+            thrust0: (p.exponent / 3.0 * ln_b0).exp(),
+            du_dh: -p.lapse_rate / (p.t0 * b0),
+            k: p.exponent,
+            k3: p.exponent / 3.0,
+        }
+    }
+
+    /// (rho(h), Fmax(h) / Fmax(0)).
+    #[inline]
+    pub fn at(&self, h: f64) -> (f64, f64) {
+        let u = self.du_dh * (h - self.h0);
+        if u.abs() > 1e-3 {
+            // Far from the reference (never inside one control period): exact.
+            let b = 1.0 + u;
+            let b = b.max(1e-6);
+            return (self.rho0 * b.powf(self.k), self.thrust0 * b.powf(self.k3));
+        }
+        (
+            self.rho0 * binomial(self.k, u),
+            self.thrust0 * binomial(self.k3, u),
+        )
+    }
+}
+
+/// (1 + u)^p by its binomial series to u^5 (error below 1e-19 for |u| < 1e-3... p^6 u^6 / 720).
+#[inline]
+fn binomial(p: f64, u: f64) -> f64 {
+    let c1 = p;
+    let c2 = c1 * (p - 1.0) / 2.0;
+    let c3 = c2 * (p - 2.0) / 3.0;
+    let c4 = c3 * (p - 3.0) / 4.0;
+    let c5 = c4 * (p - 4.0) / 5.0;
+    1.0 + u * (c1 + u * (c2 + u * (c3 + u * (c4 + u * c5))))
+}

@@ -1,0 +1,617 @@
+//! N independent worlds of one scenario stepped from flat arrays.
+//!
+//! Layout: every per-role array is row-major over worlds (`N x 13`
+//! observations, `N x 2` actions, `N` rewards); per-world arrays are shared by
+//! the roles (episodes of both roles start and end together). The batch owns
+//! its output buffers and rewrites them in place, so a caller (the server)
+//! copies each result exactly once, into its reply.
+
+use crate::config::SimConfig;
+use crate::error::SimError;
+use crate::observation::{apply_scaling, ObservationSpec, ACTION_SIZE, OBS_SIZE};
+use crate::pilot::Pilot;
+use crate::types::{AutoresetMode, ObservationScaling, Outcome, Role, Scenario};
+use crate::world::{World, WorldContext};
+
+/// Largest number of worlds one batch may hold.
+pub const MAX_WORLDS: usize = 1 << 20;
+
+/// Worlds per parallel work item; below two of these a batch steps on the calling thread.
+#[cfg(feature = "parallel")]
+const PAR_CHUNK: usize = 128;
+
+/// How a batch is built.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BatchOptions {
+    /// The scenario every world runs.
+    pub scenario: Scenario,
+    /// Number of worlds N.
+    pub num_worlds: usize,
+    /// Seed of every episode series (world i's k-th episode derives from (seed, i, k)).
+    pub seed: u64,
+    /// Autoreset behaviour.
+    pub autoreset: AutoresetMode,
+    /// Observation scaling.
+    pub scaling: ObservationScaling,
+    /// Roles whose actions the caller supplies; the scenario's other roles
+    /// are flown by the baseline pilot. Empty means all roles.
+    pub agent_roles: Vec<Role>,
+    /// Step on rayon's pool when N is large (bit-identical either way).
+    pub parallel: bool,
+}
+
+impl BatchOptions {
+    /// Defaults for `scenario` with `num_worlds` worlds and `seed`.
+    pub fn new(scenario: Scenario, num_worlds: usize, seed: u64) -> Self {
+        Self {
+            scenario,
+            num_worlds,
+            seed,
+            autoreset: AutoresetMode::NextStep,
+            scaling: ObservationScaling::Raw,
+            agent_roles: Vec::new(),
+            parallel: true,
+        }
+    }
+}
+
+/// Per-role output buffers.
+#[derive(Clone, Debug, Default)]
+struct RoleBuffers {
+    obs: Vec<f64>,
+    reward: Vec<f64>,
+    dt_min: Vec<f64>,
+    final_obs: Vec<f64>,
+    final_dt_min: Vec<f64>,
+    actions: Vec<f64>,
+}
+
+impl RoleBuffers {
+    fn new(n: usize) -> Self {
+        Self {
+            obs: vec![0.0; n * OBS_SIZE],
+            reward: vec![0.0; n],
+            dt_min: vec![0.0; n],
+            final_obs: vec![0.0; n * OBS_SIZE],
+            final_dt_min: vec![0.0; n],
+            actions: vec![0.0; n * ACTION_SIZE],
+        }
+    }
+}
+
+/// N worlds of one scenario.
+#[derive(Clone, Debug)]
+pub struct Batch {
+    ctx: WorldContext,
+    opts: BatchOptions,
+    spec: ObservationSpec,
+    roles: &'static [Role],
+    agent: [bool; 2],
+    worlds: Vec<World>,
+    buf: [RoleBuffers; 2],
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    outcome: Vec<Outcome>,
+    reset_flag: Vec<bool>,
+    episode_steps: Vec<u32>,
+    pilot: Pilot,
+}
+
+/// Borrowed output slices of a contiguous run of worlds.
+struct Out<'a> {
+    obs: [&'a mut [f64]; 2],
+    reward: [&'a mut [f64]; 2],
+    dt_min: [&'a mut [f64]; 2],
+    final_obs: [&'a mut [f64]; 2],
+    final_dt_min: [&'a mut [f64]; 2],
+    actions: [&'a [f64]; 2],
+    terminated: &'a mut [bool],
+    truncated: &'a mut [bool],
+    outcome: &'a mut [Outcome],
+    reset: &'a mut [bool],
+    steps: &'a mut [u32],
+}
+
+fn split_mut<T>(s: &mut [T], at: usize) -> (&mut [T], &mut [T]) {
+    if s.is_empty() {
+        (&mut [], &mut [])
+    } else {
+        s.split_at_mut(at)
+    }
+}
+
+fn split_ref<T>(s: &[T], at: usize) -> (&[T], &[T]) {
+    if s.is_empty() {
+        (&[], &[])
+    } else {
+        s.split_at(at)
+    }
+}
+
+impl<'a> Out<'a> {
+    /// Splits after `k` worlds.
+    #[allow(dead_code)]
+    fn split(self, k: usize) -> (Out<'a>, Out<'a>) {
+        let [o0, o1] = self.obs;
+        let [r0, r1] = self.reward;
+        let [d0, d1] = self.dt_min;
+        let [f0, f1] = self.final_obs;
+        let [g0, g1] = self.final_dt_min;
+        let [a0, a1] = self.actions;
+        let (o0a, o0b) = split_mut(o0, k * OBS_SIZE);
+        let (o1a, o1b) = split_mut(o1, k * OBS_SIZE);
+        let (r0a, r0b) = split_mut(r0, k);
+        let (r1a, r1b) = split_mut(r1, k);
+        let (d0a, d0b) = split_mut(d0, k);
+        let (d1a, d1b) = split_mut(d1, k);
+        let (f0a, f0b) = split_mut(f0, k * OBS_SIZE);
+        let (f1a, f1b) = split_mut(f1, k * OBS_SIZE);
+        let (g0a, g0b) = split_mut(g0, k);
+        let (g1a, g1b) = split_mut(g1, k);
+        let (a0a, a0b) = split_ref(a0, k * ACTION_SIZE);
+        let (a1a, a1b) = split_ref(a1, k * ACTION_SIZE);
+        let (ta, tb) = split_mut(self.terminated, k);
+        let (ua, ub) = split_mut(self.truncated, k);
+        let (ca, cb) = split_mut(self.outcome, k);
+        let (ea, eb) = split_mut(self.reset, k);
+        let (sa, sb) = split_mut(self.steps, k);
+        (
+            Out {
+                obs: [o0a, o1a],
+                reward: [r0a, r1a],
+                dt_min: [d0a, d1a],
+                final_obs: [f0a, f1a],
+                final_dt_min: [g0a, g1a],
+                actions: [a0a, a1a],
+                terminated: ta,
+                truncated: ua,
+                outcome: ca,
+                reset: ea,
+                steps: sa,
+            },
+            Out {
+                obs: [o0b, o1b],
+                reward: [r0b, r1b],
+                dt_min: [d0b, d1b],
+                final_obs: [f0b, f1b],
+                final_dt_min: [g0b, g1b],
+                actions: [a0b, a1b],
+                terminated: tb,
+                truncated: ub,
+                outcome: cb,
+                reset: eb,
+                steps: sb,
+            },
+        )
+    }
+}
+
+/// Shared, read-only inputs of a step.
+struct StepCtx<'a> {
+    ctx: &'a WorldContext,
+    roles: &'static [Role],
+    agent: [bool; 2],
+    autoreset: AutoresetMode,
+    scale: Option<&'a [f64; OBS_SIZE]>,
+    pilot: &'a Pilot,
+}
+
+impl Batch {
+    /// Builds a batch; every world awaits its first reset.
+    pub fn new(cfg: SimConfig, opts: BatchOptions) -> Result<Self, SimError> {
+        cfg.validate()?;
+        if opts.num_worlds == 0 || opts.num_worlds > MAX_WORLDS {
+            return Err(SimError::InvalidArgument {
+                field: "num_worlds",
+                reason: format!("must be within 1..={MAX_WORLDS}, got {}", opts.num_worlds),
+            });
+        }
+        let roles = opts.scenario.roles();
+        let mut agent = [false; 2];
+        if opts.agent_roles.is_empty() {
+            for r in roles {
+                agent[r.index()] = true;
+            }
+        } else {
+            for r in &opts.agent_roles {
+                if !roles.contains(r) {
+                    return Err(SimError::NotAnAgentRole { role: *r });
+                }
+                if agent[r.index()] {
+                    return Err(SimError::InvalidArgument {
+                        field: "agent_roles",
+                        reason: format!("role {r} listed twice"),
+                    });
+                }
+                agent[r.index()] = true;
+            }
+        }
+        let n = opts.num_worlds;
+        let spec = ObservationSpec::new(&cfg, opts.scaling);
+        let pilot = Pilot::new(&cfg);
+        let ctx = WorldContext::new(cfg, opts.scenario);
+        let buf1 = if roles.len() > 1 {
+            RoleBuffers::new(n)
+        } else {
+            RoleBuffers::default()
+        };
+        Ok(Self {
+            ctx,
+            spec,
+            roles,
+            agent,
+            worlds: vec![World::default(); n],
+            buf: [RoleBuffers::new(n), buf1],
+            terminated: vec![false; n],
+            truncated: vec![false; n],
+            outcome: vec![Outcome::Running; n],
+            reset_flag: vec![false; n],
+            episode_steps: vec![0; n],
+            pilot,
+            opts,
+        })
+    }
+
+    /// Number of worlds N.
+    pub fn num_worlds(&self) -> usize {
+        self.worlds.len()
+    }
+    /// The scenario.
+    pub fn scenario(&self) -> Scenario {
+        self.opts.scenario
+    }
+    /// The options the batch was built with.
+    pub fn options(&self) -> &BatchOptions {
+        &self.opts
+    }
+    /// The settings.
+    pub fn config(&self) -> &SimConfig {
+        &self.ctx.cfg
+    }
+    /// The world context (settings, scenario, dynamics).
+    pub fn context(&self) -> &WorldContext {
+        &self.ctx
+    }
+    /// Every role of the scenario, evader first.
+    pub fn roles(&self) -> &'static [Role] {
+        self.roles
+    }
+    /// The roles whose actions `step` takes, in the order it takes them.
+    pub fn agent_roles(&self) -> Vec<Role> {
+        self.roles
+            .iter()
+            .copied()
+            .filter(|r| self.agent[r.index()])
+            .collect()
+    }
+    /// Whether an agent (not the pilot) controls `role`.
+    pub fn is_agent_role(&self, role: Role) -> bool {
+        self.roles.contains(&role) && self.agent[role.index()]
+    }
+    /// Names, bounds and scales of the observations (as reported).
+    pub fn observation_spec(&self) -> &ObservationSpec {
+        &self.spec
+    }
+    /// One world (read-only).
+    pub fn world(&self, i: usize) -> &World {
+        &self.worlds[i]
+    }
+
+    fn role_buf(&self, role: Role) -> &RoleBuffers {
+        &self.buf[role.index()]
+    }
+    /// Observations of `role`, N x 13.
+    pub fn observations(&self, role: Role) -> &[f64] {
+        &self.role_buf(role).obs
+    }
+    /// Rewards of `role` for the last step, N.
+    pub fn rewards(&self, role: Role) -> &[f64] {
+        &self.role_buf(role).reward
+    }
+    /// dt_min of `role` in the current state, N.
+    pub fn dt_min(&self, role: Role) -> &[f64] {
+        &self.role_buf(role).dt_min
+    }
+    /// Same-step autoreset: final observations of worlds that ended in the last step.
+    pub fn final_observations(&self, role: Role) -> &[f64] {
+        &self.role_buf(role).final_obs
+    }
+    /// Same-step autoreset: dt_min in those final states.
+    pub fn final_dt_min(&self, role: Role) -> &[f64] {
+        &self.role_buf(role).final_dt_min
+    }
+    /// The actions each role flew in the last step (the pilot's for pilot roles).
+    pub fn last_actions(&self, role: Role) -> &[f64] {
+        &self.role_buf(role).actions
+    }
+    /// Terminated flags of the last step, N.
+    pub fn terminated(&self) -> &[bool] {
+        &self.terminated
+    }
+    /// Truncated flags of the last step, N.
+    pub fn truncated(&self) -> &[bool] {
+        &self.truncated
+    }
+    /// Outcomes of the last step, N.
+    pub fn outcomes(&self) -> &[Outcome] {
+        &self.outcome
+    }
+    /// Worlds the last step or reset started afresh, N.
+    pub fn reset_flags(&self) -> &[bool] {
+        &self.reset_flag
+    }
+    /// Steps taken in each world's current episode, N.
+    pub fn episode_steps(&self) -> &[u32] {
+        &self.episode_steps
+    }
+
+    /// Checks one role's action array without changing anything.
+    pub fn validate_actions(&self, actions: &[f64]) -> Result<(), SimError> {
+        let expected = self.worlds.len() * ACTION_SIZE;
+        if actions.len() != expected {
+            return Err(SimError::WrongLength {
+                field: "actions",
+                expected,
+                got: actions.len(),
+            });
+        }
+        for (index, &value) in actions.iter().enumerate() {
+            if !value.is_finite() {
+                return Err(SimError::NonFiniteAction {
+                    field: "actions",
+                    index,
+                    value,
+                });
+            }
+            if !(0.0..=1.0).contains(&value) {
+                return Err(SimError::ActionOutOfRange {
+                    field: "actions",
+                    index,
+                    value,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks that a step would be accepted (every world reset, none ended
+    /// with autoreset disabled) without changing anything.
+    pub fn check_steppable(&self) -> Result<(), SimError> {
+        for (world, w) in self.worlds.iter().enumerate() {
+            if !w.ever_reset() {
+                return Err(SimError::NeedsReset {
+                    world,
+                    why: "it was never reset",
+                });
+            }
+            if w.is_done() && self.opts.autoreset == AutoresetMode::Disabled {
+                return Err(SimError::NeedsReset {
+                    world,
+                    why: "its episode ended and autoreset is disabled",
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Resets the worlds in `mask` (all when `None`). With `seed`, their
+    /// series restart at episode 0 of that seed; otherwise each moves on to
+    /// its next episode (the first reset of a world is episode 0).
+    pub fn reset(&mut self, mask: Option<&[bool]>, seed: Option<u64>) -> Result<(), SimError> {
+        let n = self.worlds.len();
+        if let Some(m) = mask {
+            if m.len() != n {
+                return Err(SimError::WrongLength {
+                    field: "mask",
+                    expected: n,
+                    got: m.len(),
+                });
+            }
+        }
+        let scale =
+            (self.opts.scaling == ObservationScaling::Normalized).then_some(self.spec.scale);
+        for i in 0..n {
+            let selected = mask.is_none_or(|m| m[i]);
+            self.reset_flag[i] = selected;
+            if !selected {
+                continue;
+            }
+            let w = &mut self.worlds[i];
+            let (s, ep) = match seed {
+                Some(s) => (s, 0),
+                None if w.ever_reset() => (w.seed(), w.episode() + 1),
+                None => (self.opts.seed, 0),
+            };
+            w.reset(&self.ctx, s, i as u64, ep);
+            self.terminated[i] = false;
+            self.truncated[i] = false;
+            self.outcome[i] = Outcome::Running;
+            self.episode_steps[i] = 0;
+            let dt = w.current_dt_min();
+            for &role in self.roles {
+                let b = &mut self.buf[role.index()];
+                let row = &mut b.obs[i * OBS_SIZE..(i + 1) * OBS_SIZE];
+                w.observe_role(&self.ctx, role, row);
+                if let Some(sc) = &scale {
+                    apply_scaling(row, sc);
+                }
+                b.dt_min[i] = dt[role.index()];
+                b.reward[i] = 0.0;
+            }
+        }
+        Ok(())
+    }
+
+    /// Steps every world once. `actions[k]` is the N x 2 array of the k-th
+    /// agent role (see [`Batch::agent_roles`]). Everything is validated
+    /// before anything changes: on error the batch is untouched.
+    pub fn step(&mut self, actions: &[&[f64]]) -> Result<(), SimError> {
+        let agent_roles = self.agent_roles();
+        if actions.len() != agent_roles.len() {
+            return Err(SimError::WrongRoleCount {
+                expected: agent_roles.len(),
+                got: actions.len(),
+            });
+        }
+        for a in actions {
+            self.validate_actions(a)?;
+        }
+        self.check_steppable()?;
+        for (role, a) in agent_roles.iter().zip(actions) {
+            self.buf[role.index()].actions.copy_from_slice(a);
+        }
+        self.step_validated();
+        Ok(())
+    }
+
+    /// Steps with the actions already in place (validated by `step`).
+    fn step_validated(&mut self) {
+        let scale = self.spec.scale;
+        let sc = StepCtx {
+            ctx: &self.ctx,
+            roles: self.roles,
+            agent: self.agent,
+            autoreset: self.opts.autoreset,
+            scale: (self.opts.scaling == ObservationScaling::Normalized).then_some(&scale),
+            pilot: &self.pilot,
+        };
+        let [b0, b1] = &mut self.buf;
+        let out = Out {
+            obs: [&mut b0.obs, &mut b1.obs],
+            reward: [&mut b0.reward, &mut b1.reward],
+            dt_min: [&mut b0.dt_min, &mut b1.dt_min],
+            final_obs: [&mut b0.final_obs, &mut b1.final_obs],
+            final_dt_min: [&mut b0.final_dt_min, &mut b1.final_dt_min],
+            actions: [&b0.actions, &b1.actions],
+            terminated: &mut self.terminated,
+            truncated: &mut self.truncated,
+            outcome: &mut self.outcome,
+            reset: &mut self.reset_flag,
+            steps: &mut self.episode_steps,
+        };
+        let worlds = &mut self.worlds[..];
+        #[cfg(feature = "parallel")]
+        {
+            if self.opts.parallel
+                && worlds.len() >= 2 * PAR_CHUNK
+                && rayon::current_num_threads() > 1
+            {
+                step_parallel(&sc, worlds, 0, out);
+                return;
+            }
+        }
+        step_run(&sc, worlds, 0, out);
+    }
+}
+
+#[cfg(feature = "parallel")]
+fn step_parallel(sc: &StepCtx<'_>, worlds: &mut [World], first: usize, out: Out<'_>) {
+    if worlds.len() <= PAR_CHUNK {
+        step_run(sc, worlds, first, out);
+        return;
+    }
+    let k = worlds.len() / 2;
+    let (wa, wb) = worlds.split_at_mut(k);
+    let (oa, ob) = out.split(k);
+    rayon::join(
+        || step_parallel(sc, wa, first, oa),
+        || step_parallel(sc, wb, first + k, ob),
+    );
+}
+
+/// Steps a contiguous run of worlds whose first global index is `first`.
+fn step_run(sc: &StepCtx<'_>, worlds: &mut [World], first: usize, mut out: Out<'_>) {
+    let ctx = sc.ctx;
+    let mut raw = [0.0; OBS_SIZE];
+    for (j, w) in worlds.iter_mut().enumerate() {
+        let index = (first + j) as u64;
+        if w.is_done() && sc.autoreset == AutoresetMode::NextStep {
+            // The step after an ended episode starts the next one instead.
+            let ep = w.episode() + 1;
+            let seed = w.seed();
+            w.reset(ctx, seed, index, ep);
+            write_reset(sc, w, j, &mut out);
+            out.reset[j] = true;
+            continue;
+        }
+        let mut acts = [[0.0; 2]; 2];
+        for &role in sc.roles {
+            let r = role.index();
+            acts[r] = if sc.agent[r] {
+                [out.actions[r][j * 2], out.actions[r][j * 2 + 1]]
+            } else {
+                w.observe_role(ctx, role, &mut raw);
+                sc.pilot.act(&raw)
+            };
+        }
+        let rep = w.step(ctx, acts);
+        out.terminated[j] = rep.outcome.is_terminal();
+        out.truncated[j] = rep.outcome == Outcome::TimeLimit;
+        out.outcome[j] = rep.outcome;
+        out.steps[j] = w.steps();
+        out.reset[j] = false;
+        for &role in sc.roles {
+            let r = role.index();
+            out.reward[r][j] = rep.reward[r];
+            out.dt_min[r][j] = rep.dt_min[r];
+            let row = &mut out.obs[r][j * OBS_SIZE..(j + 1) * OBS_SIZE];
+            w.observe_role(ctx, role, row);
+            if let Some(s) = sc.scale {
+                apply_scaling(row, s);
+            }
+        }
+        if rep.outcome.is_done() && sc.autoreset == AutoresetMode::SameStep {
+            for &role in sc.roles {
+                let r = role.index();
+                let (src, dst) = (&out.obs[r][j * OBS_SIZE..(j + 1) * OBS_SIZE], j * OBS_SIZE);
+                let mut tmp = [0.0; OBS_SIZE];
+                tmp.copy_from_slice(src);
+                out.final_obs[r][dst..dst + OBS_SIZE].copy_from_slice(&tmp);
+                out.final_dt_min[r][j] = rep.dt_min[r];
+            }
+            let ep = w.episode() + 1;
+            let seed = w.seed();
+            w.reset(ctx, seed, index, ep);
+            // Keep the finished episode's reward and flags; report the fresh start.
+            for &role in sc.roles {
+                let r = role.index();
+                let row = &mut out.obs[r][j * OBS_SIZE..(j + 1) * OBS_SIZE];
+                w.observe_role(ctx, role, row);
+                if let Some(s) = sc.scale {
+                    apply_scaling(row, s);
+                }
+                out.dt_min[r][j] = w.current_dt_min()[r];
+            }
+            out.steps[j] = 0;
+            out.reset[j] = true;
+        } else if sc.autoreset == AutoresetMode::SameStep {
+            for &role in sc.roles {
+                let r = role.index();
+                out.final_obs[r][j * OBS_SIZE..(j + 1) * OBS_SIZE].fill(0.0);
+                out.final_dt_min[r][j] = 0.0;
+            }
+        }
+    }
+}
+
+/// Writes a freshly reset world's outputs (reward 0, flags clear).
+fn write_reset(sc: &StepCtx<'_>, w: &World, j: usize, out: &mut Out<'_>) {
+    out.terminated[j] = false;
+    out.truncated[j] = false;
+    out.outcome[j] = Outcome::Running;
+    out.steps[j] = 0;
+    for &role in sc.roles {
+        let r = role.index();
+        out.reward[r][j] = 0.0;
+        out.dt_min[r][j] = w.current_dt_min()[r];
+        let row = &mut out.obs[r][j * OBS_SIZE..(j + 1) * OBS_SIZE];
+        w.observe_role(sc.ctx, role, row);
+        if let Some(s) = sc.scale {
+            apply_scaling(row, s);
+        }
+        if sc.autoreset == AutoresetMode::SameStep {
+            out.final_obs[r][j * OBS_SIZE..(j + 1) * OBS_SIZE].fill(0.0);
+            out.final_dt_min[r][j] = 0.0;
+        }
+    }
+}

@@ -1,0 +1,574 @@
+//! Every setting of the world, with the defaults of `shared/uav-world.md`.
+//!
+//! The whole tree is serde-(de)serialisable; [`SimConfig::validate`] names the
+//! first bad field by its dotted path, and [`SimConfig::with_overrides`]
+//! applies `path = value` overrides (what the server's `settings` map carries).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::ConfigError;
+
+/// A closed interval `[min, max]` a value is drawn from uniformly.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Range {
+    /// Lower end.
+    pub min: f64,
+    /// Upper end (at least `min`).
+    pub max: f64,
+}
+
+impl Range {
+    /// The interval `[min, max]`.
+    pub const fn new(min: f64, max: f64) -> Self {
+        Self { min, max }
+    }
+
+    fn validate(&self, path: &str) -> Result<(), ConfigError> {
+        if !self.min.is_finite() || !self.max.is_finite() {
+            return Err(ConfigError::new(path, "bounds must be finite"));
+        }
+        if self.min > self.max {
+            return Err(ConfigError::new(path, "min must not exceed max"));
+        }
+        Ok(())
+    }
+}
+
+/// Physical parameters of one UAV (the paper's section 4).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct UavParams {
+    /// Mass m, kg.
+    pub mass: f64,
+    /// Moment of inertia Iz, kg m^2.
+    pub inertia: f64,
+    /// Drag coefficient times area, CxS, m^2.
+    pub drag_area: f64,
+    /// Arm h of the rotor forces about the centre of mass, m.
+    pub arm: f64,
+    /// Maximum thrust of ONE rotor at sea level, Fmax(0), N.
+    pub max_thrust_sea_level: f64,
+}
+
+impl Default for UavParams {
+    fn default() -> Self {
+        Self {
+            mass: 5.0,
+            inertia: 1.25,
+            drag_area: 0.2,
+            arm: 0.5,
+            max_thrust_sea_level: 42.0,
+        }
+    }
+}
+
+/// The ISA troposphere (0 to 11 km).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AtmosphereParams {
+    /// Sea-level density rho0, kg/m^3.
+    pub rho0: f64,
+    /// Sea-level temperature T0, K.
+    pub t0: f64,
+    /// Temperature lapse rate L, K/m.
+    pub lapse_rate: f64,
+    /// Density exponent k = g0 M0 / (R L) - 1.
+    pub exponent: f64,
+    /// Gravitational acceleration g, m/s^2.
+    pub gravity: f64,
+}
+
+impl Default for AtmosphereParams {
+    fn default() -> Self {
+        Self {
+            rho0: 1.225,
+            t0: 288.15,
+            lapse_rate: 0.0065,
+            exponent: 4.255876,
+            gravity: 9.80665,
+        }
+    }
+}
+
+/// The rectangle the UAVs must stay in.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Arena {
+    /// Horizontal extent, m.
+    pub x: Range,
+    /// Height extent, m.
+    pub h: Range,
+}
+
+impl Default for Arena {
+    fn default() -> Self {
+        Self {
+            x: Range::new(-5000.0, 5000.0),
+            h: Range::new(0.0, 3000.0),
+        }
+    }
+}
+
+/// Which acceleration bound `dt_min` uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum AccelBound {
+    /// |a(tau)| <= a_max (the paper's default).
+    #[default]
+    Acceleration,
+    /// |a(tau) + g e_up| <= 2 Fmax(H) / m: the curve must be flyable with
+    /// the thrust available at the current height.
+    Thrust,
+}
+
+/// Settings of the Bezier time estimate.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DtMinParams {
+    /// Speed bound v_max, m/s.
+    pub v_max: f64,
+    /// Acceleration bound a_max, m/s^2 (used by [`AccelBound::Acceleration`]).
+    pub a_max: f64,
+    /// Which acceleration bound applies.
+    pub bound: AccelBound,
+}
+
+impl Default for DtMinParams {
+    fn default() -> Self {
+        Self {
+            v_max: 35.0,
+            a_max: 16.8,
+            bound: AccelBound::Acceleration,
+        }
+    }
+}
+
+/// The terminal bonus paid on reaching the target.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum TerminalBonusKind {
+    /// The paper's `scale * (2 L_stop / |v_D + v_n|) / dt_min_n`, guarded:
+    /// the denominator speed is floored at `speed_floor` and the ratio capped
+    /// at `ratio_cap`.
+    #[default]
+    Paper,
+    /// `scale * exp(-|v_D - v_n| / speed_scale)`: falls smoothly with the
+    /// velocity error, so it cannot be gamed by arriving against v_D.
+    VelocityMatch,
+    /// No bonus.
+    None,
+}
+
+/// Settings of the terminal bonus.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TerminalBonus {
+    /// Which formula.
+    pub kind: TerminalBonusKind,
+    /// Points at a ratio of 1 (paper) or a perfect match (velocity_match).
+    pub scale: f64,
+    /// Paper: floor of |v_D + v_n|, m/s.
+    pub speed_floor: f64,
+    /// Paper: floor of dt_min_n, s.
+    pub dt_min_floor: f64,
+    /// Paper: cap of the ratio (2 L_stop / |v_D + v_n|) / dt_min_n.
+    pub ratio_cap: f64,
+    /// velocity_match: the velocity error that divides the bonus by e, m/s.
+    pub speed_scale: f64,
+}
+
+impl Default for TerminalBonus {
+    fn default() -> Self {
+        Self {
+            kind: TerminalBonusKind::Paper,
+            scale: 100.0,
+            speed_floor: 1.0,
+            dt_min_floor: 0.05,
+            ratio_cap: 3.0,
+            speed_scale: 5.0,
+        }
+    }
+}
+
+/// When an episode is truncated: `min(cap, factor * dt_min(s0) + margin)`
+/// seconds of simulated time.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TimeLimit {
+    /// Multiple of the initial dt_min.
+    pub factor: f64,
+    /// Seconds added to it.
+    pub margin: f64,
+    /// Absolute cap, s.
+    pub cap: f64,
+}
+
+impl Default for TimeLimit {
+    fn default() -> Self {
+        Self {
+            factor: 2.0,
+            margin: 30.0,
+            cap: 1200.0,
+        }
+    }
+}
+
+/// Where and how the evader and its target start (scenario 1, reused by 2 and 3).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Spawn {
+    /// Start and target x, m.
+    pub x: Range,
+    /// Start and target height, m.
+    pub h: Range,
+    /// Initial speed, m/s (direction uniform in [-pi, pi]).
+    pub speed: Range,
+    /// Initial inclination beta, degrees.
+    pub beta_deg: Range,
+    /// Initial angular velocity, rad/s.
+    pub omega: Range,
+    /// Required speed at the target |v_D|, m/s (direction uniform).
+    pub target_speed: Range,
+}
+
+impl Default for Spawn {
+    fn default() -> Self {
+        Self {
+            x: Range::new(-4000.0, 4000.0),
+            h: Range::new(0.0, 2500.0),
+            speed: Range::new(0.0, 2.0),
+            beta_deg: Range::new(-10.0, 10.0),
+            omega: Range::new(-0.01, 0.01),
+            target_speed: Range::new(1.0, 13.0),
+        }
+    }
+}
+
+/// Guidance law of the scripted interceptor.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Guidance {
+    /// The paper's lead pursuit: turn at full rate towards A + mu v when it
+    /// is outside the dead zone.
+    #[default]
+    LeadPursuit,
+    /// Proportional navigation: turn rate = gain * line-of-sight rate,
+    /// limited to a_M / |v_M|.
+    ProportionalNavigation,
+}
+
+/// The scripted interceptor of scenario 2. The ranges make it faster and
+/// more manoeuvrable than the UAV (35 m/s, 16.8 m/s^2).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EvadeParams {
+    /// Constant speed |v_M|, m/s.
+    pub speed: Range,
+    /// Lateral acceleration limit a_M, m/s^2.
+    pub lateral_accel: Range,
+    /// Lead coefficient lambda (0 pure pursuit, 1 full lead).
+    pub lead: Range,
+    /// Dead-zone angle eps_M, degrees: no turn while the lead point is within eps_M/2.
+    pub dead_zone_deg: Range,
+    /// Spawn radius as a multiple of dt_min(s0) |v_M| (the paper's 0.9).
+    pub spawn_factor: f64,
+    /// Least spawn distance from the UAV, m (so no episode starts intercepted).
+    pub min_spawn_distance: f64,
+    /// Guidance law.
+    pub guidance: Guidance,
+    /// Proportional-navigation gain N.
+    pub pn_gain: f64,
+}
+
+impl Default for EvadeParams {
+    fn default() -> Self {
+        Self {
+            speed: Range::new(36.0, 45.0),
+            lateral_accel: Range::new(20.0, 30.0),
+            lead: Range::new(0.0, 1.0),
+            dead_zone_deg: Range::new(1.0, 4.0),
+            spawn_factor: 0.9,
+            min_spawn_distance: 200.0,
+            guidance: Guidance::LeadPursuit,
+            pn_gain: 3.0,
+        }
+    }
+}
+
+/// The learned interceptor of scenario 3.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct InterceptParams {
+    /// It starts uniformly within this distance of the evader's target D, m.
+    pub spawn_radius: f64,
+    /// Its required speed at its target is this times the evader's speed.
+    pub speed_ratio: f64,
+}
+
+impl Default for InterceptParams {
+    fn default() -> Self {
+        Self {
+            spawn_radius: 500.0,
+            speed_ratio: 1.2,
+        }
+    }
+}
+
+/// Every setting of the world.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimConfig {
+    /// UAV parameters (both UAVs of scenario 3 share them).
+    pub uav: UavParams,
+    /// Atmosphere.
+    pub atmosphere: AtmosphereParams,
+    /// Control period t_s, s.
+    pub control_period: f64,
+    /// RK4 sub-steps per control period.
+    pub substeps: u32,
+    /// Arena bounds.
+    pub arena: Arena,
+    /// |omega| above this ends the episode, rad/s.
+    pub omega_limit: f64,
+    /// Success radius L_stop around the target, m.
+    pub l_stop: f64,
+    /// Interception radius, m.
+    pub intercept_radius: f64,
+    /// Penalty for leaving the arena, spinning or being intercepted (and the
+    /// interceptor's reward for an interception).
+    pub penalty: f64,
+    /// Bezier time estimate.
+    pub dt_min: DtMinParams,
+    /// Terminal bonus.
+    pub terminal_bonus: TerminalBonus,
+    /// Truncation.
+    pub time_limit: TimeLimit,
+    /// Start states.
+    pub spawn: Spawn,
+    /// Scenario 2.
+    pub evade: EvadeParams,
+    /// Scenario 3.
+    pub intercept: InterceptParams,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            uav: UavParams::default(),
+            atmosphere: AtmosphereParams::default(),
+            control_period: 0.05,
+            substeps: 4,
+            arena: Arena::default(),
+            omega_limit: 20.0,
+            l_stop: 10.0,
+            intercept_radius: 10.0,
+            penalty: 100.0,
+            dt_min: DtMinParams::default(),
+            terminal_bonus: TerminalBonus::default(),
+            time_limit: TimeLimit::default(),
+            spawn: Spawn::default(),
+            evade: EvadeParams::default(),
+            intercept: InterceptParams::default(),
+        }
+    }
+}
+
+impl SimConfig {
+    /// The defaults of `uav-world.md` (same as `Default`).
+    pub fn paper() -> Self {
+        Self::default()
+    }
+
+    /// Checks every field; the error names the first bad one by dotted path.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        fn positive(path: &str, v: f64) -> Result<(), ConfigError> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(ConfigError::new(
+                    path,
+                    format!("must be finite and > 0, got {v}"),
+                ))
+            }
+        }
+        fn non_negative(path: &str, v: f64) -> Result<(), ConfigError> {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(ConfigError::new(
+                    path,
+                    format!("must be finite and >= 0, got {v}"),
+                ))
+            }
+        }
+        let u = &self.uav;
+        positive("uav.mass", u.mass)?;
+        positive("uav.inertia", u.inertia)?;
+        non_negative("uav.drag_area", u.drag_area)?;
+        positive("uav.arm", u.arm)?;
+        positive("uav.max_thrust_sea_level", u.max_thrust_sea_level)?;
+        let a = &self.atmosphere;
+        positive("atmosphere.rho0", a.rho0)?;
+        positive("atmosphere.t0", a.t0)?;
+        non_negative("atmosphere.lapse_rate", a.lapse_rate)?;
+        non_negative("atmosphere.exponent", a.exponent)?;
+        non_negative("atmosphere.gravity", a.gravity)?;
+        positive("control_period", self.control_period)?;
+        if self.control_period > 1.0 {
+            return Err(ConfigError::new("control_period", "must be at most 1 s"));
+        }
+        if self.substeps == 0 || self.substeps > 1000 {
+            return Err(ConfigError::new("substeps", "must be within 1..=1000"));
+        }
+        self.arena.x.validate("arena.x")?;
+        self.arena.h.validate("arena.h")?;
+        if self.arena.x.min >= self.arena.x.max {
+            return Err(ConfigError::new("arena.x", "must have min < max"));
+        }
+        if self.arena.h.min >= self.arena.h.max {
+            return Err(ConfigError::new("arena.h", "must have min < max"));
+        }
+        // The ISA formula stays real-valued only below T0 / L.
+        if a.lapse_rate > 0.0 && self.arena.h.max + 1000.0 >= a.t0 / a.lapse_rate {
+            return Err(ConfigError::new(
+                "arena.h",
+                "top must stay well below T0 / L (the ISA formula's validity)",
+            ));
+        }
+        positive("omega_limit", self.omega_limit)?;
+        positive("l_stop", self.l_stop)?;
+        positive("intercept_radius", self.intercept_radius)?;
+        non_negative("penalty", self.penalty)?;
+        positive("dt_min.v_max", self.dt_min.v_max)?;
+        positive("dt_min.a_max", self.dt_min.a_max)?;
+        if self.dt_min.bound == AccelBound::Thrust {
+            let sea = 2.0 * u.max_thrust_sea_level / u.mass;
+            let top = sea * crate::atmosphere::thrust_ratio(a, self.arena.h.max);
+            if top <= a.gravity {
+                return Err(ConfigError::new(
+                    "dt_min.bound",
+                    "thrust bound needs 2 Fmax(H) / m > g over the whole arena",
+                ));
+            }
+        }
+        let b = &self.terminal_bonus;
+        non_negative("terminal_bonus.scale", b.scale)?;
+        positive("terminal_bonus.speed_floor", b.speed_floor)?;
+        positive("terminal_bonus.dt_min_floor", b.dt_min_floor)?;
+        positive("terminal_bonus.ratio_cap", b.ratio_cap)?;
+        positive("terminal_bonus.speed_scale", b.speed_scale)?;
+        let t = &self.time_limit;
+        non_negative("time_limit.factor", t.factor)?;
+        non_negative("time_limit.margin", t.margin)?;
+        positive("time_limit.cap", t.cap)?;
+        if t.factor == 0.0 && t.margin == 0.0 {
+            return Err(ConfigError::new(
+                "time_limit",
+                "factor and margin cannot both be 0",
+            ));
+        }
+        let s = &self.spawn;
+        s.x.validate("spawn.x")?;
+        s.h.validate("spawn.h")?;
+        s.speed.validate("spawn.speed")?;
+        s.beta_deg.validate("spawn.beta_deg")?;
+        s.omega.validate("spawn.omega")?;
+        s.target_speed.validate("spawn.target_speed")?;
+        if s.x.min < self.arena.x.min || s.x.max > self.arena.x.max {
+            return Err(ConfigError::new("spawn.x", "must lie inside arena.x"));
+        }
+        if s.h.min < self.arena.h.min || s.h.max > self.arena.h.max {
+            return Err(ConfigError::new("spawn.h", "must lie inside arena.h"));
+        }
+        if s.speed.min < 0.0 {
+            return Err(ConfigError::new("spawn.speed", "must be >= 0"));
+        }
+        if s.target_speed.min < 0.0 {
+            return Err(ConfigError::new("spawn.target_speed", "must be >= 0"));
+        }
+        if s.omega.min.abs().max(s.omega.max.abs()) >= self.omega_limit {
+            return Err(ConfigError::new(
+                "spawn.omega",
+                "must stay below omega_limit",
+            ));
+        }
+        let e = &self.evade;
+        e.speed.validate("evade.speed")?;
+        e.lateral_accel.validate("evade.lateral_accel")?;
+        e.lead.validate("evade.lead")?;
+        e.dead_zone_deg.validate("evade.dead_zone_deg")?;
+        if e.speed.min <= 0.0 {
+            return Err(ConfigError::new("evade.speed", "must be > 0"));
+        }
+        if e.lateral_accel.min <= 0.0 {
+            return Err(ConfigError::new("evade.lateral_accel", "must be > 0"));
+        }
+        if e.lead.min < 0.0 || e.lead.max > 1.0 {
+            return Err(ConfigError::new("evade.lead", "must lie within [0, 1]"));
+        }
+        if e.dead_zone_deg.min < 0.0 || e.dead_zone_deg.max >= 180.0 {
+            return Err(ConfigError::new(
+                "evade.dead_zone_deg",
+                "must lie within [0, 180)",
+            ));
+        }
+        positive("evade.spawn_factor", e.spawn_factor)?;
+        non_negative("evade.min_spawn_distance", e.min_spawn_distance)?;
+        if e.min_spawn_distance <= self.intercept_radius {
+            return Err(ConfigError::new(
+                "evade.min_spawn_distance",
+                "must exceed intercept_radius",
+            ));
+        }
+        positive("evade.pn_gain", e.pn_gain)?;
+        positive("intercept.spawn_radius", self.intercept.spawn_radius)?;
+        non_negative("intercept.speed_ratio", self.intercept.speed_ratio)?;
+        Ok(())
+    }
+
+    /// Applies `dotted.path = value` overrides and validates the result.
+    ///
+    /// A value is parsed as JSON; one that is not valid JSON is taken as a
+    /// JSON string (so `terminal_bonus.kind = velocity_match` works). A range
+    /// can be set whole (`{"min":1,"max":2}`) or by end (`spawn.x.min`).
+    pub fn with_overrides<'a, I>(&self, overrides: I) -> Result<SimConfig, ConfigError>
+    where
+        I: IntoIterator<Item = (&'a str, &'a str)>,
+    {
+        let mut tree =
+            serde_json::to_value(self).map_err(|e| ConfigError::new("", e.to_string()))?;
+        for (path, raw) in overrides {
+            let value: serde_json::Value = serde_json::from_str(raw)
+                .unwrap_or_else(|_| serde_json::Value::String(raw.to_string()));
+            let mut node = &mut tree;
+            if path.is_empty() {
+                return Err(ConfigError::new(path, "empty setting path"));
+            }
+            for key in path.split('.') {
+                node = node
+                    .get_mut(key)
+                    .ok_or_else(|| ConfigError::new(path, "no such setting"))?;
+            }
+            if node.is_object() && !value.is_object() {
+                return Err(ConfigError::new(
+                    path,
+                    "is a group of settings; set one of its fields",
+                ));
+            }
+            *node = value;
+            // Deserialise after each override so the error names this path.
+            serde_json::from_value::<SimConfig>(tree.clone())
+                .map_err(|e| ConfigError::new(path, format!("bad value {raw:?}: {e}")))?;
+        }
+        let cfg: SimConfig =
+            serde_json::from_value(tree).map_err(|e| ConfigError::new("", e.to_string()))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// The configuration as pretty JSON.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("SimConfig always serialises")
+    }
+}

@@ -1,0 +1,44 @@
+//! # uavsim: the UAV world of Tovarnov & Bykov as a pure simulation library
+//!
+//! A 2-D quadrotor (thrust, gravity, drag, ISA air density) in the (x, H)
+//! plane, the Bezier flight-time estimate [`dt_min`](bezier::dt_min) and the
+//! reward built on it, and the paper's three scenarios
+//! ([`Scenario::FlyToPoint`], [`Scenario::Evade`], [`Scenario::Intercept`]).
+//! `shared/uav-world.md` fixes the paper's errors; its every default is a
+//! field of [`SimConfig`].
+//!
+//! No async, no networking, no I/O: the server wraps [`Batch`], which steps N
+//! independent worlds from flat arrays, deterministically from
+//! (seed, world index, episode index) whatever the batch size or thread count.
+//!
+//! ```
+//! use uavsim::{Batch, BatchOptions, Role, Scenario, SimConfig};
+//! let mut batch = Batch::new(SimConfig::default(), BatchOptions::new(Scenario::FlyToPoint, 4, 7)).unwrap();
+//! batch.reset(None, None).unwrap();
+//! let actions = vec![0.6; 4 * 2];
+//! batch.step(&[&actions]).unwrap();
+//! assert_eq!(batch.observations(Role::Evader).len(), 4 * 13);
+//! ```
+#![warn(missing_docs)]
+
+pub mod atmosphere;
+pub mod batch;
+pub mod bezier;
+pub mod config;
+pub mod dynamics;
+pub mod error;
+pub mod interceptor;
+pub mod observation;
+pub mod pilot;
+pub mod poly;
+pub mod types;
+pub mod world;
+
+pub use batch::{Batch, BatchOptions, MAX_WORLDS};
+pub use bezier::{dt_min, DtMinLimits};
+pub use config::SimConfig;
+pub use error::{ConfigError, SimError};
+pub use observation::{ObservationSpec, ACTION_NAMES, ACTION_SIZE, OBSERVATION_NAMES, OBS_SIZE};
+pub use pilot::Pilot;
+pub use types::{AutoresetMode, ObservationScaling, Outcome, Role, Scenario};
+pub use world::{World, WorldContext};

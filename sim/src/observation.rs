@@ -1,0 +1,216 @@
+//! The 13 observations of the paper, their names, units, bounds and scales.
+
+use std::f64::consts::PI;
+
+use crate::config::SimConfig;
+use crate::dynamics::UavState;
+use crate::types::ObservationScaling;
+
+/// Number of observations per role and world.
+pub const OBS_SIZE: usize = 13;
+/// Number of actions per role and world.
+pub const ACTION_SIZE: usize = 2;
+
+/// Names of the observations, in the paper's order.
+pub const OBSERVATION_NAMES: [&str; OBS_SIZE] = [
+    "H", "omega", "alpha", "beta", "speed", "L_D", "v_D", "phi_D", "gamma_D", "L_M", "v_M",
+    "phi_M", "gamma_M",
+];
+
+/// Units of the observations.
+pub const OBSERVATION_UNITS: [&str; OBS_SIZE] = [
+    "m", "rad/s", "rad", "rad", "m/s", "m", "m/s", "rad", "rad", "m", "m/s", "rad", "rad",
+];
+
+/// Names of the actions.
+pub const ACTION_NAMES: [&str; ACTION_SIZE] = ["a1", "a2"];
+
+/// Names, units, bounds and scales of one role's observation array.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObservationSpec {
+    /// Names in order.
+    pub names: [&'static str; OBS_SIZE],
+    /// Units in order.
+    pub units: [&'static str; OBS_SIZE],
+    /// Lower bounds, as reported (after scaling).
+    pub low: [f64; OBS_SIZE],
+    /// Upper bounds, as reported (after scaling).
+    pub high: [f64; OBS_SIZE],
+    /// The divisor of each value under [`ObservationScaling::Normalized`].
+    pub scale: [f64; OBS_SIZE],
+}
+
+impl ObservationSpec {
+    /// The spec for `cfg` under `scaling`.
+    ///
+    /// Bounds hold for every observation a world reports, terminal steps
+    /// included: the arena plus a margin larger than one control period of
+    /// motion, the spin limit plus one period of angular acceleration, and
+    /// speeds up to 120 m/s (1.2 times the fastest UAV, which tops out near
+    /// 37 m/s, or the scripted interceptor's top speed).
+    pub fn new(cfg: &SimConfig, scaling: ObservationScaling) -> Self {
+        let arena = &cfg.arena;
+        let margin = 100.0;
+        let diag = (arena.x.max - arena.x.min).hypot(arena.h.max - arena.h.min);
+        // The scripted interceptor is not confined to the arena; it can trail by its spawn radius.
+        let l_max = 3.0 * diag + 2.0 * margin;
+        let omega_max = cfg.omega_limit
+            + cfg.uav.arm * 2.0 * cfg.uav.max_thrust_sea_level / cfg.uav.inertia
+                * cfg.control_period
+                * 2.0;
+        let speed_max = 120.0_f64.max(cfg.evade.speed.max * 1.5);
+        let low = [
+            arena.h.min - margin,
+            -omega_max,
+            -PI,
+            -PI,
+            0.0,
+            0.0,
+            0.0,
+            -PI,
+            -PI,
+            0.0,
+            0.0,
+            -PI,
+            -PI,
+        ];
+        let high = [
+            arena.h.max + margin,
+            omega_max,
+            PI,
+            PI,
+            speed_max,
+            l_max,
+            speed_max,
+            PI,
+            PI,
+            l_max,
+            speed_max,
+            PI,
+            PI,
+        ];
+        let h_scale = arena.h.max.abs().max(arena.h.min.abs()).max(1.0);
+        let l_scale = diag;
+        let scale = [
+            h_scale,
+            cfg.omega_limit,
+            PI,
+            PI,
+            cfg.dt_min.v_max,
+            l_scale,
+            cfg.dt_min.v_max,
+            PI,
+            PI,
+            l_scale,
+            cfg.dt_min.v_max,
+            PI,
+            PI,
+        ];
+        let mut spec = Self {
+            names: OBSERVATION_NAMES,
+            units: OBSERVATION_UNITS,
+            low,
+            high,
+            scale,
+        };
+        if scaling == ObservationScaling::Normalized {
+            for i in 0..OBS_SIZE {
+                spec.low[i] /= scale[i];
+                spec.high[i] /= scale[i];
+            }
+        }
+        spec
+    }
+}
+
+/// Maps an angle onto (-pi, pi].
+#[inline]
+pub fn wrap_angle(x: f64) -> f64 {
+    let two_pi = 2.0 * PI;
+    let r = x.rem_euclid(two_pi);
+    if r > PI {
+        r - two_pi
+    } else {
+        r
+    }
+}
+
+/// Direction of a vector, 0 for the zero vector.
+#[inline]
+fn direction(x: f64, y: f64) -> f64 {
+    if x == 0.0 && y == 0.0 {
+        0.0
+    } else {
+        y.atan2(x)
+    }
+}
+
+/// A point the observation refers to: a position and a velocity.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Mover {
+    /// Position (x, H), m.
+    pub pos: [f64; 2],
+    /// Velocity, m/s.
+    pub vel: [f64; 2],
+}
+
+/// Writes the 13 raw observations of UAV `uav` flying to `target` (with its
+/// required velocity) with an optional opposing aircraft.
+///
+/// Conventions (`uav-world.md`): alpha = wrap(theta_v - beta) (0 at rest),
+/// phi = wrap(theta_LOS - beta), gamma = wrap(theta_LOS - theta_v_other);
+/// directions of zero vectors are 0; the four M values are 0 without an
+/// opponent.
+#[inline]
+pub fn observe(uav: &UavState, target: &Mover, opponent: Option<&Mover>, out: &mut [f64]) {
+    let speed = uav.speed();
+    let alpha = if speed == 0.0 {
+        0.0
+    } else {
+        wrap_angle(uav.vy.atan2(uav.vx) - uav.beta)
+    };
+    let (l_d, phi_d, gamma_d, v_d) = relative(uav, target);
+    out[0] = uav.h;
+    out[1] = uav.omega;
+    out[2] = alpha;
+    out[3] = wrap_angle(uav.beta);
+    out[4] = speed;
+    out[5] = l_d;
+    out[6] = v_d;
+    out[7] = phi_d;
+    out[8] = gamma_d;
+    if let Some(m) = opponent {
+        let (l_m, phi_m, gamma_m, v_m) = relative(uav, m);
+        out[9] = l_m;
+        out[10] = v_m;
+        out[11] = phi_m;
+        out[12] = gamma_m;
+    } else {
+        out[9..13].fill(0.0);
+    }
+}
+
+/// (distance, phi, gamma, other's speed).
+#[inline]
+fn relative(uav: &UavState, other: &Mover) -> (f64, f64, f64, f64) {
+    let dx = other.pos[0] - uav.x;
+    let dy = other.pos[1] - uav.h;
+    let dist = dx.hypot(dy);
+    let los = direction(dx, dy);
+    let v_other = other.vel[0].hypot(other.vel[1]);
+    let theta_other = direction(other.vel[0], other.vel[1]);
+    (
+        dist,
+        wrap_angle(los - uav.beta),
+        wrap_angle(los - theta_other),
+        v_other,
+    )
+}
+
+/// Divides each value by its scale (in place).
+#[inline]
+pub fn apply_scaling(obs: &mut [f64], scale: &[f64; OBS_SIZE]) {
+    for (o, s) in obs.iter_mut().zip(scale.iter()) {
+        *o /= s;
+    }
+}
