@@ -110,7 +110,9 @@ impl IntervalSet {
 /// The smallest feasible flight time from (A, v_A) to (D, v_D), seconds.
 ///
 /// Exact up to floating-point rounding (the tests hold it to 1e-6 relative
-/// against brute force). Returns 0 when A = D and both velocities vanish.
+/// against brute force). Returns 0 when A = D and both velocities vanish,
+/// and infinity only when no T at all meets the bounds (the thrust bound
+/// below gravity).
 pub fn dt_min<const N: usize>(
     a: &SVector<f64, N>,
     v_a: &SVector<f64, N>,
@@ -122,8 +124,7 @@ pub fn dt_min<const N: usize>(
     let v_lim = limits.v_max.max(v_a.norm()).max(v_d.norm());
     let v_lim2 = v_lim * v_lim;
 
-    // Acceleration feasibility at each end of the curve:
-    // a_j(s) = p2 s^2 + p1 s + p0.
+    // Acceleration at each end of the curve: a_j(s) = p2 s^2 + p1 s + p0.
     let mut g_up = SVector::<f64, N>::zeros();
     if limits.bound == AccelBound::Thrust {
         g_up[N - 1] = limits.gravity;
@@ -131,37 +132,50 @@ pub fn dt_min<const N: usize>(
     let p2 = delta * 6.0;
     let w0 = (v_a * 2.0 + v_d) * -2.0;
     let w1 = (v_a + v_d * 2.0) * 2.0;
-    let start = accel_feasible(&p2, &w0, &g_up, limits.a_max);
-    let end = accel_feasible(&(-p2), &w1, &g_up, limits.a_max);
-    let accel = start.intersect(&end);
-    let Some(s_accel) = accel.largest_at_most(f64::INFINITY) else {
-        // Only reachable when even T -> infinity breaks the thrust bound.
-        return f64::INFINITY;
-    };
-    if s_accel == f64::INFINITY {
-        // Delta = 0 and no acceleration needed: the speed bound does not
-        // depend on s either, so the estimate is 0.
-        return 0.0;
-    }
-    if s_accel <= 0.0 {
-        return f64::INFINITY;
-    }
 
+    // The speed bound alone: s in [0, s_speed].
     let speed = SpeedBound {
         delta,
         v_a: *v_a,
         v_d: *v_d,
         v_lim2,
     };
-    let g_accel = speed.max_speed2(s_accel);
-    if g_accel.0 <= v_lim2 {
-        return 1.0 / s_accel;
+    let s_speed = speed.largest_feasible();
+    // Far from the target the speed bound binds and both acceleration bounds
+    // hold there: then no quartic needs solving.
+    if s_speed.is_finite()
+        && accel_ok(&p2, &w0, &g_up, limits.a_max, s_speed)
+        && accel_ok(&(-p2), &w1, &g_up, limits.a_max, s_speed)
+    {
+        return if s_speed > 0.0 {
+            1.0 / s_speed
+        } else {
+            f64::INFINITY
+        };
     }
-    let s_speed = speed.largest_feasible(s_accel, g_accel);
+    // Otherwise the largest acceleration-feasible s not above s_speed; the
+    // acceleration-feasible set need not be an interval.
+    let start = accel_feasible(&p2, &w0, &g_up, limits.a_max);
+    let end = accel_feasible(&(-p2), &w1, &g_up, limits.a_max);
+    let accel = start.intersect(&end);
     match accel.largest_at_most(s_speed) {
+        // Delta = 0 and no acceleration needed: nothing depends on s.
+        Some(s) if s == f64::INFINITY => 0.0,
         Some(s) if s > 0.0 => 1.0 / s,
         _ => f64::INFINITY,
     }
+}
+
+/// |p2 s^2 + p1 s + p0| <= bound at one s.
+#[inline]
+fn accel_ok<const N: usize>(
+    p2: &SVector<f64, N>,
+    p1: &SVector<f64, N>,
+    p0: &SVector<f64, N>,
+    bound: f64,
+    s: f64,
+) -> bool {
+    (p2 * (s * s) + p1 * s + p0).norm_squared() <= bound * bound
 }
 
 /// The s >= 0 with |p2 s^2 + p1 s + p0| <= bound.
@@ -228,85 +242,96 @@ struct SpeedBound<const N: usize> {
 
 impl<const N: usize> SpeedBound<N> {
     /// max_tau |v(tau; s)|^2 and its derivative in s at the maximiser.
+    ///
+    /// |v(tau)|^2 is a quartic in tau with a non-negative leading
+    /// coefficient, so it has at most one interior local maximum: the root of
+    /// its derivative between the derivative's own two critical points.
+    #[inline]
     fn max_speed2(&self, s: f64) -> (f64, f64) {
         let v1 = self.delta * (3.0 * s) - (self.v_a + self.v_d);
-        // Convex hull of the hodograph: every |v| is at most max(|v_A|, |V1|, |v_D|).
-        let n1 = v1.norm_squared();
         let na = self.v_a.norm_squared();
         let nd = self.v_d.norm_squared();
-        if n1 <= self.v_lim2 {
-            return (n1.max(na).max(nd), 0.0);
-        }
+        let ends = na.max(nd);
         // v(tau) = v_A + 2 b tau + c tau^2.
         let b = v1 - self.v_a;
         let c = self.v_a - v1 * 2.0 + self.v_d;
-        // (1/2) d|v|^2/dtau = v . (b + c tau), a cubic in tau.
-        let cubic = [
+        // p(tau) = (1/2) d|v|^2/dtau = v . (b + c tau), a cubic.
+        let p = [
             self.v_a.dot(&b),
             self.v_a.dot(&c) + 2.0 * b.norm_squared(),
             3.0 * b.dot(&c),
             c.norm_squared(),
         ];
-        let mut best = na.max(nd);
-        let mut slope = 0.0;
-        for &tau in poly::roots_in(&cubic, 0.0, 1.0).as_slice() {
-            let v = self.v_a + b * (2.0 * tau) + c * (tau * tau);
-            let n = v.norm_squared();
-            if n > best {
-                best = n;
-                // d v / d s = 2 tau (1 - tau) * 3 Delta.
-                slope = 2.0 * v.dot(&self.delta) * 6.0 * tau * (1.0 - tau);
-            }
+        if p[3] == 0.0 {
+            // v linear in tau: |v|^2 convex, the maximum sits at an end.
+            return (ends, 0.0);
         }
-        (best, slope)
+        // p'(tau) = p1 + 2 p2 tau + 3 p3 tau^2; p falls between its roots t1 < t2.
+        let crit = poly::quadratic_roots(p[1], 2.0 * p[2], 3.0 * p[3]);
+        let cr = crit.as_slice();
+        if cr.len() < 2 {
+            return (ends, 0.0);
+        }
+        let lo = cr[0].max(0.0);
+        let hi = cr[1].min(1.0);
+        if lo >= hi {
+            return (ends, 0.0);
+        }
+        let p_lo = poly::eval(&p, lo);
+        let p_hi = poly::eval(&p, hi);
+        if !(p_lo > 0.0 && p_hi < 0.0) {
+            return (ends, 0.0);
+        }
+        // The maximum's value is quadratic in tau's error: 1e-9 is plenty.
+        let tau = poly::bracketed_root(&p, lo, hi, p_lo, 1e-10);
+        let v = self.v_a + b * (2.0 * tau) + c * (tau * tau);
+        let n = v.norm_squared();
+        if n > ends {
+            // d v / d s = 2 tau (1 - tau) * 3 Delta.
+            (n, 12.0 * tau * (1.0 - tau) * v.dot(&self.delta))
+        } else {
+            (ends, 0.0)
+        }
     }
 
-    /// The largest s with max |v|^2 <= v_lim^2, given an s_hi above it with
-    /// its (value, slope).
-    fn largest_feasible(&self, s_hi: f64, at_hi: (f64, f64)) -> f64 {
-        // Tighten the start with the necessary condition at tau = 1/2:
-        // |(v_A + v_D)/4 + V1/2| = |1.5 Delta s - (v_A + v_D)/4| <= v_lim.
-        let mut s = s_hi;
-        let mut val = at_hi;
+    /// The largest s with max |v|^2 <= v_lim^2 (infinite when Delta = 0,
+    /// where the speed bound does not depend on s).
+    fn largest_feasible(&self) -> f64 {
         let dn = self.delta.norm_squared();
-        if dn > 0.0 {
-            let m = (self.v_a + self.v_d) * 0.25;
-            // |1.5 Delta s - m|^2 = v_lim^2: 2.25 dn s^2 - 3 (Delta.m) s + |m|^2 - v_lim^2 = 0
-            let qa = 2.25 * dn;
-            let qb = -3.0 * self.delta.dot(&m);
-            let qc = m.norm_squared() - self.v_lim2;
-            let disc = qb * qb - 4.0 * qa * qc;
-            if disc >= 0.0 {
-                let s_half = (-qb + disc.sqrt()) / (2.0 * qa);
-                if s_half > 0.0 && s_half < s {
-                    let v = self.max_speed2(s_half);
-                    if v.0 > self.v_lim2 {
-                        s = s_half;
-                        val = v;
-                    } else {
-                        // s_half is feasible and the bound's boundary: done.
-                        return s_half;
-                    }
-                }
-            }
+        if dn == 0.0 {
+            return f64::INFINITY;
         }
+        // Start above the answer, at the largest s meeting the necessary
+        // condition at tau = 1/2:
+        // |v(1/2)| = |1.5 Delta s - (v_A + v_D)/4| <= v_lim.
+        let m = (self.v_a + self.v_d) * 0.25;
+        let qa = 2.25 * dn;
+        let qb = -3.0 * self.delta.dot(&m);
+        let qc = m.norm_squared() - self.v_lim2;
+        // qc < 0 since |m| <= v_lim / 2: one positive root.
+        let disc = (qb * qb - 4.0 * qa * qc).max(0.0);
+        let mut s = (-qb + disc.sqrt()) / (2.0 * qa);
         // Newton from above on a convex function: monotone, never below the root.
         for _ in 0..100 {
-            let (g, dg) = val;
+            let (g, dg) = self.max_speed2(s);
             let excess = g - self.v_lim2;
             if excess <= 0.0 || dg <= 0.0 {
                 return s;
             }
             let next = s - excess / dg;
-            if !(next < s) || next <= 0.0 {
+            if next.partial_cmp(&s) != Some(std::cmp::Ordering::Less) || next <= 0.0 {
                 return s.max(0.0);
             }
-            let converged = (s - next) <= 1e-14 * s;
-            s = next;
-            if converged {
-                return s;
+            // Once a step is below 1e-8 relative, stop without another
+            // evaluation. Newton's error ratio here is at most 1/2 (1/2 at a
+            // tangential maximum, far less where convergence is quadratic),
+            // so the root lies no further below `next` than one more step:
+            // `next - step` is feasible and within 2e-8 of exact.
+            let step = s - next;
+            if step <= 1e-8 * s {
+                return next - step;
             }
-            val = self.max_speed2(s);
+            s = next;
         }
         s
     }

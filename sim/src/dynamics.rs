@@ -25,7 +25,7 @@ impl UavState {
     /// |v|, m/s.
     #[inline]
     pub fn speed(&self) -> f64 {
-        self.vx.hypot(self.vy)
+        (self.vx * self.vx + self.vy * self.vy).sqrt()
     }
 
     #[inline]
@@ -88,11 +88,24 @@ impl Dynamics {
         diff: f64,
         local: &LocalAtmosphere,
     ) -> [f64; 6] {
+        let sc = s[4].sin_cos();
+        self.derivative_with(s, sc, sum, diff, local)
+    }
+
+    /// [`Dynamics::derivative`] with (sin beta, cos beta) supplied.
+    #[inline]
+    fn derivative_with(
+        &self,
+        s: &[f64; 6],
+        (sin_b, cos_b): (f64, f64),
+        sum: f64,
+        diff: f64,
+        local: &LocalAtmosphere,
+    ) -> [f64; 6] {
         let (rho, thrust_ratio) = local.at(s[1]);
         let fmax = self.fmax0 * thrust_ratio;
-        let (sin_b, cos_b) = s[4].sin_cos();
         let thrust = fmax * sum * self.inv_mass;
-        let speed = s[2].hypot(s[3]);
+        let speed = (s[2] * s[2] + s[3] * s[3]).sqrt();
         let drag = self.drag_over_2m * rho * speed;
         [
             s[2],
@@ -138,12 +151,20 @@ impl Dynamics {
         LocalAtmosphere::new(&self.atmosphere, h)
     }
 
+    /// One classical RK4 step. Only the first stage calls sin/cos; the
+    /// later stages rotate that pair by their small angle offset
+    /// (|delta| <= |omega| h, a fraction of a radian), whose sine and cosine
+    /// come from Taylor series accurate to below 1e-16 there.
     #[inline]
     fn rk4(&self, y: &[f64; 6], sum: f64, diff: f64, h: f64, local: &LocalAtmosphere) -> [f64; 6] {
-        let k1 = self.derivative(y, sum, diff, local);
-        let k2 = self.derivative(&axpy(y, 0.5 * h, &k1), sum, diff, local);
-        let k3 = self.derivative(&axpy(y, 0.5 * h, &k2), sum, diff, local);
-        let k4 = self.derivative(&axpy(y, h, &k3), sum, diff, local);
+        let base = y[4].sin_cos();
+        let k1 = self.derivative_with(y, base, sum, diff, local);
+        let y2 = axpy(y, 0.5 * h, &k1);
+        let k2 = self.derivative_with(&y2, rotate(base, y2[4] - y[4]), sum, diff, local);
+        let y3 = axpy(y, 0.5 * h, &k2);
+        let k3 = self.derivative_with(&y3, rotate(base, y3[4] - y[4]), sum, diff, local);
+        let y4 = axpy(y, h, &k3);
+        let k4 = self.derivative_with(&y4, rotate(base, y4[4] - y[4]), sum, diff, local);
         let mut out = [0.0; 6];
         for i in 0..6 {
             out[i] = y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
@@ -155,6 +176,37 @@ impl Dynamics {
     pub fn max_thrust(&self, h: f64) -> f64 {
         self.fmax0 * crate::atmosphere::thrust_ratio(&self.atmosphere, h)
     }
+}
+
+/// (sin(b + d), cos(b + d)) from (sin b, cos b) and a small d.
+#[inline]
+fn rotate((sb, cb): (f64, f64), d: f64) -> (f64, f64) {
+    if d.abs() > 0.5 {
+        // Not reached at sane spin rates; stay exact anyway.
+        let (sd, cd) = d.sin_cos();
+        return (sb * cd + cb * sd, cb * cd - sb * sd);
+    }
+    let d2 = d * d;
+    // sin d and cos d to d^13 / d^14: truncation below 1e-17 for |d| <= 0.5.
+    let sd = d
+        * (1.0
+            - d2 / 6.0
+                * (1.0
+                    - d2 / 20.0
+                        * (1.0
+                            - d2 / 42.0
+                                * (1.0 - d2 / 72.0 * (1.0 - d2 / 110.0 * (1.0 - d2 / 156.0))))));
+    let cd = 1.0
+        - d2 / 2.0
+            * (1.0
+                - d2 / 12.0
+                    * (1.0
+                        - d2 / 30.0
+                            * (1.0
+                                - d2 / 56.0
+                                    * (1.0
+                                        - d2 / 90.0 * (1.0 - d2 / 132.0 * (1.0 - d2 / 182.0))))));
+    (sb * cd + cb * sd, cb * cd - sb * sd)
 }
 
 #[inline]

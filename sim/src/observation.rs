@@ -114,9 +114,14 @@ impl ObservationSpec {
             scale,
         };
         if scaling == ObservationScaling::Normalized {
-            for i in 0..OBS_SIZE {
-                spec.low[i] /= scale[i];
-                spec.high[i] /= scale[i];
+            for ((lo, hi), sc) in spec
+                .low
+                .iter_mut()
+                .zip(spec.high.iter_mut())
+                .zip(scale.iter())
+            {
+                *lo /= sc;
+                *hi /= sc;
             }
         }
         spec
@@ -126,6 +131,9 @@ impl ObservationSpec {
 /// Maps an angle onto (-pi, pi].
 #[inline]
 pub fn wrap_angle(x: f64) -> f64 {
+    if x > -PI && x <= PI {
+        return x;
+    }
     let two_pi = 2.0 * PI;
     let r = x.rem_euclid(two_pi);
     if r > PI {
@@ -195,9 +203,9 @@ pub fn observe(uav: &UavState, target: &Mover, opponent: Option<&Mover>, out: &m
 fn relative(uav: &UavState, other: &Mover) -> (f64, f64, f64, f64) {
     let dx = other.pos[0] - uav.x;
     let dy = other.pos[1] - uav.h;
-    let dist = dx.hypot(dy);
+    let dist = (dx * dx + dy * dy).sqrt();
     let los = direction(dx, dy);
-    let v_other = other.vel[0].hypot(other.vel[1]);
+    let v_other = (other.vel[0] * other.vel[0] + other.vel[1] * other.vel[1]).sqrt();
     let theta_other = direction(other.vel[0], other.vel[1]);
     (
         dist,

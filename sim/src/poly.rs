@@ -95,7 +95,7 @@ pub fn roots_in(c: &[f64], lo: f64, hi: f64) -> Roots {
                 if fb == 0.0 && b < hi {
                     out.push(b);
                 } else if (fa < 0.0 && fb > 0.0) || (fa > 0.0 && fb < 0.0) {
-                    out.push(bracketed_root(c, a, b, fa));
+                    out.push(bracketed_root(c, a, b, fa, 1e-14));
                 }
                 a = b;
                 fa = fb;
@@ -108,7 +108,7 @@ pub fn roots_in(c: &[f64], lo: f64, hi: f64) -> Roots {
 /// Real roots of `c0 + c1 x + c2 x^2` (c2 != 0), ascending, computed without
 /// cancellation.
 #[inline]
-fn quadratic_roots(c0: f64, c1: f64, c2: f64) -> Roots {
+pub fn quadratic_roots(c0: f64, c1: f64, c2: f64) -> Roots {
     let mut out = Roots::default();
     let disc = c1 * c1 - 4.0 * c2 * c0;
     if disc < 0.0 {
@@ -131,9 +131,10 @@ fn quadratic_roots(c0: f64, c1: f64, c2: f64) -> Roots {
 }
 
 /// The single root of `c` in `(a, b)`, given a sign change and monotonicity:
-/// Newton steps, falling back to bisection whenever a step leaves the bracket.
+/// Newton steps, falling back to bisection whenever a step leaves the
+/// bracket, until a step is below `rel_tol` relative.
 #[inline]
-fn bracketed_root(c: &[f64], mut a: f64, mut b: f64, fa: f64) -> f64 {
+pub fn bracketed_root(c: &[f64], mut a: f64, mut b: f64, fa: f64, rel_tol: f64) -> f64 {
     // Orient so that f(a) < 0 < f(b).
     if fa > 0.0 {
         std::mem::swap(&mut a, &mut b);
@@ -156,7 +157,7 @@ fn bracketed_root(c: &[f64], mut a: f64, mut b: f64, fa: f64) -> f64 {
         } else {
             0.5 * (a + b)
         };
-        if (next - x).abs() <= 1e-15 * x.abs().max(f64::MIN_POSITIVE) {
+        if (next - x).abs() <= rel_tol * x.abs().max(f64::MIN_POSITIVE) {
             return next;
         }
         if (hi - lo) <= 4.0 * f64::EPSILON * hi.abs().max(lo.abs()) {

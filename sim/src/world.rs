@@ -389,8 +389,8 @@ impl World {
             !(u.x >= cfg.arena.x.min
                 && u.x <= cfg.arena.x.max
                 && u.h >= cfg.arena.h.min
-                && u.h <= cfg.arena.h.max)
-                || !u.is_finite()
+                && u.h <= cfg.arena.h.max
+                && u.is_finite())
         };
         let spinning = |u: &UavState| u.omega.abs() > cfg.omega_limit;
         let e = &self.uav[0];
