@@ -1,0 +1,1 @@
+"""Generated protobuf/gRPC stubs of the uavsim protocol (see tools/gen_stubs.py)."""

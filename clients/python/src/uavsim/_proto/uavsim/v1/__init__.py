@@ -1,0 +1,1 @@
+"""Generated stubs of ``uavsim.v1`` (``proto/uavsim/v1/uavsim.proto``)."""

@@ -1,0 +1,523 @@
+"""gymnasium environments backed by a uavsim server.
+
+Registered on ``import uavsim``:
+
+=========================  ==================  =======================================
+id                         scenario            notes
+=========================  ==================  =======================================
+``uavsim/FlyToPoint-v0``   ``fly_to_point``    the evader alone
+``uavsim/Evade-v0``        ``evade``           the evader against a scripted interceptor
+``uavsim/Intercept-v0``    ``intercept``       ``role="evader"|"interceptor"``
+=========================  ==================  =======================================
+
+Every id takes ``address="host:port"`` (or the ``UAVSIM_ADDRESS`` environment
+variable). ``gymnasium.make(id, address=...)`` gives a :class:`UavEnv` (one
+world); ``gymnasium.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point",
+address=...)`` gives a :class:`UavVectorEnv`, one server session of N worlds.
+
+Observations are the 13 raw SI values of the paper (unless
+``observation_scaling="normalized"``), float64 by default (``dtype=`` picks
+another float type). Actions are (a1, a2) in [0, 1]; an action outside [0, 1]
+or not finite raises :class:`ValueError` unless ``clip_actions=True``, which
+clips finite values into [0, 1] before sending. ``info`` carries ``dt_min``
+(the Bezier time estimate), ``outcome`` (a :class:`uavsim.Outcome`) and
+``episode_steps``.
+
+Intercept across processes: one process creates the session with both roles
+flown by agents (``opponent="agent"``) and hands ``env.unwrapped.session_id``
+to the other, which passes ``session=<id>`` and its ``role``. Both then call
+``reset`` with the same seed (or both without one) and step in lockstep (the
+server's tick barrier waits for both).
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Dict, Mapping, Optional, Sequence, Union
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode as GymAutoresetMode
+from gymnasium.vector.utils import batch_space
+
+from .client import Agent, Client, ShardedAgent, StepResult, shard_seed
+from .enums import AutoresetMode, Outcome, Role, Scenario
+
+__all__ = [
+    "UavEnv",
+    "UavVectorEnv",
+    "FlyToPointEnv",
+    "EvadeEnv",
+    "InterceptEnv",
+    "make_fly_to_point_vec",
+    "make_evade_vec",
+    "make_intercept_vec",
+    "ENV_IDS",
+    "register_envs",
+    "resolve_address",
+]
+
+#: gymnasium id -> scenario.
+ENV_IDS = {
+    "uavsim/FlyToPoint-v0": Scenario.FLY_TO_POINT,
+    "uavsim/Evade-v0": Scenario.EVADE,
+    "uavsim/Intercept-v0": Scenario.INTERCEPT,
+}
+
+_GYM_AUTORESET = {
+    AutoresetMode.NEXT_STEP: GymAutoresetMode.NEXT_STEP,
+    AutoresetMode.SAME_STEP: GymAutoresetMode.SAME_STEP,
+    AutoresetMode.DISABLED: GymAutoresetMode.DISABLED,
+}
+
+
+def resolve_address(address: Union[str, Sequence[str], None]) -> Union[str, list]:
+    """Return ``address``, or ``$UAVSIM_ADDRESS`` when it is ``None``.
+
+    Raises:
+        ValueError: neither is given.
+    """
+    if address is None:
+        address = os.environ.get("UAVSIM_ADDRESS")
+    if not address:
+        raise ValueError("no uavsim server address: pass address='host:port' or set UAVSIM_ADDRESS")
+    if isinstance(address, str):
+        return address
+    return list(address)
+
+
+def _agent_roles(scenario: Scenario, role: Role, opponent: Optional[str]) -> list:
+    """The ``agent_roles`` of a session created for an env playing ``role``."""
+    if scenario != Scenario.INTERCEPT:
+        if role != Role.EVADER:
+            raise ValueError(f"the {scenario.short_name} scenario has only the evader role, not {role.short_name}")
+        if opponent not in (None, "baseline"):
+            raise ValueError(f"opponent={opponent!r} applies only to the intercept scenario")
+        return [Role.EVADER]
+    opponent = opponent or "baseline"
+    if opponent == "baseline":
+        return [role]
+    if opponent == "agent":
+        return [Role.EVADER, Role.INTERCEPTOR]
+    raise ValueError(f"opponent must be 'baseline' or 'agent', got {opponent!r}")
+
+
+def _boxes(role_spec, dtype, obs_size, act_size):
+    dtype = np.dtype(dtype)
+    obs = role_spec.observation
+    low = obs.low if obs.low.size == obs_size else np.full(obs_size, -np.inf)
+    high = obs.high if obs.high.size == obs_size else np.full(obs_size, np.inf)
+    observation_space = spaces.Box(low.astype(dtype), high.astype(dtype), shape=(obs_size,), dtype=dtype)
+    act = role_spec.action
+    alow = act.low if act.low.size == act_size else np.zeros(act_size)
+    ahigh = act.high if act.high.size == act_size else np.ones(act_size)
+    action_space = spaces.Box(alow.astype(dtype), ahigh.astype(dtype), shape=(act_size,), dtype=dtype)
+    return observation_space, action_space
+
+
+class UavEnv(gymnasium.Env):
+    """One world of a uavsim session as a :class:`gymnasium.Env`.
+
+    Args:
+        address: ``"host:port"`` of the server (default ``$UAVSIM_ADDRESS``).
+        scenario: ``"fly_to_point"``, ``"evade"`` or ``"intercept"``.
+        role: the role this env plays (``"evader"``; ``"interceptor"`` in intercept).
+        session: join this existing session instead of creating one (the
+            session must have one world and hand ``role`` to agents).
+        opponent: intercept only, for a session this env creates:
+            ``"baseline"`` (default) lets the server's baseline pilot fly the
+            other role; ``"agent"`` leaves it to another env/process, which
+            joins with ``session=env.unwrapped.session_id``.
+        seed: the session seed when this env creates it (else random);
+            ``reset(seed=...)`` re-seeds as usual.
+        settings: simulation overrides by dotted path (see the proto).
+        observation_scaling: ``"raw"`` (default) or ``"normalized"``.
+        dtype: float dtype of the spaces and observations (default float64,
+            since the physics is f64).
+        clip_actions: clip finite actions into [0, 1] before sending instead
+            of raising :class:`ValueError` (off by default: never silent).
+        timeout: per-call deadline in seconds.
+        partner_wait: in a session with two agent roles, seconds a reset or
+            step keeps waiting for a late partner (retrying the server's
+            barrier deadline, which advances nothing) before raising
+            :class:`uavsim.DeadlineExceeded`.
+        label: label of the created session.
+        render_mode: must be ``None`` (no rendering).
+
+    Attributes:
+        session_id: the server session's id (``env.unwrapped.session_id``).
+        spec_info: the :class:`uavsim.SessionSpec` of the session.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        address: Optional[str] = None,
+        scenario: Union[Scenario, str] = Scenario.FLY_TO_POINT,
+        *,
+        role: Union[Role, str] = Role.EVADER,
+        session: Optional[str] = None,
+        opponent: Optional[str] = None,
+        seed: Optional[int] = None,
+        settings: Optional[Mapping[str, Any]] = None,
+        observation_scaling: Optional[str] = None,
+        dtype=np.float64,
+        clip_actions: bool = False,
+        timeout: float = 30.0,
+        partner_wait: float = 60.0,
+        label: str = "",
+        render_mode: Optional[str] = None,
+    ):
+        """Connect, create or join the session and build the spaces."""
+        if render_mode is not None:
+            raise ValueError(f"uavsim envs do not render (render_mode={render_mode!r})")
+        self.render_mode = None
+        address = resolve_address(address)
+        if not isinstance(address, str):
+            raise ValueError("UavEnv takes one address; use gymnasium.make_vec for several servers")
+        self._closed = False
+        self._client = Client(address, timeout=timeout)
+        self._session = None
+        self.role = Role.parse(role)
+        try:
+            if session is None:
+                scen = Scenario.parse(scenario)
+                self._session = self._client.create_session(
+                    scen,
+                    num_worlds=1,
+                    seed=seed,
+                    settings=settings,
+                    autoreset=AutoresetMode.DISABLED,
+                    observation_scaling=observation_scaling,
+                    agent_roles=_agent_roles(scen, self.role, opponent),
+                    label=label or f"gymnasium {scen.short_name} {self.role.short_name}",
+                )
+                session = self._session.session_id
+            self._agent: Agent = self._client.join(session, self.role, clip=clip_actions)
+        except BaseException:
+            self.close()
+            raise
+        spec = self._agent.spec
+        if len(spec.agent_roles) > 1:
+            self._agent.partner_wait = float(partner_wait)
+        if spec.num_worlds != 1:
+            self.close()
+            raise ValueError(f"session {session} has {spec.num_worlds} worlds; UavEnv needs 1 (use make_vec)")
+        self.session_id = session
+        self.spec_info = spec
+        self.scenario = spec.scenario
+        self._dtype = np.dtype(dtype)
+        self.observation_space, self.action_space = _boxes(
+            self._agent.role_spec, self._dtype, spec.observation_size, spec.action_size
+        )
+
+    @property
+    def agent(self) -> Agent:
+        """The underlying :class:`uavsim.Agent`."""
+        return self._agent
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        """Start a new episode; ``seed`` re-seeds the world (episode counter back to 0).
+
+        In a two-agent intercept session both envs must reset with the same seed.
+        Returns ``(observation, {"dt_min": float, "outcome": Outcome.RUNNING, "episode_steps": 0})``.
+        """
+        super().reset(seed=seed)
+        obs, dt_min = self._agent.reset(seed=seed)
+        info = {"dt_min": float(dt_min[0]), "outcome": Outcome.RUNNING, "episode_steps": 0}
+        return obs[0].astype(self._dtype), info
+
+    def step(self, action):
+        """Apply ``action`` = (a1, a2) for one control period.
+
+        Returns ``(obs, reward, terminated, truncated, info)`` with ``info``
+        holding ``dt_min``, ``outcome`` (:class:`uavsim.Outcome`) and
+        ``episode_steps``.
+        """
+        res = self._agent.step(np.asarray(action, dtype=np.float64).reshape(1, -1))
+        info = {
+            "dt_min": float(res.dt_min[0]),
+            "outcome": Outcome(int(res.outcome[0])),
+            "episode_steps": int(res.episode_steps[0]),
+        }
+        return (
+            res.observations[0].astype(self._dtype),
+            float(res.rewards[0]),
+            bool(res.terminated[0]),
+            bool(res.truncated[0]),
+            info,
+        )
+
+    def close(self):
+        """Leave the role, close the session if this env created it, and disconnect (idempotent)."""
+        if getattr(self, "_closed", True):
+            return
+        self._closed = True
+        try:
+            agent = getattr(self, "_agent", None)
+            if agent is not None:
+                agent.leave()
+            if self._session is not None:
+                self._session.close()
+        finally:
+            self._client.close()
+
+
+class FlyToPointEnv(UavEnv):
+    """:class:`UavEnv` of the fly_to_point scenario (``uavsim/FlyToPoint-v0``)."""
+
+    def __init__(self, address: Optional[str] = None, **kwargs):
+        """See :class:`UavEnv`."""
+        super().__init__(address, Scenario.FLY_TO_POINT, **kwargs)
+
+
+class EvadeEnv(UavEnv):
+    """:class:`UavEnv` of the evade scenario (``uavsim/Evade-v0``)."""
+
+    def __init__(self, address: Optional[str] = None, **kwargs):
+        """See :class:`UavEnv`."""
+        super().__init__(address, Scenario.EVADE, **kwargs)
+
+
+class InterceptEnv(UavEnv):
+    """:class:`UavEnv` of the intercept scenario (``uavsim/Intercept-v0``); takes ``role``,
+    ``session`` and ``opponent``."""
+
+    def __init__(self, address: Optional[str] = None, **kwargs):
+        """See :class:`UavEnv`."""
+        super().__init__(address, Scenario.INTERCEPT, **kwargs)
+
+
+class UavVectorEnv(gymnasium.vector.VectorEnv):
+    """N worlds of one server session as a :class:`gymnasium.vector.VectorEnv`.
+
+    Args:
+        num_envs: number of worlds N.
+        address: ``"host:port"``, or a list of addresses to spread the worlds
+            over several servers (replicas), one session per server, as evenly
+            as possible (shard j's seed is derived from ``(seed, j)``).
+        scenario, role, opponent, settings, observation_scaling, dtype,
+        clip_actions, timeout, partner_wait, label: as for :class:`UavEnv`.
+        session: join an existing session (single address only).
+        seed: session seed (else random).
+        autoreset_mode: ``"next_step"`` (default, gymnasium's default),
+            ``"same_step"`` or ``"disabled"``; declared as
+            ``metadata["autoreset_mode"]`` (a :class:`gymnasium.vector.AutoresetMode`).
+
+    ``reset(seed=s)`` re-seeds every world from ``s`` (world i's episodes derive
+    from ``(s, i, k)``; a list of seeds is not supported). ``reset(options={"reset_mask": m})``
+    resets only the worlds where ``m`` is true (for ``autoreset_mode="disabled"``).
+
+    ``infos`` holds ``dt_min``, ``outcome`` and ``episode_steps`` arrays (with
+    the ``_key`` masks of gymnasium's convention); in SAME_STEP mode also
+    ``final_obs`` (object array, ``None`` where no episode ended) and
+    ``final_info``.
+    """
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        address: Union[str, Sequence[str], None] = None,
+        scenario: Union[Scenario, str] = Scenario.FLY_TO_POINT,
+        *,
+        role: Union[Role, str] = Role.EVADER,
+        session: Optional[str] = None,
+        opponent: Optional[str] = None,
+        seed: Optional[int] = None,
+        settings: Optional[Mapping[str, Any]] = None,
+        observation_scaling: Optional[str] = None,
+        autoreset_mode: Union[str, AutoresetMode, GymAutoresetMode] = AutoresetMode.NEXT_STEP,
+        dtype=np.float64,
+        clip_actions: bool = False,
+        timeout: float = 30.0,
+        partner_wait: float = 60.0,
+        label: str = "",
+        render_mode: Optional[str] = None,
+    ):
+        """Connect, create (or join) the session(s) and build the spaces."""
+        if render_mode is not None:
+            raise ValueError(f"uavsim envs do not render (render_mode={render_mode!r})")
+        self.render_mode = None
+        if isinstance(autoreset_mode, GymAutoresetMode):
+            autoreset_mode = {v: k for k, v in _GYM_AUTORESET.items()}[autoreset_mode]
+        mode = AutoresetMode.parse(autoreset_mode)
+        if mode == AutoresetMode.UNSPECIFIED:
+            mode = AutoresetMode.NEXT_STEP
+        addresses = resolve_address(address)
+        if isinstance(addresses, str):
+            addresses = [addresses]
+        if session is not None and len(addresses) != 1:
+            raise ValueError("session= can only be joined on a single address")
+        num_envs = int(num_envs)
+        if num_envs < len(addresses):
+            raise ValueError(f"num_envs={num_envs} is smaller than the number of servers ({len(addresses)})")
+        self.role = Role.parse(role)
+        self._closed = False
+        self._clients: list = []
+        self._sessions: list = []
+        agents = []
+        try:
+            if session is not None:
+                client = Client(addresses[0], timeout=timeout)
+                self._clients.append(client)
+                agents.append(client.join(session, self.role, clip=clip_actions))
+            else:
+                scen = Scenario.parse(scenario)
+                roles = _agent_roles(scen, self.role, opponent)
+                base_seed = int(np.random.SeedSequence().generate_state(1, np.uint64)[0] >> np.uint64(1)) if seed is None else int(seed)
+                sizes = [len(c) for c in np.array_split(np.arange(num_envs), len(addresses))]
+                for j, (addr, n) in enumerate(zip(addresses, sizes)):
+                    client = Client(addr, timeout=timeout)
+                    self._clients.append(client)
+                    sess = client.create_session(
+                        scen,
+                        num_worlds=n,
+                        seed=shard_seed(base_seed, j),
+                        settings=settings,
+                        autoreset=mode,
+                        observation_scaling=observation_scaling,
+                        agent_roles=roles,
+                        label=label or f"gymnasium vector {scen.short_name} {self.role.short_name}",
+                    )
+                    self._sessions.append(sess)
+                    agents.append(sess.join(self.role, clip=clip_actions))
+        except BaseException:
+            self._agents = agents
+            self.close_extras()
+            raise
+        self._agents = agents
+        for a in agents:
+            if len(a.spec.agent_roles) > 1:
+                a.partner_wait = float(partner_wait)
+        self._agent = agents[0] if len(agents) == 1 else ShardedAgent(agents)
+        spec = self._agent.spec
+        if session is not None and spec.num_worlds != num_envs:
+            self.close_extras()
+            raise ValueError(f"session {session} has {spec.num_worlds} worlds, not num_envs={num_envs}")
+        self.spec_info = spec
+        self.scenario = spec.scenario
+        self.session_id = agents[0].session_id
+        self.session_ids = [a.session_id for a in agents]
+        self.autoreset = spec.autoreset
+        self.num_envs = spec.num_worlds
+        self._dtype = np.dtype(dtype)
+        self.single_observation_space, self.single_action_space = _boxes(
+            self._agent.role_spec, self._dtype, spec.observation_size, spec.action_size
+        )
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.metadata = {"autoreset_mode": _GYM_AUTORESET[spec.autoreset], "render_modes": []}
+
+    @property
+    def agent(self):
+        """The underlying :class:`uavsim.Agent` (or :class:`uavsim.client.ShardedAgent`)."""
+        return self._agent
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        """Reset every world (or ``options["reset_mask"]``); ``seed`` re-seeds them.
+
+        Returns ``(observations [N, 13], infos)`` with ``dt_min`` in ``infos``.
+        """
+        if seed is not None and not isinstance(seed, (int, np.integer)):
+            raise ValueError("UavVectorEnv.reset takes one int seed (world i derives its episodes from (seed, i, k))")
+        super().reset(seed=None if seed is None else int(seed))
+        mask = None
+        if options and options.get("reset_mask") is not None:
+            mask = np.asarray(options["reset_mask"], dtype=bool)
+            if mask.shape != (self.num_envs,):
+                raise ValueError(f"options['reset_mask'] must have shape ({self.num_envs},), got {mask.shape}")
+        obs, dt_min = self._agent.reset(mask=mask, seed=seed)
+        n = self.num_envs
+        infos = {
+            "dt_min": dt_min,
+            "_dt_min": np.ones(n, dtype=bool),
+        }
+        return obs.astype(self._dtype), infos
+
+    def step(self, actions):
+        """Step every world; returns ``(obs, rewards, terminated, truncated, infos)`` arrays."""
+        res: StepResult = self._agent.step(np.asarray(actions, dtype=np.float64))
+        n = self.num_envs
+        every = np.ones(n, dtype=bool)
+        infos: Dict[str, Any] = {
+            "dt_min": res.dt_min,
+            "_dt_min": every,
+            "outcome": res.outcome,
+            "_outcome": every.copy(),
+            "episode_steps": res.episode_steps,
+            "_episode_steps": every.copy(),
+        }
+        if self.autoreset == AutoresetMode.SAME_STEP and res.final_observations is not None:
+            done = res.done
+            if done.any():
+                final_obs = np.full(n, None, dtype=object)
+                for i in np.flatnonzero(done):
+                    final_obs[i] = res.final_observations[i].astype(self._dtype)
+                infos["final_obs"] = final_obs
+                infos["_final_obs"] = done.copy()
+                infos["final_info"] = {
+                    "dt_min": res.final_dt_min if res.final_dt_min is not None else np.zeros(n),
+                    "_dt_min": done.copy(),
+                    "outcome": res.outcome.copy(),
+                    "_outcome": done.copy(),
+                }
+                infos["_final_info"] = done.copy()
+        return (
+            res.observations.astype(self._dtype),
+            res.rewards,
+            res.terminated,
+            res.truncated,
+            infos,
+        )
+
+    def close_extras(self, **kwargs):
+        """Leave the roles, close the sessions this env created, disconnect (idempotent)."""
+        if getattr(self, "_closed", True):
+            return
+        self._closed = True
+        try:
+            for a in getattr(self, "_agents", []):
+                try:
+                    a.leave()
+                except Exception:  # noqa: BLE001 - best effort on shutdown
+                    pass
+            for s in self._sessions:
+                s.close()
+        finally:
+            for c in self._clients:
+                c.close()
+
+
+def _vec_factory(scenario: Scenario):
+    def make_vec(num_envs: int = 1, address=None, **kwargs) -> UavVectorEnv:
+        return UavVectorEnv(num_envs=num_envs, address=address, scenario=scenario, **kwargs)
+
+    make_vec.__name__ = f"make_{scenario.short_name}_vec"
+    make_vec.__doc__ = f"Vector entry point of the {scenario.short_name} scenario (see :class:`UavVectorEnv`)."
+    return make_vec
+
+
+make_fly_to_point_vec = _vec_factory(Scenario.FLY_TO_POINT)
+make_evade_vec = _vec_factory(Scenario.EVADE)
+make_intercept_vec = _vec_factory(Scenario.INTERCEPT)
+
+
+def register_envs() -> None:
+    """Register the three gymnasium ids (idempotent; done on ``import uavsim``)."""
+    entries = {
+        "uavsim/FlyToPoint-v0": ("uavsim.envs:FlyToPointEnv", "uavsim.envs:make_fly_to_point_vec"),
+        "uavsim/Evade-v0": ("uavsim.envs:EvadeEnv", "uavsim.envs:make_evade_vec"),
+        "uavsim/Intercept-v0": ("uavsim.envs:InterceptEnv", "uavsim.envs:make_intercept_vec"),
+    }
+    for env_id, (entry, vec_entry) in entries.items():
+        if env_id in gymnasium.registry:
+            continue
+        gymnasium.register(
+            id=env_id,
+            entry_point=entry,
+            vector_entry_point=vec_entry,
+            nondeterministic=False,
+            disable_env_checker=False,
+        )
