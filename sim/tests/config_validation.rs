@@ -119,8 +119,10 @@ fn batch_refuses_bad_options() {
         Batch::new(SimConfig::default(), opts),
         Err(SimError::NotAnAgentRole { .. })
     ));
-    let mut cfg = SimConfig::default();
-    cfg.l_stop = f64::NAN;
+    let cfg = SimConfig {
+        l_stop: f64::NAN,
+        ..SimConfig::default()
+    };
     assert!(
         matches!(Batch::new(cfg, BatchOptions::new(Scenario::FlyToPoint, 1, 1)), Err(SimError::Config(e)) if e.field == "l_stop")
     );

@@ -87,7 +87,7 @@ fn reset_with_the_same_seed_replays_the_episode() {
     .unwrap();
     batch.reset(None, Some(99)).unwrap();
     let first = batch.observations(Role::Evader).to_vec();
-    batch.step(&[&vec![0.6; 8]]).unwrap();
+    batch.step(&[&[0.6; 8]]).unwrap();
     batch.reset(None, None).unwrap();
     assert_ne!(
         batch.observations(Role::Evader),
