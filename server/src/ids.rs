@@ -1,0 +1,18 @@
+//! Opaque, unique, hard-to-guess ids for sessions and agents.
+
+use std::collections::hash_map::RandomState;
+use std::hash::{BuildHasher, Hasher};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::OnceLock;
+
+static COUNTER: AtomicU64 = AtomicU64::new(1);
+static KEY: OnceLock<RandomState> = OnceLock::new();
+
+/// A new id `"{prefix}{counter}-{16 hex digits}"`: the counter makes it
+/// unique within the process, the keyed hash makes it hard to guess.
+pub fn new_id(prefix: &str) -> String {
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    let mut h = KEY.get_or_init(RandomState::new).build_hasher();
+    h.write_u64(n);
+    format!("{prefix}{n}-{:016x}", h.finish())
+}

@@ -1,0 +1,271 @@
+//! # uavsim-server: the uavsim gRPC server
+//!
+//! Hosts many concurrent sessions of N batched worlds ([`uavsim::Batch`])
+//! behind the `uavsim.v1.Simulator` service (see `proto/uavsim/v1/uavsim.proto`),
+//! plus gRPC health (`grpc.health.v1`) and reflection (v1 and v1alpha).
+//!
+//! ```no_run
+//! # async fn demo() -> std::io::Result<()> {
+//! use uavsim_server::{Server, ServerConfig};
+//! let server = Server::start(ServerConfig {
+//!     listen: "127.0.0.1:0".parse().unwrap(),
+//!     ..ServerConfig::default()
+//! })
+//! .await?;
+//! println!("listening on {}", server.local_addr());
+//! server.shutdown().await;
+//! # Ok(()) }
+//! ```
+//!
+//! Status codes (mapped in [`error`] only): INVALID_ARGUMENT for malformed
+//! requests (naming the field), NOT_FOUND for unknown sessions and agents,
+//! ALREADY_EXISTS for a taken role, FAILED_PRECONDITION for requests that are
+//! valid but not now, RESOURCE_EXHAUSTED for caps, DEADLINE_EXCEEDED for a
+//! barrier wait that timed out, ABORTED for an abandoned tick, UNAVAILABLE
+//! while shutting down.
+#![warn(missing_docs)]
+
+pub mod conn;
+pub mod convert;
+pub mod error;
+pub mod ids;
+pub mod registry;
+pub mod service;
+pub mod session;
+
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::time::Duration;
+
+use tokio::net::TcpListener;
+use tokio::task::JoinHandle;
+use tokio_util::sync::CancellationToken;
+use tower::ServiceBuilder;
+use uavsim_proto::v1 as pb;
+use uavsim_proto::v1::simulator_server::SimulatorServer;
+
+pub use error::Error;
+pub use registry::{Registry, RegistryLimits};
+pub use service::SimulatorService;
+pub use session::{Session, SessionOptions};
+
+/// Everything the server can be told.
+#[derive(Clone, Debug)]
+pub struct ServerConfig {
+    /// Address to listen on (port 0 picks a free one).
+    pub listen: SocketAddr,
+    /// Live sessions at most.
+    pub max_sessions: usize,
+    /// Worlds per session at most.
+    pub max_worlds_per_session: usize,
+    /// A session untouched for this long is closed.
+    pub session_idle_ttl: Duration,
+    /// How long an agent waits for its partner in a two-agent tick.
+    pub barrier_deadline: Duration,
+    /// Largest request or response message in bytes.
+    pub max_message_bytes: usize,
+    /// How long shutdown waits for RPCs and streams to drain.
+    pub shutdown_grace: Duration,
+    /// Batches of at most this many worlds step inline on the async
+    /// runtime; larger ones on the blocking pool.
+    pub inline_step_max_worlds: usize,
+    /// RPCs in flight at most across the server; beyond it requests are shed
+    /// with RESOURCE_EXHAUSTED.
+    pub max_concurrent_rpcs: usize,
+    /// Upper bound on one RPC's time to its response headers (a unary RPC's
+    /// whole time), also honouring the client's `grpc-timeout`.
+    pub request_timeout: Duration,
+}
+
+impl Default for ServerConfig {
+    fn default() -> Self {
+        Self {
+            listen: SocketAddr::from(([127, 0, 0, 1], 50051)),
+            max_sessions: 4096,
+            max_worlds_per_session: 65_536,
+            session_idle_ttl: Duration::from_secs(600),
+            barrier_deadline: Duration::from_secs(10),
+            max_message_bytes: 64 * 1024 * 1024,
+            shutdown_grace: Duration::from_secs(5),
+            inline_step_max_worlds: 64,
+            max_concurrent_rpcs: 8192,
+            request_timeout: Duration::from_secs(300),
+        }
+    }
+}
+
+impl ServerConfig {
+    /// The limits as the protocol reports them.
+    pub fn limits(&self) -> pb::Limits {
+        pb::Limits {
+            max_sessions: self.max_sessions as u32,
+            max_worlds_per_session: self.max_worlds_per_session as u32,
+            max_message_bytes: self.max_message_bytes as u64,
+            barrier_deadline_ms: self.barrier_deadline.as_millis() as u64,
+            session_idle_ttl_ms: self.session_idle_ttl.as_millis() as u64,
+        }
+    }
+}
+
+/// Triggers a running server's graceful shutdown; cheap to clone.
+#[derive(Clone, Debug)]
+pub struct ShutdownHandle(CancellationToken);
+
+impl ShutdownHandle {
+    /// Starts the graceful shutdown (health NOT_SERVING, streams end, RPCs drain).
+    pub fn shutdown(&self) {
+        self.0.cancel();
+    }
+}
+
+/// A running server.
+#[derive(Debug)]
+pub struct Server {
+    addr: SocketAddr,
+    shutdown: CancellationToken,
+    registry: Arc<Registry>,
+    task: JoinHandle<()>,
+}
+
+impl Server {
+    /// Binds `config.listen` and starts serving on the current tokio runtime.
+    pub async fn start(config: ServerConfig) -> std::io::Result<Server> {
+        let listener = TcpListener::bind(config.listen).await?;
+        let addr = listener.local_addr()?;
+        let registry = Arc::new(Registry::new(RegistryLimits {
+            max_sessions: config.max_sessions,
+            max_worlds_per_session: config.max_worlds_per_session,
+            max_message_bytes: config.max_message_bytes,
+            session: SessionOptions {
+                barrier_deadline: config.barrier_deadline,
+                inline_step_max_worlds: config.inline_step_max_worlds,
+            },
+        }));
+        let shutdown = CancellationToken::new();
+        let streams_end = CancellationToken::new();
+        let svc =
+            SimulatorService::new(Arc::clone(&registry), config.limits(), streams_end.clone());
+        let sim = SimulatorServer::new(svc)
+            .max_decoding_message_size(config.max_message_bytes)
+            .max_encoding_message_size(config.max_message_bytes);
+
+        let (health, health_svc) = tonic_health::server::health_reporter();
+        health
+            .set_serving::<SimulatorServer<SimulatorService>>()
+            .await;
+        let reflection = || {
+            tonic_reflection::server::Builder::configure()
+                .register_encoded_file_descriptor_set(pb::FILE_DESCRIPTOR_SET)
+                .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+        };
+        let reflection_v1 = reflection().build_v1().map_err(std::io::Error::other)?;
+        let reflection_v1alpha = reflection()
+            .build_v1alpha()
+            .map_err(std::io::Error::other)?;
+
+        let layers = ServiceBuilder::new()
+            .load_shed()
+            .layer(tower::limit::GlobalConcurrencyLimitLayer::new(
+                config.max_concurrent_rpcs,
+            ))
+            .into_inner();
+        let router = tonic::transport::Server::builder()
+            .timeout(config.request_timeout)
+            .http2_keepalive_interval(Some(Duration::from_secs(10)))
+            .http2_keepalive_timeout(Some(Duration::from_secs(20)))
+            .layer(layers)
+            .add_service(health_svc)
+            .add_service(reflection_v1)
+            .add_service(reflection_v1alpha)
+            .add_service(sim);
+
+        // Idle-session reaping.
+        let reaper = {
+            let registry = Arc::clone(&registry);
+            let ttl = config.session_idle_ttl;
+            let stop = shutdown.clone();
+            let period = (ttl / 4).clamp(Duration::from_millis(50), Duration::from_secs(5));
+            tokio::spawn(async move {
+                let mut every = tokio::time::interval(period);
+                loop {
+                    tokio::select! {
+                        _ = stop.cancelled() => break,
+                        _ = every.tick() => {
+                            for id in registry.reap_idle(ttl) {
+                                tracing::info!(session_id = %id, "closed idle session");
+                            }
+                        }
+                    }
+                }
+            })
+        };
+
+        let signal = {
+            let shutdown = shutdown.clone();
+            let registry = Arc::clone(&registry);
+            async move {
+                shutdown.cancelled().await;
+                tracing::info!("shutting down");
+                health
+                    .set_not_serving::<SimulatorServer<SimulatorService>>()
+                    .await;
+                health
+                    .set_service_status("", tonic_health::ServingStatus::NotServing)
+                    .await;
+                streams_end.cancel();
+                registry.close_all("was closed: the server is shutting down");
+            }
+        };
+        let grace = config.shutdown_grace;
+        let stop = shutdown.clone();
+        let task = tokio::spawn(async move {
+            let serve = router.serve_with_incoming_shutdown(conn::incoming(listener), signal);
+            let bounded = async {
+                stop.cancelled().await;
+                tokio::time::sleep(grace).await;
+            };
+            tokio::select! {
+                r = serve => {
+                    if let Err(e) = r {
+                        tracing::error!("server error: {e}");
+                    }
+                }
+                _ = bounded => tracing::warn!("shutdown grace of {grace:?} expired; dropping open connections"),
+            }
+            reaper.abort();
+            tracing::info!("server stopped");
+        });
+        Ok(Server {
+            addr,
+            shutdown,
+            registry,
+            task,
+        })
+    }
+
+    /// The address the server is bound to.
+    pub fn local_addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// The registry of live sessions.
+    pub fn registry(&self) -> &Arc<Registry> {
+        &self.registry
+    }
+
+    /// A handle that triggers the graceful shutdown.
+    pub fn shutdown_handle(&self) -> ShutdownHandle {
+        ShutdownHandle(self.shutdown.clone())
+    }
+
+    /// Shuts down gracefully and waits (at most the grace period) until done.
+    pub async fn shutdown(self) {
+        self.shutdown.cancel();
+        self.wait().await;
+    }
+
+    /// Waits until the server has stopped (after a shutdown was triggered).
+    pub async fn wait(self) {
+        let _ = self.task.await;
+    }
+}

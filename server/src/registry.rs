@@ -1,0 +1,194 @@
+//! The live sessions, the caps on them and idle-session reaping.
+
+use std::collections::HashMap;
+use std::sync::{Arc, RwLock};
+use std::time::Duration;
+
+use uavsim::{Batch, BatchOptions, SimConfig};
+use uavsim_proto::v1 as pb;
+
+use crate::convert;
+use crate::error::{Error, Result};
+use crate::session::{Session, SessionOptions};
+
+/// Bytes a step reply takes per world at most (13 observations and 13 final
+/// observations as F64LE, reward, dt_min, final dt_min, the U8 flags and the
+/// U32 step count), used to refuse sessions whose replies would not fit.
+pub const REPLY_BYTES_PER_WORLD: usize = 2 * 13 * 8 + 3 * 8 + 4 + 4;
+/// Slack for field tags and headers in a reply.
+const REPLY_OVERHEAD_BYTES: usize = 1024;
+
+/// Caps and behaviour of the registry.
+#[derive(Clone, Copy, Debug)]
+pub struct RegistryLimits {
+    /// Live sessions at most.
+    pub max_sessions: usize,
+    /// Worlds per session at most.
+    pub max_worlds_per_session: usize,
+    /// Largest message the server sends or receives.
+    pub max_message_bytes: usize,
+    /// Options every session gets.
+    pub session: SessionOptions,
+}
+
+/// The live sessions by id.
+#[derive(Debug)]
+pub struct Registry {
+    limits: RegistryLimits,
+    sessions: RwLock<HashMap<String, Arc<Session>>>,
+}
+
+impl Registry {
+    /// An empty registry with `limits`.
+    pub fn new(limits: RegistryLimits) -> Self {
+        Self {
+            limits,
+            sessions: RwLock::new(HashMap::new()),
+        }
+    }
+
+    /// The registry's limits.
+    pub fn limits(&self) -> &RegistryLimits {
+        &self.limits
+    }
+
+    /// Number of live sessions.
+    pub fn len(&self) -> usize {
+        self.sessions
+            .read()
+            .unwrap_or_else(|e| e.into_inner())
+            .len()
+    }
+
+    /// True when no session is live.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Validates `req`, builds its batch and registers the new session.
+    pub fn create(&self, req: &pb::CreateSessionRequest) -> Result<Arc<Session>> {
+        let scenario = convert::scenario_from_pb(req.scenario)?;
+        let autoreset = convert::autoreset_from_pb(req.autoreset)?;
+        let scaling = convert::scaling_from_pb(req.observation_scaling)?;
+        let mut agent_roles = Vec::with_capacity(req.agent_roles.len());
+        for (i, &r) in req.agent_roles.iter().enumerate() {
+            agent_roles.push(convert::role_from_pb(&format!("agent_roles[{i}]"), r)?);
+        }
+        let n = req.num_worlds as usize;
+        if n == 0 {
+            return Err(Error::invalid("num_worlds", "must be at least 1"));
+        }
+        if n > self.limits.max_worlds_per_session {
+            return Err(Error::ResourceExhausted(format!(
+                "num_worlds: {n} exceeds the server's max_worlds_per_session of {}",
+                self.limits.max_worlds_per_session
+            )));
+        }
+        let reply_bytes = n * REPLY_BYTES_PER_WORLD + REPLY_OVERHEAD_BYTES;
+        if reply_bytes > self.limits.max_message_bytes {
+            return Err(Error::ResourceExhausted(format!(
+                "num_worlds: a step reply for {n} worlds takes up to {reply_bytes} bytes, over the max message size of {} bytes",
+                self.limits.max_message_bytes
+            )));
+        }
+        // Sorted so that the error for a bad setting does not depend on map order.
+        let mut settings: Vec<(&str, &str)> = req
+            .settings
+            .iter()
+            .map(|(k, v)| (k.as_str(), v.as_str()))
+            .collect();
+        settings.sort_unstable();
+        let cfg = SimConfig::default()
+            .with_overrides(settings)
+            .map_err(uavsim::SimError::from)?;
+        if self.len() >= self.limits.max_sessions {
+            return Err(self.too_many());
+        }
+        let mut opts = BatchOptions::new(scenario, n, req.seed);
+        opts.autoreset = autoreset;
+        opts.scaling = scaling;
+        opts.agent_roles = agent_roles;
+        let batch = Batch::new(cfg, opts)?;
+        let session = Arc::new(Session::new(batch, req.label.clone(), self.limits.session));
+        let mut map = self.sessions.write().unwrap_or_else(|e| e.into_inner());
+        if map.len() >= self.limits.max_sessions {
+            return Err(self.too_many());
+        }
+        map.insert(session.id().to_string(), Arc::clone(&session));
+        Ok(session)
+    }
+
+    fn too_many(&self) -> Error {
+        Error::ResourceExhausted(format!(
+            "the server already hosts its maximum of {} sessions",
+            self.limits.max_sessions
+        ))
+    }
+
+    /// The session `id`.
+    pub fn get(&self, id: &str) -> Result<Arc<Session>> {
+        if id.is_empty() {
+            return Err(Error::invalid("session_id", "is required"));
+        }
+        self.sessions
+            .read()
+            .unwrap_or_else(|e| e.into_inner())
+            .get(id)
+            .cloned()
+            .ok_or_else(|| Error::NotFound(format!("no session {id:?}")))
+    }
+
+    /// Every live session.
+    pub fn list(&self) -> Vec<Arc<Session>> {
+        let mut v: Vec<Arc<Session>> = self
+            .sessions
+            .read()
+            .unwrap_or_else(|e| e.into_inner())
+            .values()
+            .cloned()
+            .collect();
+        v.sort_by(|a, b| a.id().cmp(b.id()));
+        v
+    }
+
+    /// Removes and closes session `id`.
+    pub fn close(&self, id: &str, why: &str) -> Result<()> {
+        let session = self
+            .sessions
+            .write()
+            .unwrap_or_else(|e| e.into_inner())
+            .remove(id)
+            .ok_or_else(|| Error::NotFound(format!("no session {id:?}")))?;
+        session.close(why);
+        Ok(())
+    }
+
+    /// Closes every session (at shutdown).
+    pub fn close_all(&self, why: &str) {
+        let all: Vec<Arc<Session>> = self
+            .sessions
+            .write()
+            .unwrap_or_else(|e| e.into_inner())
+            .drain()
+            .map(|(_, s)| s)
+            .collect();
+        for s in all {
+            s.close(why);
+        }
+    }
+
+    /// Closes the sessions idle for longer than `ttl` (not those in a tick);
+    /// returns their ids.
+    pub fn reap_idle(&self, ttl: Duration) -> Vec<String> {
+        let stale: Vec<String> = self
+            .list()
+            .into_iter()
+            .filter(|s| s.idle_for() > ttl && !s.busy())
+            .map(|s| s.id().to_string())
+            .collect();
+        for id in &stale {
+            let _ = self.close(id, "was closed by the server after being idle");
+        }
+        stale
+    }
+}
