@@ -142,7 +142,7 @@ impl Session {
             id: new_id("s"),
             label,
             spec,
-            agent_roles: batch.agent_roles(),
+            agent_roles: batch.agent_roles().to_vec(),
             num_worlds: batch.num_worlds(),
             opts,
             state: Mutex::new(State {
@@ -555,7 +555,8 @@ fn execute(
                         .map_or(&[][..], |a| a.actions.as_slice())
                 })
                 .collect();
-            batch.step(&actions)?;
+            // Every arrival ran `validate_actions` when it came in.
+            batch.step_prevalidated(&actions)?;
             Ok(agent_roles
                 .iter()
                 .map(|&r| {

@@ -41,6 +41,9 @@ pub struct LocalAtmosphere {
     du_dh: f64,
     k: f64,
     k3: f64,
+    /// Binomial coefficients of (1 + u)^k and (1 + u)^(k/3), u^1 to u^5.
+    ck: [f64; 5],
+    ck3: [f64; 5],
 }
 
 impl LocalAtmosphere {
@@ -56,6 +59,8 @@ impl LocalAtmosphere {
             du_dh: -p.lapse_rate / (p.t0 * b0),
             k: p.exponent,
             k3: p.exponent / 3.0,
+            ck: binomial_coefficients(p.exponent),
+            ck3: binomial_coefficients(p.exponent / 3.0),
         }
     }
 
@@ -70,19 +75,25 @@ impl LocalAtmosphere {
             return (self.rho0 * b.powf(self.k), self.thrust0 * b.powf(self.k3));
         }
         (
-            self.rho0 * binomial(self.k, u),
-            self.thrust0 * binomial(self.k3, u),
+            self.rho0 * series(&self.ck, u),
+            self.thrust0 * series(&self.ck3, u),
         )
     }
 }
 
-/// (1 + u)^p by its binomial series to u^5 (error below 1e-19 for |u| < 1e-3... p^6 u^6 / 720).
-#[inline]
-fn binomial(p: f64, u: f64) -> f64 {
+/// The coefficients of u^1..u^5 in the binomial series of (1 + u)^p.
+fn binomial_coefficients(p: f64) -> [f64; 5] {
     let c1 = p;
     let c2 = c1 * (p - 1.0) / 2.0;
     let c3 = c2 * (p - 2.0) / 3.0;
     let c4 = c3 * (p - 3.0) / 4.0;
     let c5 = c4 * (p - 4.0) / 5.0;
-    1.0 + u * (c1 + u * (c2 + u * (c3 + u * (c4 + u * c5))))
+    [c1, c2, c3, c4, c5]
+}
+
+/// (1 + u)^p from its series coefficients; for |u| < 1e-3 the omitted terms
+/// are below 1e-19.
+#[inline]
+fn series(c: &[f64; 5], u: f64) -> f64 {
+    1.0 + u * (c[0] + u * (c[1] + u * (c[2] + u * (c[3] + u * c[4]))))
 }

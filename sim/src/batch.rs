@@ -87,6 +87,7 @@ pub struct Batch {
     spec: ObservationSpec,
     roles: &'static [Role],
     agent: [bool; 2],
+    agent_roles: Vec<Role>,
     worlds: Vec<World>,
     buf: [RoleBuffers; 2],
     terminated: Vec<bool>,
@@ -235,11 +236,13 @@ impl Batch {
         } else {
             RoleBuffers::default()
         };
+        let agent_roles = roles.iter().copied().filter(|r| agent[r.index()]).collect();
         Ok(Self {
             ctx,
             spec,
             roles,
             agent,
+            agent_roles,
             worlds: vec![World::default(); n],
             buf: [RoleBuffers::new(n), buf1],
             terminated: vec![false; n],
@@ -446,18 +449,33 @@ impl Batch {
     /// agent role (see [`Batch::agent_roles`]). Everything is validated
     /// before anything changes: on error the batch is untouched.
     pub fn step(&mut self, actions: &[&[f64]]) -> Result<(), SimError> {
-        let agent_roles = self.agent_roles();
-        if actions.len() != agent_roles.len() {
-            return Err(SimError::WrongRoleCount {
-                expected: agent_roles.len(),
-                got: actions.len(),
-            });
-        }
         for a in actions {
             self.validate_actions(a)?;
         }
+        self.step_prevalidated(actions)
+    }
+
+    /// [`Batch::step`] for callers that already ran [`Batch::validate_actions`]
+    /// on every array (the server does so as each agent's request arrives):
+    /// skips the per-value checks, keeps the count, length and reset checks.
+    pub fn step_prevalidated(&mut self, actions: &[&[f64]]) -> Result<(), SimError> {
+        let expected = self.agent_roles.len();
+        if actions.len() != expected {
+            return Err(SimError::WrongRoleCount {
+                expected,
+                got: actions.len(),
+            });
+        }
+        let len = self.worlds.len() * ACTION_SIZE;
+        if let Some(a) = actions.iter().find(|a| a.len() != len) {
+            return Err(SimError::WrongLength {
+                field: "actions",
+                expected: len,
+                got: a.len(),
+            });
+        }
         self.check_steppable()?;
-        for (role, a) in agent_roles.iter().zip(actions) {
+        for (role, a) in self.agent_roles.iter().zip(actions) {
             self.buf[role.index()].actions.copy_from_slice(a);
         }
         self.step_validated();

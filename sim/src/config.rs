@@ -325,7 +325,9 @@ pub struct SimConfig {
     pub atmosphere: AtmosphereParams,
     /// Control period t_s, s.
     pub control_period: f64,
-    /// RK4 sub-steps per control period.
+    /// RK4 sub-steps per control period. The default 2 (h = 0.025 s) stays
+    /// within 1 micrometre of a 32-sub-step reference over a 75 s piloted
+    /// flight (`tests/integrator_order.rs`); raise it for violent spins.
     pub substeps: u32,
     /// Arena bounds.
     pub arena: Arena,
@@ -358,7 +360,7 @@ impl Default for SimConfig {
             uav: UavParams::default(),
             atmosphere: AtmosphereParams::default(),
             control_period: 0.05,
-            substeps: 4,
+            substeps: 2,
             arena: Arena::default(),
             omega_limit: 20.0,
             l_stop: 10.0,

@@ -1,0 +1,52 @@
+# uavsim: the two commands.
+#   make run   - build the server in release mode and run it on 127.0.0.1:50051
+#   make test  - install everything the tests need (a venv in .venv) and run
+#                every Rust and Python test
+# Everything else here is a helper of those two.
+
+VENV ?= .venv
+PYTHON ?= python3
+PY := $(VENV)/bin/python
+PIP := $(VENV)/bin/pip
+CARGO ?= cargo
+ARGS ?=
+
+.PHONY: run test test-rust test-python build-debug venv fmt lint bench clean
+
+run:
+	$(CARGO) run --release -p uavsim-server -- $(ARGS)
+
+test: test-rust test-python
+
+test-rust: venv
+	$(CARGO) test --workspace
+
+# Debug binaries the Python tests start (the server, the Rust example agents).
+build-debug:
+	$(CARGO) build -p uavsim-server -p uavsim-client --bins --examples
+
+venv: $(VENV)/.installed
+
+$(VENV)/.installed: clients/python/pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PIP) install -q --upgrade pip
+	$(PIP) install -q -e './clients/python[torch,test]'
+	touch $@
+
+test-python: venv build-debug
+	UAVSIM_SERVER_BIN=$(CURDIR)/target/debug/uavsim-server $(VENV)/bin/pytest clients/python/tests tests -q
+
+fmt:
+	$(CARGO) fmt --all
+
+lint:
+	$(CARGO) fmt --all -- --check
+	$(CARGO) clippy --workspace --all-targets -- -D warnings
+
+bench: venv
+	$(CARGO) build --release -p uavsim-server -p uavsim-client --bins --examples
+	$(PY) bench/run.py
+
+clean:
+	$(CARGO) clean
+	rm -rf $(VENV)
