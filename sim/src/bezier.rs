@@ -241,13 +241,14 @@ struct SpeedBound<const N: usize> {
 }
 
 impl<const N: usize> SpeedBound<N> {
-    /// max_tau |v(tau; s)|^2 and its derivative in s at the maximiser.
+    /// max_tau |v(tau; s)|^2, its derivative in s at the maximiser, and the
+    /// maximiser (`tau_guess` starts the search there when it is interior).
     ///
     /// |v(tau)|^2 is a quartic in tau with a non-negative leading
     /// coefficient, so it has at most one interior local maximum: the root of
     /// its derivative between the derivative's own two critical points.
     #[inline]
-    fn max_speed2(&self, s: f64) -> (f64, f64) {
+    fn max_speed2(&self, s: f64, tau_guess: f64) -> (f64, f64, f64) {
         let v1 = self.delta * (3.0 * s) - (self.v_a + self.v_d);
         let na = self.v_a.norm_squared();
         let nd = self.v_d.norm_squared();
@@ -264,34 +265,87 @@ impl<const N: usize> SpeedBound<N> {
         ];
         if p[3] == 0.0 {
             // v linear in tau: |v|^2 convex, the maximum sits at an end.
-            return (ends, 0.0);
+            return (ends, 0.0, tau_guess);
         }
         // p'(tau) = p1 + 2 p2 tau + 3 p3 tau^2; p falls between its roots t1 < t2.
         let crit = poly::quadratic_roots(p[1], 2.0 * p[2], 3.0 * p[3]);
         let cr = crit.as_slice();
         if cr.len() < 2 {
-            return (ends, 0.0);
+            return (ends, 0.0, tau_guess);
         }
         let lo = cr[0].max(0.0);
         let hi = cr[1].min(1.0);
         if lo >= hi {
-            return (ends, 0.0);
+            return (ends, 0.0, tau_guess);
         }
         let p_lo = poly::eval(&p, lo);
         let p_hi = poly::eval(&p, hi);
         if !(p_lo > 0.0 && p_hi < 0.0) {
-            return (ends, 0.0);
+            return (ends, 0.0, tau_guess);
         }
         // The maximum's value is quadratic in tau's error: 1e-9 is plenty.
-        let tau = poly::bracketed_root(&p, lo, hi, p_lo, 1e-10);
+        let tau = poly::bracketed_root_from(&p, lo, hi, p_lo, tau_guess, 1e-10);
         let v = self.v_a + b * (2.0 * tau) + c * (tau * tau);
         let n = v.norm_squared();
         if n > ends {
             // d v / d s = 2 tau (1 - tau) * 3 Delta.
-            (n, 12.0 * tau * (1.0 - tau) * v.dot(&self.delta))
+            (n, 12.0 * tau * (1.0 - tau) * v.dot(&self.delta), tau)
         } else {
-            (ends, 0.0)
+            (ends, 0.0, tau)
         }
+    }
+
+    /// The speed boundary as the joint root of F = |v(tau, s)|^2 - v_lim^2
+    /// and G = v . dv/dtau (an interior maximum touching v_lim), by 2-D
+    /// Newton from (1/2, s0). Converges quadratically in a few cheap
+    /// iterations in the common case; returns `None` (and the caller falls
+    /// back to the 1-D method) unless it converges to an interior tau that is
+    /// a maximum, which by uniqueness of the interior maximum and convexity
+    /// in s makes s the boundary.
+    #[inline]
+    fn boundary_newton(&self, s0: f64) -> Option<f64> {
+        let (va, vd, delta) = (&self.v_a, &self.v_d, &self.delta);
+        let base = va + vd;
+        let v_tt_part = (va + vd) * 2.0;
+        let mut tau = 0.5;
+        let mut s = s0;
+        for _ in 0..12 {
+            let v1 = delta * (3.0 * s) - base;
+            let u = 1.0 - tau;
+            let v = va * (u * u) + v1 * (2.0 * tau * u) + vd * (tau * tau);
+            let v_t = va * (-2.0 * u) + v1 * (2.0 * (1.0 - 2.0 * tau)) + vd * (2.0 * tau);
+            let v_tt = v_tt_part - v1 * 4.0;
+            let v_s = delta * (6.0 * tau * u);
+            let v_ts = delta * (6.0 * (1.0 - 2.0 * tau));
+            let f = v.norm_squared() - self.v_lim2;
+            let g = v.dot(&v_t);
+            let f_t = 2.0 * g;
+            let f_s = 2.0 * v.dot(&v_s);
+            let g_t = v_t.norm_squared() + v.dot(&v_tt);
+            let g_s = v_s.dot(&v_t) + v.dot(&v_ts);
+            let det = f_t * g_s - f_s * g_t;
+            if det == 0.0 || !det.is_finite() {
+                return None;
+            }
+            let d_tau = (g * f_s - f * g_s) / det;
+            let d_s = (f * g_t - g * f_t) / det;
+            tau += d_tau;
+            s += d_s;
+            if !(tau > 0.0 && tau < 1.0 && s > 0.0) {
+                return None;
+            }
+            if d_s.abs() <= 1e-14 * s && d_tau.abs() <= 1e-9 {
+                // Accept only a genuine interior maximum in tau.
+                let v1 = delta * (3.0 * s) - base;
+                let v_tt = v_tt_part - v1 * 4.0;
+                let u = 1.0 - tau;
+                let v = va * (u * u) + v1 * (2.0 * tau * u) + vd * (tau * tau);
+                let v_t = va * (-2.0 * u) + v1 * (2.0 * (1.0 - 2.0 * tau)) + vd * (2.0 * tau);
+                let curvature = v_t.norm_squared() + v.dot(&v_tt);
+                return (curvature < 0.0).then_some(s);
+            }
+        }
+        None
     }
 
     /// The largest s with max |v|^2 <= v_lim^2 (infinite when Delta = 0,
@@ -310,10 +364,16 @@ impl<const N: usize> SpeedBound<N> {
         let qc = m.norm_squared() - self.v_lim2;
         // qc < 0 since |m| <= v_lim / 2: one positive root.
         let disc = (qb * qb - 4.0 * qa * qc).max(0.0);
-        let mut s = (-qb + disc.sqrt()) / (2.0 * qa);
+        let s_half = (-qb + disc.sqrt()) / (2.0 * qa);
+        if let Some(s) = self.boundary_newton(s_half) {
+            return s;
+        }
+        let mut s = s_half;
+        let mut tau = 0.5;
         // Newton from above on a convex function: monotone, never below the root.
         for _ in 0..100 {
-            let (g, dg) = self.max_speed2(s);
+            let (g, dg, t) = self.max_speed2(s, tau);
+            tau = t;
             let excess = g - self.v_lim2;
             if excess <= 0.0 || dg <= 0.0 {
                 return s;

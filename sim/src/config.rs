@@ -254,7 +254,8 @@ pub enum Guidance {
     #[default]
     LeadPursuit,
     /// Proportional navigation: turn rate = gain * line-of-sight rate,
-    /// limited to a_M / |v_M|.
+    /// limited to a_M / |v_M|; with the UAV more than 90 degrees off the
+    /// nose it first turns towards it at full rate.
     ProportionalNavigation,
 }
 

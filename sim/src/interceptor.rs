@@ -77,6 +77,14 @@ impl ScriptedInterceptor {
                 if r2 == 0.0 {
                     return 0.0;
                 }
+                let (s, c) = self.heading.sin_cos();
+                // Target behind (beyond 90 degrees off the nose): PN's
+                // line-of-sight rate vanishes when flying straight away, so
+                // turn towards it at full rate first.
+                if c * rx + s * ry < 0.0 {
+                    let cross = c * ry - s * rx;
+                    return if cross >= 0.0 { max_rate } else { -max_rate };
+                }
                 let [vmx, vmy] = self.velocity();
                 let (wx, wy) = (uav.vx - vmx, uav.vy - vmy);
                 let los_rate = (rx * wy - ry * wx) / r2;

@@ -134,12 +134,27 @@ pub fn quadratic_roots(c0: f64, c1: f64, c2: f64) -> Roots {
 /// Newton steps, falling back to bisection whenever a step leaves the
 /// bracket, until a step is below `rel_tol` relative.
 #[inline]
-pub fn bracketed_root(c: &[f64], mut a: f64, mut b: f64, fa: f64, rel_tol: f64) -> f64 {
+pub fn bracketed_root(c: &[f64], a: f64, b: f64, fa: f64, rel_tol: f64) -> f64 {
+    bracketed_root_from(c, a, b, fa, 0.5 * (a + b), rel_tol)
+}
+
+/// [`bracketed_root`] starting from `x0` (clamped into the bracket): a good
+/// guess saves most of the iterations.
+#[inline]
+pub fn bracketed_root_from(
+    c: &[f64],
+    mut a: f64,
+    mut b: f64,
+    fa: f64,
+    x0: f64,
+    rel_tol: f64,
+) -> f64 {
+    let inside = x0 > a.min(b) && x0 < a.max(b);
+    let mut x = if inside { x0 } else { 0.5 * (a + b) };
     // Orient so that f(a) < 0 < f(b).
     if fa > 0.0 {
         std::mem::swap(&mut a, &mut b);
     }
-    let mut x = 0.5 * (a + b);
     for _ in 0..100 {
         let (f, df) = eval_with_derivative(c, x);
         if f == 0.0 {

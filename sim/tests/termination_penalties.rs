@@ -180,7 +180,7 @@ fn reaching_the_target_pays_the_guarded_paper_bonus() {
     let mut w = World::default();
     w.reset(&ctx, 1, 0, 0);
     let uav = UavState {
-        x: 989.0,
+        x: 990.5,
         h: 1000.0,
         vx: 5.0,
         ..Default::default()
