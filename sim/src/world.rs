@@ -352,17 +352,20 @@ impl World {
         let n = cfg.substeps;
         let h = cfg.control_period / n as f64;
         let two_uavs = ctx.scenario == Scenario::Intercept;
-        let local = [
-            dynm.local_atmosphere(self.uav[0].h),
-            dynm.local_atmosphere(self.uav[1].h),
-        ];
+        let local0 = dynm.local_atmosphere(self.uav[0].h);
+        // The second expansion costs a log and two exps: only when flown.
+        let local1 = if two_uavs {
+            dynm.local_atmosphere(self.uav[1].h)
+        } else {
+            local0
+        };
         let r2 = cfg.intercept_radius * cfg.intercept_radius;
         let mut intercepted = false;
         for _ in 0..n {
             let rate = self.scripted.as_ref().map(|m| m.turn_rate(&self.uav[0]));
-            dynm.rk4_substep(&mut self.uav[0], actions[0][0], actions[0][1], h, &local[0]);
+            dynm.rk4_substep(&mut self.uav[0], actions[0][0], actions[0][1], h, &local0);
             if two_uavs {
-                dynm.rk4_substep(&mut self.uav[1], actions[1][0], actions[1][1], h, &local[1]);
+                dynm.rk4_substep(&mut self.uav[1], actions[1][0], actions[1][1], h, &local1);
             }
             if let (Some(m), Some(rate)) = (self.scripted.as_mut(), rate) {
                 m.advance(rate, h);
