@@ -559,7 +559,7 @@ fn step_run(sc: &StepCtx<'_>, worlds: &mut [World], first: usize, mut out: Out<'
                 [out.actions[r][j * 2], out.actions[r][j * 2 + 1]]
             } else {
                 w.observe_role(ctx, role, &mut raw);
-                sc.pilot.act(&raw)
+                sc.pilot.act_as(role, &raw)
             };
         }
         let rep = w.step(ctx, acts);

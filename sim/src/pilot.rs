@@ -52,19 +52,47 @@ impl Pilot {
         }
     }
 
-    /// Rotor commands (a1, a2) in [0, 1] for one raw observation row.
+    /// Rotor commands (a1, a2) in [0, 1] for one raw observation row of the
+    /// evader: fly to the target, slowing on the approach.
     pub fn act(&self, obs: &[f64]) -> [f64; 2] {
-        let (h, omega, alpha, beta, speed, l_d, phi_d) =
-            (obs[0], obs[1], obs[2], obs[3], obs[4], obs[5], obs[7]);
-        let theta_v = alpha + beta;
-        let (vx, vy) = (speed * theta_v.cos(), speed * theta_v.sin());
-        let los = phi_d + beta;
-        let (ex, ey) = (los.cos(), los.sin());
-        // Outer loop: desired velocity.
+        let los = obs[7] + obs[3];
         let v_cmd = self
             .cruise_speed
-            .min((2.0 * self.approach_decel * (l_d - 3.0).max(0.0)).sqrt() + 1.0);
-        let (dvx, mut dvy) = (ex * v_cmd, ey * v_cmd);
+            .min((2.0 * self.approach_decel * (obs[5] - 3.0).max(0.0)).sqrt() + 1.0);
+        self.track(obs, los.cos() * v_cmd, los.sin() * v_cmd)
+    }
+
+    /// Rotor commands for one raw observation row of `role`. The interceptor
+    /// pursues without slowing down: 28 m/s along the line of sight plus the
+    /// evader's own velocity (read from the M terms), capped at 34 m/s.
+    pub fn act_as(&self, role: crate::Role, obs: &[f64]) -> [f64; 2] {
+        match role {
+            crate::Role::Evader => self.act(obs),
+            crate::Role::Interceptor => {
+                let beta = obs[3];
+                let los = obs[11] + beta;
+                let theta_m = los - obs[12];
+                let (mut dvx, mut dvy) = (
+                    28.0 * los.cos() + obs[10] * theta_m.cos(),
+                    28.0 * los.sin() + obs[10] * theta_m.sin(),
+                );
+                let n = dvx.hypot(dvy);
+                if n > 34.0 {
+                    dvx *= 34.0 / n;
+                    dvy *= 34.0 / n;
+                }
+                self.track(obs, dvx, dvy)
+            }
+        }
+    }
+
+    /// The middle and inner loops: rotor commands that track the desired
+    /// velocity (dvx, dvy).
+    fn track(&self, obs: &[f64], dvx: f64, dvy: f64) -> [f64; 2] {
+        let (h, omega, alpha, beta, speed) = (obs[0], obs[1], obs[2], obs[3], obs[4]);
+        let theta_v = alpha + beta;
+        let (vx, vy) = (speed * theta_v.cos(), speed * theta_v.sin());
+        let mut dvy = dvy;
         let height = h - self.floor;
         if height < 40.0 {
             // Level off a few metres above the ground.

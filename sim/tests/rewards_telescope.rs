@@ -28,7 +28,7 @@ fn run(scenario: Scenario, seed: u64, steps: usize, random: bool) -> Vec<Outcome
             let obs = batch.observations(*r);
             let mut a = vec![0.0; 2 * n];
             for i in 0..n {
-                let p = pilot.act(&obs[i * OBS_SIZE..(i + 1) * OBS_SIZE]);
+                let p = pilot.act_as(*r, &obs[i * OBS_SIZE..(i + 1) * OBS_SIZE]);
                 for k in 0..2 {
                     a[2 * i + k] = if random {
                         // xorshift noise around the pilot's command
@@ -128,6 +128,9 @@ fn evade_rewards_telescope() {
 fn intercept_rewards_telescope_for_both_roles() {
     // Both UAVs flown by the pilot: the interceptor chases the evader.
     let o = run(Scenario::Intercept, 14, 6_000, false);
-    assert!(!o.is_empty(), "no intercept episode ended");
+    assert!(
+        o.contains(&Outcome::Intercepted),
+        "the pursuing pilot never intercepted: {o:?}"
+    );
     println!("{o:?}");
 }
