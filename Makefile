@@ -19,7 +19,7 @@ run:
 test: test-rust test-python
 
 test-rust: venv
-	$(CARGO) test --workspace
+	$(CARGO) test --workspace --features uavsim-client/tls
 
 # Debug binaries the Python tests start (the server, the Rust example agents).
 build-debug:
@@ -34,14 +34,14 @@ $(VENV)/.installed: clients/python/pyproject.toml
 	touch $@
 
 test-python: venv build-debug
-	UAVSIM_SERVER_BIN=$(CURDIR)/target/debug/uavsim-server $(VENV)/bin/pytest clients/python/tests tests -q
+	UAVSIM_SERVER_BIN=$(CURDIR)/target/debug/uavsim-server $(VENV)/bin/pytest clients/python/tests tests bench -q
 
 fmt:
 	$(CARGO) fmt --all
 
 lint:
 	$(CARGO) fmt --all -- --check
-	$(CARGO) clippy --workspace --all-targets -- -D warnings
+	$(CARGO) clippy --workspace --all-targets --features uavsim-client/tls -- -D warnings
 
 bench: venv
 	$(CARGO) build --release -p uavsim-server -p uavsim-client --bins --examples

@@ -205,6 +205,7 @@ pub fn session_spec(batch: &Batch) -> pb::SessionSpec {
         scenario: scenario_to_pb(opts.scenario) as i32,
         num_worlds: batch.num_worlds() as u32,
         seed: opts.seed,
+        first_world_index: opts.first_world_index,
         autoreset: autoreset_to_pb(opts.autoreset) as i32,
         observation_scaling: scaling_to_pb(opts.scaling) as i32,
         control_period: cfg.control_period,

@@ -81,9 +81,28 @@ impl Error {
     }
 }
 
+/// Longest status message sent, bytes: messages quote request values (a
+/// setting, an id), and a status message travels as an HTTP/2 header.
+pub const MAX_MESSAGE_CHARS: usize = 1024;
+
+impl Error {
+    /// The message as sent to the client: cut to [`MAX_MESSAGE_CHARS`].
+    pub fn message(&self) -> String {
+        let m = self.to_string();
+        if m.len() <= MAX_MESSAGE_CHARS {
+            return m;
+        }
+        let mut end = MAX_MESSAGE_CHARS;
+        while !m.is_char_boundary(end) {
+            end -= 1;
+        }
+        format!("{}... ({} bytes in all)", &m[..end], m.len())
+    }
+}
+
 impl From<Error> for tonic::Status {
     fn from(e: Error) -> Self {
-        tonic::Status::new(e.code(), e.to_string())
+        tonic::Status::new(e.code(), e.message())
     }
 }
 

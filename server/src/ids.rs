@@ -16,3 +16,15 @@ pub fn new_id(prefix: &str) -> String {
     h.write_u64(n);
     format!("{prefix}{n}-{:016x}", h.finish())
 }
+
+/// `id` as error messages show it: quoted, and cut to 64 characters so that
+/// a huge id cannot blow up a status message (sent as an HTTP/2 header).
+pub fn show(id: &str) -> String {
+    const MAX: usize = 64;
+    if id.chars().count() <= MAX {
+        format!("{id:?}")
+    } else {
+        let head: String = id.chars().take(MAX).collect();
+        format!("{head:?}... ({} bytes)", id.len())
+    }
+}

@@ -22,13 +22,25 @@
 //! ALREADY_EXISTS for a taken role, FAILED_PRECONDITION for requests that are
 //! valid but not now, RESOURCE_EXHAUSTED for caps, DEADLINE_EXCEEDED for a
 //! barrier wait that timed out, ABORTED for an abandoned tick, UNAVAILABLE
-//! while shutting down.
+//! while shutting down, UNAUTHENTICATED without the configured bearer token.
+//!
+//! Access control and limits: an optional bearer token
+//! ([`ServerConfig::token`], checked by [`auth::Auth`] on every service but
+//! health), TLS or mutual TLS ([`ServerConfig::tls`], rustls/ring), caps on
+//! sessions, worlds per session, worlds overall and message sizes, and
+//! in-flight RPCs per connection and server-wide beyond which requests are
+//! shed with RESOURCE_EXHAUSTED rather than queued. Prometheus metrics
+//! ([`metrics`]) on [`ServerConfig::metrics_listen`].
 #![warn(missing_docs)]
 
+pub mod auth;
 pub mod conn;
 pub mod convert;
 pub mod error;
+#[doc(hidden)]
+pub mod harness;
 pub mod ids;
+pub mod metrics;
 pub mod registry;
 pub mod service;
 pub mod session;
@@ -40,11 +52,15 @@ use std::time::Duration;
 use tokio::net::TcpListener;
 use tokio::task::JoinHandle;
 use tokio_util::sync::CancellationToken;
+use tonic::service::interceptor::InterceptedService;
+use tonic::transport::{Certificate, Identity, ServerTlsConfig};
 use tower::ServiceBuilder;
 use uavsim_proto::v1 as pb;
 use uavsim_proto::v1::simulator_server::SimulatorServer;
 
+pub use auth::BearerToken;
 pub use error::Error;
+pub use metrics::Metrics;
 pub use registry::{Registry, RegistryLimits};
 pub use service::SimulatorService;
 pub use session::{Session, SessionOptions};
@@ -75,6 +91,42 @@ pub struct ServerConfig {
     /// Upper bound on one RPC's time to its response headers (a unary RPC's
     /// whole time), also honouring the client's `grpc-timeout`.
     pub request_timeout: Duration,
+    /// Worlds over all live sessions at most.
+    pub max_total_worlds: usize,
+    /// RPCs in flight at most on one connection; beyond it requests are shed
+    /// with RESOURCE_EXHAUSTED.
+    pub max_concurrent_rpcs_per_connection: usize,
+    /// HTTP/2 streams open at most on one connection (SETTINGS_MAX_CONCURRENT_STREAMS:
+    /// a client waits on its side beyond it). Bounds open StepStreams too.
+    pub max_streams_per_connection: u32,
+    /// A bearer token every RPC but health must carry; `None`: open.
+    pub token: Option<BearerToken>,
+    /// TLS (and, with a client CA, mutual TLS); `None`: plain text.
+    pub tls: Option<TlsConfig>,
+    /// Where to serve Prometheus metrics (`GET /metrics`); `None`: nowhere.
+    pub metrics_listen: Option<SocketAddr>,
+}
+
+/// TLS material, PEM-encoded.
+#[derive(Clone)]
+pub struct TlsConfig {
+    /// The server's certificate chain.
+    pub cert_pem: Vec<u8>,
+    /// The server's private key.
+    pub key_pem: Vec<u8>,
+    /// CA certificate(s) that client certificates must chain to; when set,
+    /// every client must present one (mutual TLS).
+    pub client_ca_pem: Option<Vec<u8>>,
+}
+
+impl std::fmt::Debug for TlsConfig {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TlsConfig")
+            .field("cert_pem", &format_args!("{} bytes", self.cert_pem.len()))
+            .field("key_pem", &format_args!("<redacted>"))
+            .field("mutual", &self.client_ca_pem.is_some())
+            .finish()
+    }
 }
 
 impl Default for ServerConfig {
@@ -90,6 +142,12 @@ impl Default for ServerConfig {
             inline_step_max_worlds: 64,
             max_concurrent_rpcs: 8192,
             request_timeout: Duration::from_secs(300),
+            max_total_worlds: 1 << 20,
+            max_concurrent_rpcs_per_connection: 1024,
+            max_streams_per_connection: 2048,
+            token: None,
+            tls: None,
+            metrics_listen: None,
         }
     }
 }
@@ -122,6 +180,8 @@ impl ShutdownHandle {
 #[derive(Debug)]
 pub struct Server {
     addr: SocketAddr,
+    metrics_addr: Option<SocketAddr>,
+    metrics: Arc<Metrics>,
     shutdown: CancellationToken,
     registry: Arc<Registry>,
     task: JoinHandle<()>,
@@ -130,24 +190,57 @@ pub struct Server {
 impl Server {
     /// Binds `config.listen` and starts serving on the current tokio runtime.
     pub async fn start(config: ServerConfig) -> std::io::Result<Server> {
+        let mut builder = tonic::transport::Server::builder();
+        if let Some(tls) = &config.tls {
+            let mut t = ServerTlsConfig::new()
+                .identity(Identity::from_pem(&tls.cert_pem, &tls.key_pem))
+                .timeout(Duration::from_secs(10));
+            if let Some(ca) = &tls.client_ca_pem {
+                t = t.client_ca_root(Certificate::from_pem(ca));
+            }
+            builder = builder.tls_config(t).map_err(|e| {
+                std::io::Error::new(
+                    std::io::ErrorKind::InvalidInput,
+                    format!("TLS configuration: {e}"),
+                )
+            })?;
+        }
         let listener = TcpListener::bind(config.listen).await?;
         let addr = listener.local_addr()?;
-        let registry = Arc::new(Registry::new(RegistryLimits {
-            max_sessions: config.max_sessions,
-            max_worlds_per_session: config.max_worlds_per_session,
-            max_message_bytes: config.max_message_bytes,
-            session: SessionOptions {
-                barrier_deadline: config.barrier_deadline,
-                inline_step_max_worlds: config.inline_step_max_worlds,
+        let metrics = Arc::new(Metrics::new());
+        let registry = Arc::new(Registry::with_metrics(
+            RegistryLimits {
+                max_sessions: config.max_sessions,
+                max_worlds_per_session: config.max_worlds_per_session,
+                max_total_worlds: config.max_total_worlds,
+                max_message_bytes: config.max_message_bytes,
+                session: SessionOptions {
+                    barrier_deadline: config.barrier_deadline,
+                    inline_step_max_worlds: config.inline_step_max_worlds,
+                },
             },
-        }));
+            Some(Arc::clone(&metrics)),
+        ));
         let shutdown = CancellationToken::new();
         let streams_end = CancellationToken::new();
+        let metrics_listener = match config.metrics_listen {
+            Some(a) => Some(metrics::bind(a).await?),
+            None => None,
+        };
+        let metrics_addr = match &metrics_listener {
+            Some(l) => Some(l.local_addr()?),
+            None => None,
+        };
         let svc =
-            SimulatorService::new(Arc::clone(&registry), config.limits(), streams_end.clone());
-        let sim = SimulatorServer::new(svc)
-            .max_decoding_message_size(config.max_message_bytes)
-            .max_encoding_message_size(config.max_message_bytes);
+            SimulatorService::new(Arc::clone(&registry), config.limits(), streams_end.clone())
+                .with_metrics(Some(Arc::clone(&metrics)));
+        let auth = auth::Auth::new(config.token.clone());
+        let sim = InterceptedService::new(
+            SimulatorServer::new(svc)
+                .max_decoding_message_size(config.max_message_bytes)
+                .max_encoding_message_size(config.max_message_bytes),
+            auth.clone(),
+        );
 
         let (health, health_svc) = tonic_health::server::health_reporter();
         health
@@ -164,20 +257,33 @@ impl Server {
             .map_err(std::io::Error::other)?;
 
         let layers = ServiceBuilder::new()
+            .layer(metrics::StatusCountLayer(Arc::clone(&metrics)))
             .load_shed()
             .layer(tower::limit::GlobalConcurrencyLimitLayer::new(
                 config.max_concurrent_rpcs,
             ))
             .into_inner();
-        let router = tonic::transport::Server::builder()
+        let router = builder
             .timeout(config.request_timeout)
+            .concurrency_limit_per_connection(config.max_concurrent_rpcs_per_connection.max(1))
+            .load_shed(true)
+            .max_concurrent_streams(Some(config.max_streams_per_connection.max(1)))
             .http2_keepalive_interval(Some(Duration::from_secs(10)))
             .http2_keepalive_timeout(Some(Duration::from_secs(20)))
             .layer(layers)
             .add_service(health_svc)
-            .add_service(reflection_v1)
-            .add_service(reflection_v1alpha)
+            .add_service(InterceptedService::new(reflection_v1, auth.clone()))
+            .add_service(InterceptedService::new(reflection_v1alpha, auth))
             .add_service(sim);
+
+        if let Some(listener) = metrics_listener {
+            tokio::spawn(metrics::serve(
+                listener,
+                Arc::clone(&metrics),
+                Arc::clone(&registry),
+                shutdown.clone(),
+            ));
+        }
 
         // Idle-session reaping.
         let reaper = {
@@ -237,6 +343,8 @@ impl Server {
         });
         Ok(Server {
             addr,
+            metrics_addr,
+            metrics,
             shutdown,
             registry,
             task,
@@ -246,6 +354,16 @@ impl Server {
     /// The address the server is bound to.
     pub fn local_addr(&self) -> SocketAddr {
         self.addr
+    }
+
+    /// The address of the metrics endpoint, when one was asked for.
+    pub fn metrics_addr(&self) -> Option<SocketAddr> {
+        self.metrics_addr
+    }
+
+    /// The server's metrics.
+    pub fn metrics(&self) -> &Arc<Metrics> {
+        &self.metrics
     }
 
     /// The registry of live sessions.

@@ -2,15 +2,22 @@
 //!
 //! Every flag has an environment-variable twin (`UAVSIM_*`). At start-up the
 //! server prints `uavsim-server listening on <addr>` on stdout (plain,
-//! flushed) and logs the same line; SIGTERM or SIGINT shut it down gracefully.
+//! flushed) and logs the same line (then `uavsim-server metrics on
+//! http://<addr>/metrics` when `--metrics-listen` is set); SIGTERM or SIGINT
+//! shut it down gracefully.
+//!
+//! `uavsim-server healthcheck [--address 127.0.0.1:50051]` asks a running
+//! server's gRPC health service and exits 0 when it is SERVING, 1 otherwise
+//! (the container image's HEALTHCHECK).
 
 use std::io::Write;
 use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use clap::{Parser, ValueEnum};
+use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
 use tracing_subscriber::EnvFilter;
-use uavsim_server::{Server, ServerConfig};
+use uavsim_server::{BearerToken, Server, ServerConfig, TlsConfig};
 
 /// Log output format.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -21,9 +28,50 @@ enum LogFormat {
     Json,
 }
 
-/// The uavsim gRPC server.
+/// The uavsim gRPC server. Without a subcommand it serves.
 #[derive(Debug, Parser)]
 #[command(name = "uavsim-server", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    #[command(flatten)]
+    serve: Args,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Asks a running server's gRPC health service (grpc.health.v1); exits 0
+    /// when it reports SERVING, 1 otherwise (not serving, unreachable, timed out).
+    Healthcheck(HealthArgs),
+}
+
+#[derive(Debug, ClapArgs)]
+struct HealthArgs {
+    /// The server's address: host:port, http://host:port or https://host:port.
+    #[arg(long, default_value = "127.0.0.1:50051")]
+    address: String,
+    /// Seconds to wait for the answer (connecting included).
+    #[arg(long, default_value_t = 3.0)]
+    timeout: f64,
+    /// The service to ask about ("" is the whole server).
+    #[arg(long, default_value = "")]
+    service: String,
+    /// PEM of the CA that signs the server's certificate: connect with TLS.
+    #[arg(long)]
+    ca_cert: Option<PathBuf>,
+    /// The name to verify the server's certificate against (default: the address's host).
+    #[arg(long)]
+    domain: Option<String>,
+    /// Client certificate (PEM) for a server that requires mutual TLS.
+    #[arg(long, requires = "client_key")]
+    client_cert: Option<PathBuf>,
+    /// Client private key (PEM) for mutual TLS.
+    #[arg(long, requires = "client_cert")]
+    client_key: Option<PathBuf>,
+}
+
+/// The server's flags.
+#[derive(Debug, ClapArgs)]
 struct Args {
     /// Address to listen on (port 0 picks a free port).
     #[arg(long, env = "UAVSIM_LISTEN", default_value = "127.0.0.1:50051")]
@@ -52,6 +100,42 @@ struct Args {
     /// RPCs in flight at most; beyond it requests get RESOURCE_EXHAUSTED.
     #[arg(long, env = "UAVSIM_MAX_CONCURRENT_RPCS", default_value_t = 8192)]
     max_concurrent_rpcs: usize,
+    /// Worlds over all live sessions at most.
+    #[arg(long, env = "UAVSIM_MAX_TOTAL_WORLDS", default_value_t = 1 << 20)]
+    max_total_worlds: usize,
+    /// RPCs in flight at most on one connection; beyond it requests get RESOURCE_EXHAUSTED.
+    #[arg(long, env = "UAVSIM_MAX_RPCS_PER_CONNECTION", default_value_t = 1024)]
+    max_rpcs_per_connection: usize,
+    /// HTTP/2 streams open at most on one connection (clients wait beyond it).
+    #[arg(
+        long,
+        env = "UAVSIM_MAX_STREAMS_PER_CONNECTION",
+        default_value_t = 2048
+    )]
+    max_streams_per_connection: u32,
+    /// Require `authorization: Bearer <TOKEN>` on every RPC but health.
+    #[arg(
+        long,
+        env = "UAVSIM_TOKEN",
+        hide_env_values = true,
+        conflicts_with = "token_file"
+    )]
+    token: Option<String>,
+    /// Read the bearer token from this file (surrounding whitespace trimmed).
+    #[arg(long, env = "UAVSIM_TOKEN_FILE")]
+    token_file: Option<PathBuf>,
+    /// Serve TLS with this certificate chain (PEM); needs --tls-key.
+    #[arg(long, env = "UAVSIM_TLS_CERT", requires = "tls_key")]
+    tls_cert: Option<PathBuf>,
+    /// The TLS private key (PEM).
+    #[arg(long, env = "UAVSIM_TLS_KEY", requires = "tls_cert")]
+    tls_key: Option<PathBuf>,
+    /// Require client certificates signed by this CA (PEM): mutual TLS. Needs --tls-cert.
+    #[arg(long, env = "UAVSIM_TLS_CLIENT_CA", requires = "tls_cert")]
+    tls_client_ca: Option<PathBuf>,
+    /// Serve Prometheus metrics on http://ADDR/metrics (off by default).
+    #[arg(long, env = "UAVSIM_METRICS_LISTEN")]
+    metrics_listen: Option<SocketAddr>,
     /// Log format.
     #[arg(long, env = "UAVSIM_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     log_format: LogFormat,
@@ -105,9 +189,110 @@ fn shutdown_signal() -> impl std::future::Future<Output = ()> {
     }
 }
 
+fn read(flag: &str, path: &Path) -> Result<Vec<u8>, String> {
+    std::fs::read(path).map_err(|e| format!("--{flag} {}: {e}", path.display()))
+}
+
+fn token(args: &Args) -> Result<Option<BearerToken>, String> {
+    let text = match (&args.token, &args.token_file) {
+        (Some(t), _) => t.clone(),
+        (None, Some(p)) => String::from_utf8(read("token-file", p)?)
+            .map_err(|_| format!("--token-file {}: not UTF-8", p.display()))?,
+        (None, None) => return Ok(None),
+    };
+    BearerToken::new(&text)
+        .map(Some)
+        .map_err(|e| format!("--token: {e}"))
+}
+
+fn tls(args: &Args) -> Result<Option<TlsConfig>, String> {
+    let (Some(cert), Some(key)) = (&args.tls_cert, &args.tls_key) else {
+        return Ok(None);
+    };
+    Ok(Some(TlsConfig {
+        cert_pem: read("tls-cert", cert)?,
+        key_pem: read("tls-key", key)?,
+        client_ca_pem: match &args.tls_client_ca {
+            Some(p) => Some(read("tls-client-ca", p)?),
+            None => None,
+        },
+    }))
+}
+
+async fn healthcheck(h: HealthArgs) -> std::process::ExitCode {
+    use tonic_health::pb::health_check_response::ServingStatus;
+    use tonic_health::pb::health_client::HealthClient;
+    use tonic_health::pb::HealthCheckRequest;
+    let fail = |msg: String| {
+        eprintln!("uavsim-server healthcheck: {msg}");
+        std::process::ExitCode::FAILURE
+    };
+    let timeout = match Duration::try_from_secs_f64(h.timeout) {
+        Ok(t) => t,
+        Err(e) => return fail(format!("--timeout: {e}")),
+    };
+    let tls = h.ca_cert.is_some() || h.address.starts_with("https://");
+    let uri = if h.address.contains("://") {
+        h.address.clone()
+    } else if tls {
+        format!("https://{}", h.address)
+    } else {
+        format!("http://{}", h.address)
+    };
+    let check = async {
+        let mut endpoint = tonic::transport::Endpoint::from_shared(uri.clone())
+            .map_err(|e| format!("--address {uri}: {e}"))?
+            .connect_timeout(timeout)
+            .timeout(timeout);
+        if tls {
+            let mut cfg = tonic::transport::ClientTlsConfig::new();
+            if let Some(p) = &h.ca_cert {
+                cfg = cfg
+                    .ca_certificate(tonic::transport::Certificate::from_pem(read("ca-cert", p)?));
+            }
+            if let Some(d) = &h.domain {
+                cfg = cfg.domain_name(d.clone());
+            }
+            if let (Some(c), Some(k)) = (&h.client_cert, &h.client_key) {
+                cfg = cfg.identity(tonic::transport::Identity::from_pem(
+                    read("client-cert", c)?,
+                    read("client-key", k)?,
+                ));
+            }
+            endpoint = endpoint.tls_config(cfg).map_err(|e| format!("TLS: {e}"))?;
+        }
+        let channel = endpoint
+            .connect()
+            .await
+            .map_err(|e| format!("cannot connect to {uri}: {e}"))?;
+        let status = HealthClient::new(channel)
+            .check(HealthCheckRequest {
+                service: h.service.clone(),
+            })
+            .await
+            .map_err(|s| format!("{uri}: {:?}: {}", s.code(), s.message()))?
+            .into_inner()
+            .status();
+        Ok::<_, String>(status)
+    };
+    match tokio::time::timeout(timeout, check).await {
+        Ok(Ok(ServingStatus::Serving)) => {
+            println!("SERVING");
+            std::process::ExitCode::SUCCESS
+        }
+        Ok(Ok(other)) => fail(format!("{uri} reports {}", other.as_str_name())),
+        Ok(Err(e)) => fail(e),
+        Err(_) => fail(format!("{uri} did not answer within {timeout:?}")),
+    }
+}
+
 #[tokio::main]
 async fn main() -> std::process::ExitCode {
-    let args = Args::parse();
+    let cli = Cli::parse();
+    if let Some(Command::Healthcheck(h)) = cli.command {
+        return healthcheck(h).await;
+    }
+    let args = cli.serve;
     init_tracing(&args);
     let config = (|| -> Result<ServerConfig, String> {
         Ok(ServerConfig {
@@ -120,6 +305,12 @@ async fn main() -> std::process::ExitCode {
             shutdown_grace: seconds("shutdown-grace", args.shutdown_grace)?,
             inline_step_max_worlds: args.inline_step_max_worlds,
             max_concurrent_rpcs: args.max_concurrent_rpcs.max(1),
+            max_total_worlds: args.max_total_worlds,
+            max_concurrent_rpcs_per_connection: args.max_rpcs_per_connection.max(1),
+            max_streams_per_connection: args.max_streams_per_connection.max(1),
+            token: token(&args)?,
+            tls: tls(&args)?,
+            metrics_listen: args.metrics_listen,
             ..ServerConfig::default()
         })
     })();
@@ -134,8 +325,8 @@ async fn main() -> std::process::ExitCode {
     let server = match Server::start(config.clone()).await {
         Ok(s) => s,
         Err(e) => {
-            tracing::error!("cannot listen on {}: {e}", config.listen);
-            eprintln!("uavsim-server: cannot listen on {}: {e}", config.listen);
+            tracing::error!("cannot start on {}: {e}", config.listen);
+            eprintln!("uavsim-server: cannot start on {}: {e}", config.listen);
             return std::process::ExitCode::FAILURE;
         }
     };
@@ -144,11 +335,21 @@ async fn main() -> std::process::ExitCode {
         max_sessions = config.max_sessions,
         max_worlds = config.max_worlds_per_session,
         barrier_deadline_ms = config.barrier_deadline.as_millis() as u64,
+        token = config.token.is_some(),
+        tls = config.tls.is_some(),
+        mutual_tls = config
+            .tls
+            .as_ref()
+            .is_some_and(|t| t.client_ca_pem.is_some()),
         "uavsim-server listening on {addr}"
     );
     {
         let mut out = std::io::stdout().lock();
         let _ = writeln!(out, "uavsim-server listening on {addr}");
+        if let Some(m) = server.metrics_addr() {
+            tracing::info!("uavsim-server metrics on http://{m}/metrics");
+            let _ = writeln!(out, "uavsim-server metrics on http://{m}/metrics");
+        }
         let _ = out.flush();
     }
     signal.await;

@@ -18,6 +18,7 @@ use uavsim_proto::v1::simulator_server::Simulator;
 use crate::conn::ConnInfo;
 use crate::convert;
 use crate::error::{Error, Result};
+use crate::metrics::Metrics;
 use crate::registry::Registry;
 use crate::session::{Reply, Session, TickKind};
 
@@ -30,6 +31,7 @@ pub struct SimulatorService {
     registry: Arc<Registry>,
     limits: pb::Limits,
     shutting_down: CancellationToken,
+    metrics: Option<Arc<Metrics>>,
 }
 
 impl SimulatorService {
@@ -43,7 +45,14 @@ impl SimulatorService {
             registry,
             limits,
             shutting_down,
+            metrics: None,
         }
+    }
+
+    /// Records step durations and rejected stream requests into `metrics`.
+    pub fn with_metrics(mut self, metrics: Option<Arc<Metrics>>) -> Self {
+        self.metrics = metrics;
+        self
     }
 
     async fn reset_inner(&self, req: pb::ResetRequest) -> Result<pb::ResetResponse> {
@@ -60,6 +69,17 @@ impl SimulatorService {
     }
 
     async fn step_inner(&self, req: pb::StepRequest) -> Result<pb::StepResponse> {
+        let t0 = std::time::Instant::now();
+        let r = self.step_once(req).await;
+        if let Some(m) = &self.metrics {
+            if r.is_ok() {
+                m.step_seconds.observe(t0.elapsed().as_secs_f64());
+            }
+        }
+        r
+    }
+
+    async fn step_once(&self, req: pb::StepRequest) -> Result<pb::StepResponse> {
         let session = self.registry.get(&req.session_id)?;
         let actions =
             convert::decode_f64le("actions", &req.actions, session.num_worlds() * ACTION_SIZE)?;
@@ -87,9 +107,12 @@ impl SimulatorService {
         };
         let kind = kind.unwrap_or_else(|e| {
             tracing::debug!(request_id = req.request_id, "stream request refused: {e}");
+            if let Some(m) = &self.metrics {
+                m.error(e.code());
+            }
             Out::Error(pb::StreamError {
                 code: e.code() as i32,
-                message: e.to_string(),
+                message: e.message(),
             })
         });
         pb::StreamResponse {
@@ -224,7 +247,12 @@ impl Simulator for SimulatorService {
         &self,
         request: Request<pb::JoinSessionRequest>,
     ) -> Result<Response<pb::JoinSessionResponse>, Status> {
-        let conn = request.extensions().get::<ConnInfo>().cloned();
+        let conn = request.extensions().get::<ConnInfo>().cloned().or_else(|| {
+            request
+                .extensions()
+                .get::<tonic::transport::server::TlsConnectInfo<ConnInfo>>()
+                .map(|t| t.get_ref().clone())
+        });
         let req = request.into_inner();
         let _e = tracing::info_span!("JoinSession", session_id = %req.session_id).entered();
         let r = (|| {

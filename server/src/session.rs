@@ -24,6 +24,7 @@ use uavsim_proto::v1 as pb;
 use crate::convert;
 use crate::error::{Error, Result};
 use crate::ids::new_id;
+use crate::metrics::Metrics;
 
 /// What one agent receives when its tick completes.
 #[derive(Clone, Debug)]
@@ -105,6 +106,7 @@ pub struct Session {
     agent_roles: Vec<Role>,
     num_worlds: usize,
     opts: SessionOptions,
+    metrics: Option<Arc<Metrics>>,
     state: Mutex<State>,
 }
 
@@ -137,6 +139,16 @@ impl Drop for ArrivalGuard<'_> {
 impl Session {
     /// A new session around `batch`; every world awaits its first reset.
     pub fn new(batch: Batch, label: String, opts: SessionOptions) -> Self {
+        Self::with_metrics(batch, label, opts, None)
+    }
+
+    /// Like [`Session::new`], counting its ticks and world-steps into `metrics`.
+    pub fn with_metrics(
+        batch: Batch,
+        label: String,
+        opts: SessionOptions,
+        metrics: Option<Arc<Metrics>>,
+    ) -> Self {
         let spec = convert::session_spec(&batch);
         Self {
             id: new_id("s"),
@@ -145,6 +157,7 @@ impl Session {
             agent_roles: batch.agent_roles().to_vec(),
             num_worlds: batch.num_worlds(),
             opts,
+            metrics,
             state: Mutex::new(State {
                 batch: Some(batch),
                 agents: [None, None],
@@ -257,6 +270,9 @@ impl Session {
     }
 
     fn role_of(&self, st: &State, agent_id: &str) -> Result<Role> {
+        if agent_id.is_empty() {
+            return Err(Error::invalid("agent_id", "is required"));
+        }
         self.spec_roles()
             .find(|r| {
                 st.agents[r.index()]
@@ -265,7 +281,8 @@ impl Session {
             })
             .ok_or_else(|| {
                 Error::NotFound(format!(
-                    "agent {agent_id:?} has not joined session {}",
+                    "agent {} has not joined session {}",
+                    crate::ids::show(agent_id),
                     self.id
                 ))
             })
@@ -494,6 +511,15 @@ impl Session {
         })
     }
 
+    fn count(&self, kind: &TickKind) {
+        if let Some(m) = &self.metrics {
+            m.tick(kind.name());
+            if *kind == TickKind::Step {
+                m.steps.inc_by(self.num_worlds as u64);
+            }
+        }
+    }
+
     /// Runs a complete tick: inline for small batches, else on the blocking pool.
     fn run_tick(self: &Arc<Self>, st: &mut MutexGuard<'_, State>, tick: PendingTick) {
         let tick_no = st.ticks + 1;
@@ -502,6 +528,7 @@ impl Session {
             let replies = execute(batch, &self.agent_roles, &tick, tick_no);
             if replies.is_ok() {
                 st.ticks = tick_no;
+                self.count(&tick.kind);
             }
             deliver(tick, replies);
             return;
@@ -524,6 +551,7 @@ impl Session {
                         st.batch = Some(batch);
                         if replies.is_ok() {
                             st.ticks = tick_no;
+                            session.count(&tick.kind);
                         }
                         st.last_used = Instant::now();
                     }

@@ -38,6 +38,10 @@ pub struct BatchOptions {
     pub agent_roles: Vec<Role>,
     /// Step on rayon's pool when N is large (bit-identical either way).
     pub parallel: bool,
+    /// Global index of this batch's first world: world i runs the episodes of
+    /// world `first_world_index + i`, so a vector env split over several
+    /// batches (or servers) replays exactly what one batch would.
+    pub first_world_index: u64,
 }
 
 impl BatchOptions {
@@ -51,6 +55,7 @@ impl BatchOptions {
             scaling: ObservationScaling::Raw,
             agent_roles: Vec::new(),
             parallel: true,
+            first_world_index: 0,
         }
     }
 }
@@ -425,7 +430,7 @@ impl Batch {
                 None if w.ever_reset() => (w.seed(), w.episode() + 1),
                 None => (self.opts.seed, 0),
             };
-            w.reset(&self.ctx, s, i as u64, ep);
+            w.reset(&self.ctx, s, self.opts.first_world_index + i as u64, ep);
             self.terminated[i] = false;
             self.truncated[i] = false;
             self.outcome[i] = Outcome::Running;
@@ -508,22 +513,23 @@ impl Batch {
             steps: &mut self.episode_steps,
         };
         let worlds = &mut self.worlds[..];
+        let base = self.opts.first_world_index;
         #[cfg(feature = "parallel")]
         {
             if self.opts.parallel
                 && worlds.len() >= 2 * PAR_CHUNK
                 && rayon::current_num_threads() > 1
             {
-                step_parallel(&sc, worlds, 0, out);
+                step_parallel(&sc, worlds, base, out);
                 return;
             }
         }
-        step_run(&sc, worlds, 0, out);
+        step_run(&sc, worlds, base, out);
     }
 }
 
 #[cfg(feature = "parallel")]
-fn step_parallel(sc: &StepCtx<'_>, worlds: &mut [World], first: usize, out: Out<'_>) {
+fn step_parallel(sc: &StepCtx<'_>, worlds: &mut [World], first: u64, out: Out<'_>) {
     if worlds.len() <= PAR_CHUNK {
         step_run(sc, worlds, first, out);
         return;
@@ -533,16 +539,16 @@ fn step_parallel(sc: &StepCtx<'_>, worlds: &mut [World], first: usize, out: Out<
     let (oa, ob) = out.split(k);
     rayon::join(
         || step_parallel(sc, wa, first, oa),
-        || step_parallel(sc, wb, first + k, ob),
+        || step_parallel(sc, wb, first + k as u64, ob),
     );
 }
 
 /// Steps a contiguous run of worlds whose first global index is `first`.
-fn step_run(sc: &StepCtx<'_>, worlds: &mut [World], first: usize, mut out: Out<'_>) {
+fn step_run(sc: &StepCtx<'_>, worlds: &mut [World], first: u64, mut out: Out<'_>) {
     let ctx = sc.ctx;
     let mut raw = [0.0; OBS_SIZE];
     for (j, w) in worlds.iter_mut().enumerate() {
-        let index = (first + j) as u64;
+        let index = first + j as u64;
         if w.is_done() && sc.autoreset == AutoresetMode::NextStep {
             // The step after an ended episode starts the next one instead.
             let ep = w.episode() + 1;

@@ -97,3 +97,55 @@ fn reset_with_the_same_seed_replays_the_episode() {
     batch.reset(None, Some(99)).unwrap();
     assert_eq!(batch.observations(Role::Evader), &first[..]);
 }
+
+#[test]
+fn a_batch_split_with_first_world_index_replays_the_whole() {
+    // 7 worlds as one batch, and as batches of 3 + 4 with first_world_index
+    // 0 and 3 (what replicas do): identical bits, episodes after autoreset included.
+    let cfg = SimConfig {
+        time_limit: uavsim::config::TimeLimit {
+            factor: 0.0,
+            margin: 0.5,
+            cap: 10.0,
+        },
+        ..SimConfig::default()
+    };
+    let make = |n: usize, first: u64| {
+        let mut opts = BatchOptions::new(Scenario::Evade, n, 31);
+        opts.first_world_index = first;
+        let mut b = Batch::new(cfg.clone(), opts).unwrap();
+        b.reset(None, None).unwrap();
+        b
+    };
+    let mut whole = make(7, 0);
+    let mut parts = [make(3, 0), make(4, 3)];
+    for t in 0..40 {
+        let act = |n: usize, first: usize| -> Vec<f64> {
+            (0..2 * n)
+                .map(|k| 0.56 + 0.05 * (((first + k / 2) * 13 + t + k % 2) % 5) as f64 / 5.0)
+                .collect()
+        };
+        whole.step(&[&act(7, 0)]).unwrap();
+        parts[0].step(&[&act(3, 0)]).unwrap();
+        parts[1].step(&[&act(4, 3)]).unwrap();
+        let joined: Vec<u64> = parts
+            .iter()
+            .flat_map(|p| {
+                p.observations(Role::Evader)
+                    .iter()
+                    .map(|v| v.to_bits())
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        let want: Vec<u64> = whole
+            .observations(Role::Evader)
+            .iter()
+            .map(|v| v.to_bits())
+            .collect();
+        assert_eq!(joined, want, "step {t}");
+    }
+    assert!(
+        whole.world(0).episode() > 0,
+        "the test must cross an autoreset"
+    );
+}

@@ -301,6 +301,9 @@ pub struct SessionConfig {
     pub agent_roles: Vec<Role>,
     /// Free-form label shown by `ListSessions`.
     pub label: String,
+    /// Global index of the session's first world when one vector env is
+    /// spread over several sessions or replicas (default 0).
+    pub first_world_index: u64,
 }
 
 impl SessionConfig {
@@ -314,6 +317,7 @@ impl SessionConfig {
             settings: HashMap::new(),
             autoreset: AutoresetMode::NextStep,
             scaling: ObservationScaling::Raw,
+            first_world_index: 0,
             agent_roles: Vec::new(),
             label: String::new(),
         }
@@ -364,6 +368,12 @@ impl SessionConfig {
         self.label = label.into();
         self
     }
+    /// Sets the global index of the first world (for sharding one vector env
+    /// over replicas: world i replays world `first_world_index + i`).
+    pub fn first_world_index(mut self, index: u64) -> Self {
+        self.first_world_index = index;
+        self
+    }
     /// The protocol request this config sends.
     pub fn to_request(&self) -> pb::CreateSessionRequest {
         pb::CreateSessionRequest {
@@ -375,6 +385,7 @@ impl SessionConfig {
             observation_scaling: self.scaling as i32,
             agent_roles: self.agent_roles.iter().map(|&r| r as i32).collect(),
             label: self.label.clone(),
+            first_world_index: self.first_world_index,
         }
     }
 }

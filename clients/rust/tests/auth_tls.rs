@@ -1,57 +1,19 @@
-//! Bearer tokens and TLS against the real `SimulatorService`, served here
-//! by a tonic server that checks the token (and, with the `tls` feature,
-//! terminates TLS with the test-only certificates of `tests/tls/`). The
-//! uavsim-server binary does neither yet; these tests pin the client's half.
+//! Bearer tokens, TLS and mutual TLS against the real uavsim server
+//! (`ServerConfig::token` / `ServerConfig::tls`, what `--token`,
+//! `--tls-cert`, `--tls-key` and `--tls-client-ca` set), with certificates
+//! generated here by rcgen. The TLS tests need this crate's `tls` feature:
+//! `cargo test -p uavsim-client --features tls --test auth_tls`.
 
-use std::sync::Arc;
-use std::time::Duration;
+#[allow(dead_code)]
+#[path = "../../../server/tests/common/certs.rs"]
+mod certs;
+mod common;
 
-use tokio::net::TcpListener;
-use tokio_stream::wrappers::TcpListenerStream;
-use tokio_util::sync::CancellationToken;
-use tonic::{Request, Status};
-use uavsim_client::proto::simulator_server::SimulatorServer;
+use common::TestServer;
 use uavsim_client::{Client, ClientOptions, Code, Role, Scenario, SessionConfig};
-use uavsim_server::{Registry, RegistryLimits, ServerConfig, SessionOptions, SimulatorService};
+use uavsim_server::BearerToken;
 
 const TOKEN: &str = "s3cret-t0ken";
-
-fn service() -> SimulatorService {
-    let cfg = ServerConfig::default();
-    let registry = Arc::new(Registry::new(RegistryLimits {
-        max_sessions: 16,
-        max_worlds_per_session: 64,
-        max_message_bytes: cfg.max_message_bytes,
-        session: SessionOptions {
-            barrier_deadline: Duration::from_secs(5),
-            inline_step_max_worlds: cfg.inline_step_max_worlds,
-        },
-    }));
-    SimulatorService::new(registry, cfg.limits(), CancellationToken::new())
-}
-
-#[allow(clippy::result_large_err)]
-fn check_token(req: Request<()>) -> Result<Request<()>, Status> {
-    match req
-        .metadata()
-        .get("authorization")
-        .and_then(|v| v.to_str().ok())
-    {
-        Some(v) if v == format!("Bearer {TOKEN}") => Ok(req),
-        Some(_) => Err(Status::unauthenticated("bad token")),
-        None => Err(Status::unauthenticated("missing authorization")),
-    }
-}
-
-/// Serves the service behind the token check on a free port; returns the port.
-async fn serve(builder: tonic::transport::Server) -> u16 {
-    let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let port = listener.local_addr().unwrap().port();
-    let mut builder = builder;
-    let router = builder.add_service(SimulatorServer::with_interceptor(service(), check_token));
-    tokio::spawn(router.serve_with_incoming(TcpListenerStream::new(listener)));
-    port
-}
 
 async fn exercise(client: &Client) {
     let session = client
@@ -61,7 +23,7 @@ async fn exercise(client: &Client) {
     let agent = session.join(Role::Evader).await.unwrap();
     agent.reset(None, None).await.unwrap();
     agent.step(&[0.6; 4]).await.unwrap();
-    // The interceptor covers streams too.
+    // The token covers streams too.
     let mut stream = agent.stream().await.unwrap();
     assert_eq!(
         stream.step(&[0.6; 4]).await.unwrap().episode_steps,
@@ -73,13 +35,13 @@ async fn exercise(client: &Client) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bearer_token_reaches_the_server() {
-    let port = serve(tonic::transport::Server::builder()).await;
-    let addr = format!("127.0.0.1:{port}");
+    let server = TestServer::start_with(|c| c.token = Some(BearerToken::new(TOKEN).unwrap())).await;
+    let addr = server.addr.clone();
 
     let anonymous = Client::connect(&addr).await.unwrap();
     let e = anonymous.server_info().await.unwrap_err();
     assert_eq!(e.code(), Code::Unauthenticated, "{e}");
-    assert_eq!(e.message(), "missing authorization");
+    assert!(e.message().contains("missing authorization"), "{e}");
 
     let wrong = Client::connect_with(&addr, ClientOptions::default().bearer_token("nope"))
         .await
@@ -100,23 +62,53 @@ async fn bearer_token_reaches_the_server() {
         "uavsim.v1"
     );
     exercise(&ok).await;
+    server.stop().await;
+}
+
+#[cfg(feature = "tls")]
+fn tls_config(p: &certs::Pki, mutual: bool) -> uavsim_server::TlsConfig {
+    uavsim_server::TlsConfig {
+        cert_pem: p.server_cert_pem.clone().into_bytes(),
+        key_pem: p.server_key_pem.clone().into_bytes(),
+        client_ca_pem: mutual.then(|| p.ca_pem.clone().into_bytes()),
+    }
+}
+
+/// Connecting fails, or the first call does (a refused handshake).
+#[cfg(feature = "tls")]
+async fn refused(addr: String, opts: ClientOptions) {
+    match Client::connect_with(addr, opts).await {
+        Err(e) => assert!(
+            !matches!(e.code(), Code::Ok | Code::Unauthenticated),
+            "{e:?}"
+        ),
+        Ok(c) => {
+            let e = c.server_info().await.unwrap_err();
+            // The handshake is refused below gRPC: whatever transport code
+            // it surfaces as (UNAVAILABLE, UNKNOWN, INTERNAL for an h2
+            // GOAWAY, CANCELLED for a closed connection), never a reply.
+            assert!(
+                !matches!(e.code(), Code::Ok | Code::Unauthenticated),
+                "{e:?}"
+            );
+        }
+    }
 }
 
 #[cfg(feature = "tls")]
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn tls_with_token() {
-    use tonic::transport::{Identity, ServerTlsConfig};
     use uavsim_client::TlsOptions;
-    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/tls/");
-    let read = |f: &str| std::fs::read(format!("{dir}{f}")).unwrap();
-    let identity = Identity::from_pem(read("server.pem"), read("server.key"));
-    let builder = tonic::transport::Server::builder()
-        .tls_config(ServerTlsConfig::new().identity(identity))
-        .unwrap();
-    let port = serve(builder).await;
+    let p = certs::pki();
+    let server = TestServer::start_with(|c| {
+        c.token = Some(BearerToken::new(TOKEN).unwrap());
+        c.tls = Some(tls_config(&p, false));
+    })
+    .await;
+    let port = server.addr.rsplit(':').next().unwrap().to_string();
 
     let tls = TlsOptions {
-        ca_certificate_pem: Some(read("ca.pem")),
+        ca_certificate_pem: Some(p.ca_pem.clone().into_bytes()),
         ..TlsOptions::default()
     };
     let opts = ClientOptions::default()
@@ -132,7 +124,7 @@ async fn tls_with_token() {
         .bearer_token(TOKEN)
         .tls(TlsOptions {
             domain_name: Some("localhost".into()),
-            ..tls
+            ..tls.clone()
         });
     let client = Client::connect_with(format!("127.0.0.1:{port}"), by_ip)
         .await
@@ -141,22 +133,70 @@ async fn tls_with_token() {
         client.server_info().await.unwrap().protocol_version,
         "uavsim.v1"
     );
+    // TLS but no token: UNAUTHENTICATED from the server itself.
+    let no_token = Client::connect_with(
+        format!("localhost:{port}"),
+        ClientOptions::default().tls(tls),
+    )
+    .await
+    .unwrap();
+    assert_eq!(
+        no_token.server_info().await.unwrap_err().code(),
+        Code::Unauthenticated
+    );
 
     // Untrusted (no CA given) fails the handshake; plain text to a TLS port fails too.
-    let untrusted = ClientOptions::default()
-        .bearer_token(TOKEN)
-        .tls(TlsOptions::default());
-    match Client::connect_with(format!("localhost:{port}"), untrusted).await {
-        Err(e) => assert_eq!(e.code(), Code::Unavailable, "{e:?}"),
-        Ok(c) => assert_eq!(c.server_info().await.unwrap_err().code(), Code::Unavailable),
-    }
-    let plain = Client::connect_with(
+    refused(
+        format!("localhost:{port}"),
+        ClientOptions::default()
+            .bearer_token(TOKEN)
+            .tls(TlsOptions::default()),
+    )
+    .await;
+    refused(
         format!("127.0.0.1:{port}"),
         ClientOptions::default().bearer_token(TOKEN),
     )
     .await;
-    match plain {
-        Err(e) => assert_eq!(e.code(), Code::Unavailable, "{e:?}"),
-        Ok(c) => assert!(c.server_info().await.is_err()),
-    }
+    server.stop().await;
+}
+
+#[cfg(feature = "tls")]
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn mutual_tls() {
+    use uavsim_client::TlsOptions;
+    let p = certs::pki();
+    let server = TestServer::start_with(|c| c.tls = Some(tls_config(&p, true))).await;
+    let addr = format!("localhost:{}", server.addr.rsplit(':').next().unwrap());
+    let base = TlsOptions {
+        ca_certificate_pem: Some(p.ca_pem.clone().into_bytes()),
+        ..TlsOptions::default()
+    };
+    // Without a client certificate, or with one of another CA: refused.
+    refused(addr.clone(), ClientOptions::default().tls(base.clone())).await;
+    refused(
+        addr.clone(),
+        ClientOptions::default().tls(TlsOptions {
+            client_identity_pem: Some((
+                p.rogue_client_cert_pem.clone().into_bytes(),
+                p.rogue_client_key_pem.clone().into_bytes(),
+            )),
+            ..base.clone()
+        }),
+    )
+    .await;
+    let client = Client::connect_with(
+        addr,
+        ClientOptions::default().tls(TlsOptions {
+            client_identity_pem: Some((
+                p.client_cert_pem.clone().into_bytes(),
+                p.client_key_pem.clone().into_bytes(),
+            )),
+            ..base
+        }),
+    )
+    .await
+    .unwrap();
+    exercise(&client).await;
+    server.stop().await;
 }

@@ -2,6 +2,10 @@
 //! 127.0.0.1:0, tonic clients, packed-array codecs and session shortcuts.
 #![allow(dead_code)]
 
+pub mod certs;
+pub mod proc;
+pub mod raw;
+
 use std::collections::HashMap;
 use std::time::Duration;
 

@@ -28,6 +28,7 @@ from .client import (
     StepFuture,
     StepResult,
     StepStream,
+    TlsConfig,
     reset_together,
     step_together,
 )
@@ -68,6 +69,7 @@ __all__ = [
     "ObservationScaling",
     "Outcome",
     "ResetResult",
+    "TlsConfig",
     "Role",
     "RoleSpec",
     "Scenario",

@@ -49,6 +49,7 @@ from .errors import (
 
 __all__ = [
     "Client",
+    "TlsConfig",
     "Session",
     "Agent",
     "StepStream",
@@ -373,10 +374,57 @@ class ResetResult(tuple):
 
 def _normalize_address(address: str) -> str:
     address = str(address).strip()
-    for prefix in ("grpc://", "http://"):
+    for prefix in ("grpc://", "http://", "https://"):
         if address.startswith(prefix):
             address = address[len(prefix):]
     return address.rstrip("/")
+
+
+PemLike = Union[bytes, str, "os.PathLike[str]"]
+
+
+@dataclass(frozen=True)
+class TlsConfig:
+    """TLS settings for :class:`Client` (``tls=TlsConfig(...)``).
+
+    Each PEM may be given as bytes, as PEM text, or as a path to a file.
+
+    Attributes:
+        ca_cert: CA certificate(s) that sign the server's certificate
+            (default: gRPC's bundled roots).
+        client_cert: a client certificate chain, for mutual TLS.
+        client_key: the client certificate's private key.
+        server_name: the name to verify the server's certificate against
+            (default: the address's host), e.g. ``"localhost"`` when
+            connecting to ``127.0.0.1``.
+    """
+
+    ca_cert: Optional[PemLike] = None
+    client_cert: Optional[PemLike] = None
+    client_key: Optional[PemLike] = None
+    server_name: Optional[str] = None
+
+
+def _pem(value: Optional[PemLike]) -> Optional[bytes]:
+    if value is None:
+        return None
+    if isinstance(value, bytes):
+        return value
+    text = str(value) if not isinstance(value, str) else value
+    if text.lstrip().startswith("-----BEGIN"):
+        return text.encode()
+    with open(text, "rb") as f:
+        return f.read()
+
+
+def _tls_credentials(tls: TlsConfig) -> "grpc.ChannelCredentials":
+    if (tls.client_cert is None) != (tls.client_key is None):
+        raise ValueError("TlsConfig: client_cert and client_key go together")
+    return grpc.ssl_channel_credentials(
+        root_certificates=_pem(tls.ca_cert),
+        private_key=_pem(tls.client_key),
+        certificate_chain=_pem(tls.client_cert),
+    )
 
 
 def _settings_to_proto(settings: Optional[Mapping[str, Any]]) -> Dict[str, str]:
@@ -405,6 +453,10 @@ class Client:
         options: extra gRPC channel options.
         token: a bearer token sent as ``authorization: Bearer <token>`` with
             every call (default ``$UAVSIM_TOKEN``; none when unset).
+        tls: ``None``/``False`` for plain text (the default, unless the
+            address starts with ``https://``), ``True`` for TLS with gRPC's
+            bundled roots, or a :class:`TlsConfig` (own CA, client
+            certificate for mutual TLS, server name).
 
     Use as a context manager, or call :meth:`close`.
     """
@@ -418,8 +470,13 @@ class Client:
         check: bool = True,
         options: Optional[Sequence[Tuple[str, Any]]] = None,
         token: Optional[str] = None,
+        tls: Union[bool, TlsConfig, None] = None,
     ):
         """Open the channel (and, with ``check``, probe the server)."""
+        if tls is None:
+            tls = str(address).strip().startswith("https://")
+        if tls is True:
+            tls = TlsConfig()
         self.address = _normalize_address(address)
         self.timeout = float(timeout)
         self.connect_timeout = float(connect_timeout)
@@ -428,8 +485,13 @@ class Client:
             ("grpc.max_send_message_length", -1),
             ("grpc.enable_http_proxy", 0),
         ]
+        if isinstance(tls, TlsConfig) and tls.server_name:
+            opts.append(("grpc.ssl_target_name_override", tls.server_name))
         opts.extend(options or [])
-        self._channel = grpc.insecure_channel(self.address, options=opts)
+        if isinstance(tls, TlsConfig):
+            self._channel = grpc.secure_channel(self.address, _tls_credentials(tls), options=opts)
+        else:
+            self._channel = grpc.insecure_channel(self.address, options=opts)
         self._stub = pb_grpc.SimulatorStub(self._channel)
         token = os.environ.get("UAVSIM_TOKEN") if token is None else token
         self._metadata = (("authorization", f"Bearer {token}"),) if token else None
@@ -525,6 +587,7 @@ class Client:
         observation_scaling: Union[ObservationScaling, str, int, None] = None,
         agent_roles: Optional[Iterable[RoleLike]] = None,
         label: str = "",
+        first_world_index: int = 0,
     ) -> "Session":
         """Create a session of ``num_worlds`` worlds (``CreateSession``).
 
@@ -543,6 +606,10 @@ class Client:
                 role of the scenario. Roles left out are flown by the
                 server's baseline pilot.
             label: free-form label shown by :meth:`list_sessions`.
+            first_world_index: global index of this session's first world
+                when one vector env is spread over several sessions or
+                servers: world i replays world ``first_world_index + i`` of a
+                single session with the same seed.
 
         Returns:
             a :class:`Session` that closes the server session when used as a
@@ -557,6 +624,7 @@ class Client:
             observation_scaling=ObservationScaling.parse(observation_scaling) if observation_scaling is not None else 0,
             agent_roles=[Role.parse(r) for r in (agent_roles or [])],
             label=label or "",
+            first_world_index=int(first_world_index),
         )
         resp = self._call("CreateSession", req)
         return Session(self, resp.session_id, SessionSpec.from_proto(resp.spec), owned=True)
@@ -1123,12 +1191,11 @@ class ShardedAgent:
         return [arr[self.offsets[j]:self.offsets[j + 1]] for j in range(len(self.agents))]
 
     def reset_async(self, mask=None, seed: Optional[int] = None) -> "_MultiFuture":
-        """Reset every shard concurrently (``seed`` is derived per shard)."""
+        """Reset every shard concurrently. Shards are sessions created with
+        consecutive ``first_world_index`` values, so one ``seed`` for all of
+        them replays exactly what a single session would."""
         masks = [None] * len(self.agents) if mask is None else self._split(np.asarray(mask))
-        futs = [
-            a.reset_async(m, shard_seed(seed, j) if seed is not None else None)
-            for j, (a, m) in enumerate(zip(self.agents, masks))
-        ]
+        futs = [a.reset_async(m, seed) for a, m in zip(self.agents, masks)]
         return _MultiFuture(self, futs, ResetResult)
 
     def reset(self, mask=None, seed: Optional[int] = None) -> ResetResult:
@@ -1165,8 +1232,3 @@ class _MultiFuture:
         return self._kind.concatenate(_gather(self._futs))
 
 
-def shard_seed(seed: int, shard: int) -> int:
-    """The seed of shard ``shard`` derived from a user ``seed`` (shard 0 keeps ``seed``)."""
-    if shard == 0:
-        return int(seed)
-    return int(np.random.SeedSequence([int(seed), int(shard)]).generate_state(1, np.uint64)[0] >> np.uint64(1))

@@ -41,7 +41,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode as GymAutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from .client import Agent, Client, ShardedAgent, StepResult, shard_seed
+from .client import Agent, Client, ShardedAgent, StepResult
 from .enums import AutoresetMode, Outcome, Role, Scenario
 
 __all__ = [
@@ -374,7 +374,8 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
                     sess = client.create_session(
                         scen,
                         num_worlds=n,
-                        seed=shard_seed(base_seed, j),
+                        seed=base_seed,
+                        first_world_index=int(sum(sizes[:j])),
                         settings=settings,
                         autoreset=mode,
                         observation_scaling=observation_scaling,

@@ -39,7 +39,7 @@ except ImportError as _exc:  # pragma: no cover - depends on the install
         f"uavsim.torchrl needs torch, torchrl and tensordict ({_exc}); install the extra: pip install 'uavsim[torch]'"
     ) from _exc
 
-from .client import Agent, Client, ShardedAgent, reset_together, shard_seed, step_together
+from .client import Agent, Client, ShardedAgent, reset_together, step_together
 from .envs import _agent_roles, resolve_address
 from .enums import AutoresetMode, Outcome, Role, Scenario
 
@@ -154,7 +154,8 @@ class UavEnv(EnvBase):
                     sess = client.create_session(
                         scen,
                         num_worlds=n,
-                        seed=shard_seed(base, j),
+                        seed=base,
+                        first_world_index=int(sum(sizes[:j])),
                         settings=settings,
                         autoreset=AutoresetMode.DISABLED,
                         observation_scaling=observation_scaling,

@@ -1,0 +1,151 @@
+//! Bearer-token access control: a tonic interceptor in front of the
+//! Simulator and reflection services (the health service stays open, so that
+//! probes need no secret). A request without `authorization: Bearer <token>`
+//! metadata, or with another token, gets UNAUTHENTICATED. The token is
+//! compared in constant time (its length aside) with [`subtle`].
+
+use std::sync::Arc;
+
+use subtle::{Choice, ConstantTimeEq};
+use tonic::{Request, Status};
+
+/// A bearer token the server accepts; its `Debug` never shows it.
+#[derive(Clone, PartialEq, Eq)]
+pub struct BearerToken(Arc<str>);
+
+impl std::fmt::Debug for BearerToken {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("BearerToken(<redacted>)")
+    }
+}
+
+impl BearerToken {
+    /// A token: 1 to 4096 visible ASCII characters (what fits an HTTP/2
+    /// header value after `Bearer `). Surrounding whitespace, e.g. the
+    /// newline ending a token file, is trimmed.
+    pub fn new(token: &str) -> Result<Self, String> {
+        let t = token.trim();
+        if t.is_empty() {
+            return Err("the token is empty".into());
+        }
+        if t.len() > 4096 {
+            return Err("the token is longer than 4096 characters".into());
+        }
+        if let Some(c) = t.chars().find(|c| !c.is_ascii_graphic()) {
+            return Err(format!(
+                "the token holds {c:?}: only visible ASCII characters are allowed"
+            ));
+        }
+        Ok(Self(t.into()))
+    }
+
+    /// The token's text.
+    pub fn expose(&self) -> &str {
+        &self.0
+    }
+}
+
+/// True when `given` equals `expected`; the time taken depends only on
+/// `expected`'s length, never on where the two differ.
+pub fn constant_time_eq(given: &[u8], expected: &[u8]) -> bool {
+    let mut same = (given.len() as u64).ct_eq(&(expected.len() as u64));
+    for (i, e) in expected.iter().enumerate() {
+        let g = given.get(i).copied().unwrap_or(!*e);
+        same &= g.ct_eq(e);
+    }
+    bool::from(same & Choice::from(1))
+}
+
+/// The interceptor: passes everything when no token is configured.
+#[derive(Clone, Debug, Default)]
+pub struct Auth {
+    token: Option<BearerToken>,
+}
+
+impl Auth {
+    /// Checks for `token` (none: everything passes). Refusals are counted
+    /// by [`crate::metrics::StatusCountLayer`].
+    pub fn new(token: Option<BearerToken>) -> Self {
+        Self { token }
+    }
+
+    /// Checks one request's metadata.
+    #[allow(clippy::result_large_err)]
+    pub fn check(&self, req: &Request<()>) -> Result<(), Status> {
+        let Some(token) = &self.token else {
+            return Ok(());
+        };
+        let Some(value) = req.metadata().get("authorization") else {
+            return Err(Status::unauthenticated(
+                "missing authorization: this server requires `authorization: Bearer <token>` metadata",
+            ));
+        };
+        let value = value.as_bytes();
+        // The scheme is case-insensitive (RFC 7235); it is not secret.
+        let given = match value.get(..7) {
+            Some(scheme) if scheme.eq_ignore_ascii_case(b"bearer ") => &value[7..],
+            _ => {
+                return Err(Status::unauthenticated(
+                    "authorization metadata is not `Bearer <token>`",
+                ))
+            }
+        };
+        if constant_time_eq(given, token.expose().as_bytes()) {
+            Ok(())
+        } else {
+            Err(Status::unauthenticated("invalid bearer token"))
+        }
+    }
+}
+
+impl tonic::service::Interceptor for Auth {
+    fn call(&mut self, req: Request<()>) -> Result<Request<()>, Status> {
+        match self.check(&req) {
+            Ok(()) => Ok(req),
+            Err(s) => {
+                tracing::debug!("refused: {}", s.message());
+                Err(s)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tokens_and_comparison() {
+        assert!(BearerToken::new("").is_err());
+        assert!(BearerToken::new("a b").is_err());
+        assert!(BearerToken::new("é").is_err());
+        assert_eq!(BearerToken::new(" abc\n").unwrap().expose(), "abc");
+        assert_eq!(
+            format!("{:?}", BearerToken::new("abc").unwrap()),
+            "BearerToken(<redacted>)"
+        );
+        assert!(constant_time_eq(b"abc", b"abc"));
+        assert!(!constant_time_eq(b"abd", b"abc"));
+        assert!(!constant_time_eq(b"ab", b"abc"));
+        assert!(!constant_time_eq(b"abcd", b"abc"));
+        assert!(!constant_time_eq(b"", b"abc"));
+    }
+
+    #[test]
+    fn interceptor_rules() {
+        let auth = Auth::new(Some(BearerToken::new("t0k").unwrap()));
+        let with = |v: &str| {
+            let mut r = Request::new(());
+            r.metadata_mut().insert("authorization", v.parse().unwrap());
+            r
+        };
+        assert!(auth.check(&with("Bearer t0k")).is_ok());
+        assert!(auth.check(&with("bearer t0k")).is_ok());
+        assert!(auth.check(&with("Bearer t0k2")).is_err());
+        assert!(auth.check(&with("Basic t0k")).is_err());
+        assert!(auth.check(&with("t0k")).is_err());
+        let e = auth.check(&Request::new(())).unwrap_err();
+        assert_eq!(e.code(), tonic::Code::Unauthenticated);
+        assert!(Auth::default().check(&Request::new(())).is_ok());
+    }
+}

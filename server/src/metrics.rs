@@ -1,0 +1,324 @@
+//! Prometheus metrics: what the server counts, the tower layer that counts
+//! the status code of every failed RPC, and a minimal HTTP/1.1 endpoint
+//! (`GET /metrics`, OpenMetrics text) behind `--metrics-listen`.
+//!
+//! | metric | type | what |
+//! | --- | --- | --- |
+//! | `uavsim_sessions` | gauge | live sessions |
+//! | `uavsim_worlds` | gauge | worlds over all live sessions |
+//! | `uavsim_sessions_created_total` | counter | sessions created |
+//! | `uavsim_sessions_reaped_total` | counter | sessions closed for being idle |
+//! | `uavsim_steps_total` | counter | world-steps (a step tick of N worlds adds N): `rate()` is steps/s |
+//! | `uavsim_ticks_total{kind}` | counter | completed step / reset ticks |
+//! | `uavsim_step_duration_seconds` | histogram | one Step (unary or on a stream), validation to reply, barrier wait included |
+//! | `uavsim_errors_total{code}` | counter | failed RPCs and rejected stream requests by gRPC code |
+//!
+//! Requests shed by the per-connection limit are answered by tonic outside
+//! the layers and are not in `uavsim_errors_total`; those shed by the
+//! server-wide limit are (`RESOURCE_EXHAUSTED`).
+
+use std::future::Future;
+use std::net::SocketAddr;
+use std::pin::Pin;
+use std::sync::Arc;
+use std::task::{Context, Poll};
+use std::time::Duration;
+
+use prometheus_client::metrics::counter::Counter;
+use prometheus_client::metrics::family::Family;
+use prometheus_client::metrics::gauge::Gauge;
+use prometheus_client::metrics::histogram::{exponential_buckets, Histogram};
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio::net::{TcpListener, TcpStream};
+use tokio_util::sync::CancellationToken;
+use tonic::codegen::http;
+use tonic::Code;
+
+use crate::registry::Registry;
+
+type Label = [(&'static str, &'static str); 1];
+
+/// The server's metrics (cheap to share through an `Arc`).
+pub struct Metrics {
+    registry: prometheus_client::registry::Registry,
+    sessions: Gauge,
+    worlds: Gauge,
+    /// Sessions created.
+    pub sessions_created: Counter,
+    /// Sessions closed for being idle.
+    pub sessions_reaped: Counter,
+    /// World-steps.
+    pub steps: Counter,
+    ticks: Family<Label, Counter>,
+    /// Duration of one Step RPC or stream step, seconds.
+    pub step_seconds: Histogram,
+    errors: Family<Label, Counter>,
+}
+
+impl std::fmt::Debug for Metrics {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Metrics").finish_non_exhaustive()
+    }
+}
+
+impl Default for Metrics {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// The canonical upper-case name of a gRPC code (`INVALID_ARGUMENT`, ...).
+pub fn code_name(code: Code) -> &'static str {
+    match code {
+        Code::Ok => "OK",
+        Code::Cancelled => "CANCELLED",
+        Code::Unknown => "UNKNOWN",
+        Code::InvalidArgument => "INVALID_ARGUMENT",
+        Code::DeadlineExceeded => "DEADLINE_EXCEEDED",
+        Code::NotFound => "NOT_FOUND",
+        Code::AlreadyExists => "ALREADY_EXISTS",
+        Code::PermissionDenied => "PERMISSION_DENIED",
+        Code::ResourceExhausted => "RESOURCE_EXHAUSTED",
+        Code::FailedPrecondition => "FAILED_PRECONDITION",
+        Code::Aborted => "ABORTED",
+        Code::OutOfRange => "OUT_OF_RANGE",
+        Code::Unimplemented => "UNIMPLEMENTED",
+        Code::Internal => "INTERNAL",
+        Code::Unavailable => "UNAVAILABLE",
+        Code::DataLoss => "DATA_LOSS",
+        Code::Unauthenticated => "UNAUTHENTICATED",
+    }
+}
+
+impl Metrics {
+    /// Fresh metrics, all zero.
+    pub fn new() -> Self {
+        let mut registry = prometheus_client::registry::Registry::with_prefix("uavsim");
+        let m = Self {
+            registry: Default::default(),
+            sessions: Gauge::default(),
+            worlds: Gauge::default(),
+            sessions_created: Counter::default(),
+            sessions_reaped: Counter::default(),
+            steps: Counter::default(),
+            ticks: Family::default(),
+            step_seconds: Histogram::new(exponential_buckets(10e-6, 2.0, 20)),
+            errors: Family::default(),
+        };
+        registry.register("sessions", "Live sessions", m.sessions.clone());
+        registry.register("worlds", "Worlds over all live sessions", m.worlds.clone());
+        registry.register(
+            "sessions_created",
+            "Sessions created",
+            m.sessions_created.clone(),
+        );
+        registry.register(
+            "sessions_reaped",
+            "Sessions closed by the server for being idle",
+            m.sessions_reaped.clone(),
+        );
+        registry.register(
+            "steps",
+            "World-steps (a step tick of N worlds adds N)",
+            m.steps.clone(),
+        );
+        registry.register(
+            "ticks",
+            "Completed ticks by kind (step, reset)",
+            m.ticks.clone(),
+        );
+        registry.register(
+            "step_duration_seconds",
+            "One Step RPC or stream step, from validation to reply (barrier wait included)",
+            m.step_seconds.clone(),
+        );
+        registry.register(
+            "errors",
+            "Failed RPCs and rejected stream requests by gRPC status code",
+            m.errors.clone(),
+        );
+        Self { registry, ..m }
+    }
+
+    /// Counts one completed tick of `kind` ("step" or "reset").
+    pub fn tick(&self, kind: &'static str) {
+        self.ticks.get_or_create(&[("kind", kind)]).inc();
+    }
+
+    /// Counts one error with `code`.
+    pub fn error(&self, code: Code) {
+        if code != Code::Ok {
+            self.errors
+                .get_or_create(&[("code", code_name(code))])
+                .inc();
+        }
+    }
+
+    /// The errors counted so far with `code`.
+    pub fn errors_with(&self, code: Code) -> u64 {
+        self.errors
+            .get_or_create(&[("code", code_name(code))])
+            .get()
+    }
+
+    /// The OpenMetrics text of every metric, with the gauges read from `registry` now.
+    pub fn render(&self, registry: &Registry) -> String {
+        self.sessions.set(registry.len() as i64);
+        self.worlds.set(registry.total_worlds() as i64);
+        let mut out = String::new();
+        prometheus_client::encoding::text::encode(&mut out, &self.registry)
+            .expect("writing to a String cannot fail");
+        out
+    }
+}
+
+/// A tower layer counting the gRPC status of every failed RPC: the
+/// `grpc-status` of trailers-only responses (every unary error, the
+/// interceptor's UNAUTHENTICATED, decoding errors) and RESOURCE_EXHAUSTED
+/// for requests the inner load-shed layer refused.
+#[derive(Clone, Debug)]
+pub struct StatusCountLayer(pub Arc<Metrics>);
+
+impl<S> tower::Layer<S> for StatusCountLayer {
+    type Service = StatusCount<S>;
+    fn layer(&self, inner: S) -> StatusCount<S> {
+        StatusCount {
+            inner,
+            metrics: Arc::clone(&self.0),
+        }
+    }
+}
+
+/// The service of [`StatusCountLayer`].
+#[derive(Clone, Debug)]
+pub struct StatusCount<S> {
+    inner: S,
+    metrics: Arc<Metrics>,
+}
+
+type BoxError = Box<dyn std::error::Error + Send + Sync>;
+
+impl<S, ReqB, ResB> tower::Service<http::Request<ReqB>> for StatusCount<S>
+where
+    S: tower::Service<http::Request<ReqB>, Response = http::Response<ResB>>,
+    S::Error: Into<BoxError>,
+    S::Future: Send + 'static,
+{
+    type Response = http::Response<ResB>;
+    type Error = BoxError;
+    type Future = Pin<Box<dyn Future<Output = Result<Self::Response, BoxError>> + Send>>;
+
+    fn poll_ready(&mut self, cx: &mut Context<'_>) -> Poll<Result<(), BoxError>> {
+        self.inner.poll_ready(cx).map_err(Into::into)
+    }
+
+    fn call(&mut self, req: http::Request<ReqB>) -> Self::Future {
+        let fut = self.inner.call(req);
+        let metrics = Arc::clone(&self.metrics);
+        Box::pin(async move {
+            match fut.await {
+                Ok(resp) => {
+                    if let Some(code) = resp
+                        .headers()
+                        .get("grpc-status")
+                        .and_then(|v| v.to_str().ok())
+                        .and_then(|v| v.parse::<i32>().ok())
+                    {
+                        metrics.error(Code::from_i32(code));
+                    }
+                    Ok(resp)
+                }
+                Err(e) => {
+                    let e: BoxError = e.into();
+                    if e.is::<tower::load_shed::error::Overloaded>() {
+                        metrics.error(Code::ResourceExhausted);
+                    }
+                    Err(e)
+                }
+            }
+        })
+    }
+}
+
+/// Serves `GET /metrics` on `listener` until `stop` fires. Plain HTTP/1.1,
+/// one request per connection; anything else gets 404 or 405.
+pub async fn serve(
+    listener: TcpListener,
+    metrics: Arc<Metrics>,
+    registry: Arc<Registry>,
+    stop: CancellationToken,
+) {
+    loop {
+        let accepted = tokio::select! {
+            _ = stop.cancelled() => break,
+            a = listener.accept() => a,
+        };
+        match accepted {
+            Ok((conn, peer)) => {
+                let metrics = Arc::clone(&metrics);
+                let registry = Arc::clone(&registry);
+                tokio::spawn(async move {
+                    let r = tokio::time::timeout(
+                        Duration::from_secs(10),
+                        answer(conn, &metrics, &registry),
+                    )
+                    .await;
+                    if !matches!(r, Ok(Ok(()))) {
+                        tracing::debug!(%peer, "metrics request failed or timed out");
+                    }
+                });
+            }
+            Err(e) => {
+                tracing::warn!("metrics accept failed: {e}");
+                tokio::time::sleep(Duration::from_millis(50)).await;
+            }
+        }
+    }
+}
+
+async fn answer(
+    mut conn: TcpStream,
+    metrics: &Metrics,
+    registry: &Registry,
+) -> std::io::Result<()> {
+    let mut buf = Vec::with_capacity(1024);
+    let mut chunk = [0u8; 1024];
+    while !buf.windows(4).any(|w| w == b"\r\n\r\n") {
+        let n = conn.read(&mut chunk).await?;
+        if n == 0 {
+            break;
+        }
+        buf.extend_from_slice(&chunk[..n]);
+        if buf.len() > 16 * 1024 {
+            break;
+        }
+    }
+    let head = String::from_utf8_lossy(&buf);
+    let mut parts = head.lines().next().unwrap_or("").split_whitespace();
+    let (method, path) = (parts.next().unwrap_or(""), parts.next().unwrap_or(""));
+    let path = path.split('?').next().unwrap_or("");
+    let (status, ctype, body) = match (method, path) {
+        ("GET", "/metrics") => (
+            "200 OK",
+            "application/openmetrics-text; version=1.0.0; charset=utf-8",
+            metrics.render(registry),
+        ),
+        ("GET", _) => ("404 Not Found", "text/plain", "try /metrics\n".to_string()),
+        _ => (
+            "405 Method Not Allowed",
+            "text/plain",
+            "only GET /metrics\n".to_string(),
+        ),
+    };
+    let resp = format!(
+        "HTTP/1.1 {status}\r\nContent-Type: {ctype}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
+        body.len()
+    );
+    conn.write_all(resp.as_bytes()).await?;
+    conn.shutdown().await
+}
+
+/// Binds the metrics endpoint (so that the caller learns its port at once).
+pub async fn bind(addr: SocketAddr) -> std::io::Result<TcpListener> {
+    TcpListener::bind(addr).await
+}
