@@ -1,0 +1,215 @@
+"""Plots of training logs and evaluated trajectories (matplotlib, Agg backend, PNG out).
+
+    python -m uavsim.plot --csv 'runs/*/episodes*.csv' --out results/figures
+    python -m uavsim.plot --trajectories results/eval/fly_to_point-sac.npz --out results/figures
+
+Learning curves (the paper's figures 3 to 5): for each scenario, one panel per
+role, one curve per algorithm: the mean final episode reward (the reward of
+an episode's last step, which carries the terminal bonus or penalty) over the
+last 200 episodes, with the band between the 2.5 and 97.5 percentiles of those
+200 final rewards (the paper's "boundaries of the 95% percentile"); below it
+the success rate over the same window. Files:
+``fig3_fly_to_point.png``, ``fig4_evade.png``, ``fig5_intercept.png``.
+
+Trajectory plots: the path flown (x, H), the target D, the required velocity
+v_D at D, the opponent's path where there is one, and the Bezier estimate
+curve (the cubic from A with v_A to D with v_D over T = dt_min) at a few
+moments. Positions are rebuilt from the raw observations: H is observed, the
+line of sight (phi_D + beta) and L_D give the UAV's position relative to the
+fixed target D (x is shown relative to D's x = 0).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import glob
+import sys
+from collections import defaultdict
+from pathlib import Path
+from typing import Dict, List, Optional
+
+import numpy as np
+
+WINDOW = 200
+FIGURES = {"fly_to_point": "fig3_fly_to_point.png", "evade": "fig4_evade.png", "intercept": "fig5_intercept.png"}
+COLORS = {"sac": "tab:blue", "td3": "tab:orange", "ddpg": "tab:green"}
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def read_csvs(patterns: List[str]) -> Dict[tuple, List[dict]]:
+    """Rows grouped by (scenario, role, algo, seed, file), in episode order."""
+    groups: Dict[tuple, List[dict]] = defaultdict(list)
+    files = sorted({f for p in patterns for f in (glob.glob(p) or ([p] if Path(p).is_file() else []))})
+    for f in files:
+        with open(f, newline="") as fh:
+            for row in csv.DictReader(fh):
+                groups[(row["scenario"], row["role"], row["algo"], row["seed"], f)].append(row)
+    return groups
+
+
+def rolling(values: np.ndarray, window: int = WINDOW):
+    """(mean, 2.5th, 97.5th percentile) over the last ``window`` values at each index."""
+    n = len(values)
+    mean, lo, hi = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        w = values[max(0, i - window + 1): i + 1]
+        mean[i] = w.mean()
+        lo[i], hi[i] = np.percentile(w, [2.5, 97.5])
+    return mean, lo, hi
+
+
+def learning_curves(groups: Dict[tuple, List[dict]], out: Path, window: int = WINDOW) -> List[Path]:
+    """The paper's figures 3-5 from the CSV rows; returns the written PNG paths."""
+    plt = _plt()
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    by_scen: Dict[str, Dict[str, list]] = defaultdict(lambda: defaultdict(list))
+    for (scen, role, algo, seed, f), rows in groups.items():
+        by_scen[scen][role].append((algo, seed, f, rows))
+    for scen, roles in by_scen.items():
+        names = sorted(roles, key=lambda r: (r != "evader", r))
+        fig, axes = plt.subplots(2, len(names), figsize=(6.5 * len(names), 7), squeeze=False,
+                                 gridspec_kw={"height_ratios": [2, 1]}, sharex="col")
+        for j, role in enumerate(names):
+            ax, ax2 = axes[0, j], axes[1, j]
+            for algo, seed, f, rows in sorted(roles[role], key=lambda t: t[:2]):
+                final = np.array([float(r["final_reward"]) for r in rows])
+                succ = np.array([float(r["success"]) for r in rows])
+                ep = np.arange(1, len(final) + 1)
+                m, lo, hi = rolling(final, window)
+                c = COLORS.get(algo)
+                label = f"{algo.upper()} (seed {seed})"
+                ax.plot(ep, m, color=c, label=label)
+                ax.fill_between(ep, lo, hi, color=c, alpha=0.15)
+                ax2.plot(ep, rolling(succ, window)[0], color=c, label=label)
+            ax.set_title(f"{scen} - {role}")
+            ax.set_ylabel(f"final episode reward\n(mean, 2.5-97.5 pct, last {window})")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+            what = "reached" if role == "evader" else "intercepted"
+            ax2.set_ylabel(f"success ({what})\nrate, last {window}")
+            ax2.set_xlabel("episode")
+            ax2.set_ylim(-0.02, 1.02)
+            ax2.grid(alpha=0.3)
+        fig.tight_layout()
+        p = out / FIGURES.get(scen, f"curves_{scen}.png")
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        written.append(p)
+    return written
+
+
+# ------------------------------------------------------------------ trajectories
+
+def _wrap(a):
+    return np.mod(a + np.pi, 2 * np.pi) - np.pi
+
+
+def reconstruct(obs: np.ndarray, dt_min: np.ndarray) -> dict:
+    """Positions from one episode's raw observations [T, 13] (target D at x = 0)."""
+    h, alpha, beta, speed = obs[:, 0], obs[:, 2], obs[:, 3], obs[:, 4]
+    l_d, v_d, phi_d, gamma_d = obs[:, 5], obs[:, 6], obs[:, 7], obs[:, 8]
+    l_m, phi_m = obs[:, 9], obs[:, 11]
+    los = phi_d + beta
+    d = np.array([0.0, h[0] + l_d[0] * np.sin(los[0])])
+    a = d[None, :] - l_d[:, None] * np.stack([np.cos(los), np.sin(los)], axis=1)
+    theta_v = alpha + beta
+    v = speed[:, None] * np.stack([np.cos(theta_v), np.sin(theta_v)], axis=1)
+    theta_vd = los - gamma_d
+    vd = v_d[:, None] * np.stack([np.cos(theta_vd), np.sin(theta_vd)], axis=1)
+    m = a + l_m[:, None] * np.stack([np.cos(phi_m + beta), np.sin(phi_m + beta)], axis=1)
+    has_m = l_m > 0
+    return {"A": a, "v": v, "D": d, "vD": vd, "M": np.where(has_m[:, None], m, np.nan), "dt_min": dt_min, "H": h}
+
+
+def bezier(a, va, d, vd, t, n=60):
+    """The cubic Bezier estimate from (A, v_A) to (D, v_D) over T = t."""
+    tau = np.linspace(0.0, 1.0, n)[:, None]
+    b = a + va * t / 3.0
+    c = d - vd * t / 3.0
+    return (1 - tau) ** 3 * a + 3 * tau * (1 - tau) ** 2 * b + 3 * tau ** 2 * (1 - tau) * c + tau ** 3 * d
+
+
+def trajectory_plots(npz_path: Path, out: Path, prefix: Optional[str] = None) -> List[Path]:
+    """One PNG per recorded episode and case (policy / pilot) of an evaluation's ``.npz``."""
+    plt = _plt()
+    out.mkdir(parents=True, exist_ok=True)
+    data = np.load(npz_path, allow_pickle=False)
+    scen = str(data["scenario"])
+    prefix = prefix or Path(npz_path).stem
+    written = []
+    cases = sorted({k.split("_")[0] for k in data.files if k.endswith("_length")})
+    for case in cases:
+        key = f"{case}_evader_obs"
+        if key not in data.files:
+            continue
+        obs_all, dtm_all = data[key], data[f"{case}_evader_dt_min"]
+        lengths, outcomes = data[f"{case}_length"], data[f"{case}_outcome"]
+        for w in range(obs_all.shape[0]):
+            n = int(lengths[w]) + 1
+            r = reconstruct(obs_all[w, :n], dtm_all[w, :n])
+            fig, ax = plt.subplots(figsize=(7, 5.5))
+            ax.plot(r["A"][:, 0], r["A"][:, 1], color="tab:blue", lw=1.5, label="path flown (A)")
+            ax.plot(*r["A"][0], "o", color="tab:blue", label="start")
+            if np.isfinite(r["M"]).any():
+                ax.plot(r["M"][:, 0], r["M"][:, 1], color="tab:red", lw=1.2, label="interceptor (M)")
+            ax.plot(*r["D"], "*", color="k", ms=14, label="target D")
+            span = max(np.ptp(r["A"][:, 0]), np.ptp(r["A"][:, 1]), 100.0)
+            vd = r["vD"][0]
+            arrow = vd * (0.1 * span / max(np.linalg.norm(vd), 1e-9))
+            ax.quiver([r["D"][0]], [r["D"][1]], [arrow[0]], [arrow[1]], angles="xy", scale_units="xy", scale=1,
+                      color="tab:green", width=0.006, zorder=5,
+                      label=f"required velocity v_D ({np.linalg.norm(vd):.1f} m/s, direction)")
+            for k, i in enumerate(np.unique(np.linspace(0, n - 1, 4).astype(int)[:-1])):
+                curve = bezier(r["A"][i], r["v"][i], r["D"], r["vD"][i], r["dt_min"][i])
+                ax.plot(curve[:, 0], curve[:, 1], "--", color="tab:purple", alpha=0.4 + 0.2 * k, lw=1,
+                        label="Bezier estimate (T = dt_min)" if k == 0 else None)
+                ax.text(*r["A"][i], f" t={i * 0.05:.0f}s, dt_min={r['dt_min'][i]:.0f}s", fontsize=7, color="tab:purple")
+            from .enums import Outcome
+
+            ax.set_title(f"{scen} {case} episode {w}: {Outcome(int(outcomes[w])).short_name}, {(n - 1) * 0.05:.1f} s")
+            ax.set_xlabel("x relative to target (m)")
+            ax.set_ylabel("H (m)")
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7, loc="best")
+            fig.tight_layout()
+            p = out / f"traj_{prefix}_{case}_{w}.png"
+            fig.savefig(p, dpi=100)
+            plt.close(fig)
+            written.append(p)
+    return written
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m uavsim.plot", description=__doc__.split("\n\n")[0])
+    p.add_argument("--csv", nargs="*", default=[], help="episode CSVs (globs allowed) from uavsim.train")
+    p.add_argument("--trajectories", nargs="*", default=[], help=".npz files from uavsim.evaluate --trajectories")
+    p.add_argument("--window", type=int, default=WINDOW)
+    p.add_argument("--out", type=Path, default=Path("figures"))
+    args = p.parse_args(argv)
+    written: List[Path] = []
+    if args.csv:
+        groups = read_csvs(args.csv)
+        if not groups:
+            print("no CSV rows found", file=sys.stderr)
+            return 1
+        written += learning_curves(groups, args.out, args.window)
+    for t in args.trajectories:
+        written += trajectory_plots(Path(t), args.out)
+    for w in written:
+        print(w)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

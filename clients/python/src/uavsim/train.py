@@ -1,0 +1,301 @@
+"""Train SAC, TD3 or DDPG on a uavsim scenario through a server.
+
+    python -m uavsim.train --algo sac --scenario fly_to_point --address 127.0.0.1:50051
+    python -m uavsim.train --algo td3 --scenario fly_to_point --spawn-server --max-wall-minutes 30
+
+Built on torchrl: a ``SyncDataCollector`` over the batched remote
+:class:`uavsim.torchrl.UavEnv` (``--num-worlds`` worlds in one session, the
+collector resets finished worlds through partial resets), a
+``TensorDictReplayBuffer`` and torchrl's ``SACLoss`` / ``TD3Loss`` /
+``DDPGLoss`` with soft target updates. Actor and critics are 400-300 ReLU
+MLPs (the paper). Policies are tanh-squashed into the action box [0, 1].
+
+Observations use the server's NORMALIZED scaling (``observation_scaling=
+"normalized"``: each value divided by the ``scale`` of its spec entry, so
+about [-1, 1]); rewards are the server's, unscaled.
+
+Intercept (scenario 3):
+  * ``--role evader|interceptor`` trains that role against the server's
+    baseline pilot flying the other one, unless
+  * ``--create-session`` (prints ``session: <id>``; the other role is left to
+    an agent) and, in a second process, ``--session <id> --role <other>``:
+    self-play across processes, one learner per role, stepping in lockstep.
+    Use the same ``--num-worlds``, ``--steps-per-batch`` and ``--seed`` in both.
+  * ``--self-play single``: both roles learned in this process
+    (:class:`uavsim.torchrl.UavMultiAgentEnv`, one learner per role).
+
+Outputs in ``--out`` (default ``runs/<scenario>-<algo>-<role>-s<seed>``):
+``episodes.csv`` (one row per finished episode: final reward, outcome,
+length, return, algo, seed, wall time, ...), ``policy_<role>.pt`` (actor
+state_dict, small; what :mod:`uavsim.evaluate` loads), ``checkpoint_<role>.pt``
+(actor, critics, targets, optimizers) every ``--checkpoint-minutes`` and at
+the end, and ``config.json``.
+
+Reproducible from ``--seed``: it seeds torch, numpy and the server session
+(worlds' episodes derive from (seed, world, episode)); torch runs with
+``--threads`` threads (1 by default, deterministic on CPU).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Dict, List, Optional
+
+import numpy as np
+import torch
+
+from . import _rl
+from .enums import Role, Scenario
+
+
+def _parse_settings(items: List[str]) -> Dict[str, float]:
+    out: Dict[str, object] = {}
+    for it in items or []:
+        if "=" not in it:
+            raise SystemExit(f"--set expects KEY=VALUE, got {it!r}")
+        k, v = it.split("=", 1)
+        try:
+            out[k] = float(v) if any(c in v for c in ".eE") else int(v)
+        except ValueError:
+            out[k] = v
+    return out
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m uavsim.train",
+        description=__doc__.split("\n\n")[0],
+        epilog=(
+            "Observations: the server's NORMALIZED scaling (each value / its spec scale). "
+            "Actions: tanh-squashed policies mapped to [0, 1]. Networks: 400-300 ReLU. "
+            "Self-play across processes: A: --scenario intercept --role evader --create-session; "
+            "B: --scenario intercept --role interceptor --session <id printed by A>."
+        ),
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("--algo", choices=_rl.ALGOS, required=True)
+    p.add_argument("--scenario", choices=["fly_to_point", "evade", "intercept"], required=True)
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--address", help="HOST:PORT of a running uavsim server (default $UAVSIM_ADDRESS)")
+    g.add_argument("--spawn-server", action="store_true", help="start a local server (uavsim.testing) for this run")
+    p.add_argument("--server-bin", help="server binary for --spawn-server (default: uavsim.testing's search)")
+    p.add_argument("--role", choices=["evader", "interceptor"], default="evader")
+    p.add_argument("--create-session", action="store_true", help="intercept: leave the other role to an agent and print the session id")
+    p.add_argument("--session", help="intercept: join this session (created by another process with --create-session)")
+    p.add_argument("--self-play", choices=["single"], help="intercept: train both roles in this process")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--num-worlds", type=int, default=128, help="worlds per session (the env's batch size)")
+    p.add_argument("--steps-per-batch", type=int, default=16, help="collector steps per batch (frames = worlds x steps)")
+    p.add_argument("--updates-per-frame", type=float, default=1 / 32, help="gradient steps per collected frame")
+    p.add_argument("--init-random-frames", type=int, default=20_000, help="uniform random actions before learning")
+    p.add_argument("--max-episodes", type=int, default=2000, help="stop after this many finished episodes (of the evader/this role)")
+    p.add_argument("--max-frames", type=int, default=0, help="stop after this many frames (0: no limit)")
+    p.add_argument("--max-wall-minutes", type=float, default=0.0, help="stop after this wall time (0: no limit)")
+    p.add_argument("--checkpoint-minutes", type=float, default=5.0)
+    p.add_argument("--out", type=Path, help="output folder")
+    p.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
+    p.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE",
+                   help="server setting override (changes the task: label such results)")
+    p.add_argument("--no-progress", action="store_true", help="no tqdm bar (prints a line per checkpoint instead)")
+    c = _rl.AlgoConfig()
+    for name, val in asdict(c).items():
+        p.add_argument("--" + name.replace("_", "-"), type=type(val), default=val)
+    return p
+
+
+def _algo_config(args) -> _rl.AlgoConfig:
+    return _rl.AlgoConfig(**{k: getattr(args, k) for k in asdict(_rl.AlgoConfig())})
+
+
+def _finite(losses: Dict[str, float]) -> bool:
+    return all(math.isfinite(v) for v in losses.values())
+
+
+def train(args) -> dict:
+    """Run one training job; returns a summary dict (also written to ``summary.json``)."""
+    torch.manual_seed(args.seed)
+    np.random.seed(args.seed)
+    torch.set_num_threads(max(1, args.threads))
+    try:  # torchrl < 0.15 name; 0.15 calls the single-process collector Collector
+        from torchrl.collectors import SyncDataCollector
+    except ImportError:  # pragma: no cover - depends on the torchrl version
+        from torchrl.collectors import Collector as SyncDataCollector
+
+    from .torchrl import UavEnv, UavMultiAgentEnv
+
+    scenario = Scenario.parse(args.scenario)
+    single = args.self_play == "single"
+    if (single or args.create_session or args.session) and scenario != Scenario.INTERCEPT:
+        raise SystemExit("--self-play/--create-session/--session apply to --scenario intercept only")
+    if single and (args.create_session or args.session):
+        raise SystemExit("--self-play single trains both roles here; it takes no --create-session/--session")
+    role = Role.parse(args.role)
+    roles = [Role.EVADER, Role.INTERCEPTOR] if single else [role]
+    tag = "selfplay" if single else role.short_name
+    out = args.out or Path("runs") / f"{scenario.short_name}-{args.algo}-{tag}-s{args.seed}"
+    out.mkdir(parents=True, exist_ok=True)
+    settings = _parse_settings(args.settings)
+
+    with contextlib.ExitStack() as stack:
+        address = args.address
+        if args.spawn_server:
+            from .testing import running_server
+
+            address = stack.enter_context(running_server(binary=args.server_bin)).address
+        common = dict(address=address, seed=args.seed, observation_scaling=_rl.OBS_SCALING,
+                      settings=settings or None)
+        if single:
+            env = UavMultiAgentEnv(num_envs=args.num_worlds, **common)
+        elif args.session:
+            env = UavEnv(address=address, session=args.session, role=role, partner_wait=600.0)
+        else:
+            opponent = ("agent" if args.create_session else "baseline") if scenario == Scenario.INTERCEPT else None
+            env = UavEnv(scenario=scenario, num_envs=args.num_worlds, role=role, opponent=opponent,
+                         partner_wait=600.0, **common)
+        stack.callback(env.close)
+        if args.create_session:
+            print(f"session: {env.session_id}", flush=True)
+        n = env.num_envs
+        cfg = _algo_config(args)
+        learners = {r: _rl.Learner(args.algo, cfg) for r in roles}
+        if single:
+            policy = _rl.GroupPolicy({r.short_name: learners[r].explore for r in roles})
+        else:
+            policy = learners[role].explore
+        env.set_seed(args.seed)
+        fpb = n * args.steps_per_batch
+        collector = SyncDataCollector(
+            env, policy, frames_per_batch=fpb, total_frames=-1,
+            init_random_frames=args.init_random_frames, device="cpu",
+        )
+        stack.callback(collector.shutdown)
+        t0 = time.monotonic()
+        logs = {r: _rl.EpisodeLog(out / "episodes.csv" if len(roles) == 1 else out / f"episodes_{r.short_name}.csv",
+                                  n, algo=args.algo, scenario=scenario.short_name, role=r, seed=args.seed, t0=t0)
+                for r in roles}
+        for lg in logs.values():
+            stack.callback(lg.close)
+        meta = {"scenario": scenario.short_name, "seed": args.seed, "config": asdict(cfg)}
+        config = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()}
+        config.update(session_id=env.session_id, num_worlds=n, argv=sys.argv, torch=torch.__version__)
+        (out / "config.json").write_text(json.dumps(config, indent=1))
+
+        lead = roles[0]
+        bar = None
+        if not args.no_progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=args.max_episodes, unit="ep", dynamic_ncols=True, desc=f"{args.algo} {scenario.short_name} {tag}")
+        frames = 0
+        last_ck = t0
+        all_finite = True
+        losses_seen: Dict[str, Dict[str, float]] = {}
+        stop_reason = "max_episodes"
+
+        def checkpoint(final: bool = False) -> None:
+            for r in roles:
+                m = {**meta, "role": r.short_name, "frames": frames, "episodes": logs[r].episodes,
+                     "updates": learners[r].num_updates, "wall_time_s": time.monotonic() - t0}
+                _rl.save_policy(out / f"policy_{r.short_name}.pt", learners[r], m)
+                _rl.save_full(out / f"checkpoint_{r.short_name}.pt", learners[r], m)
+
+        from .errors import UavsimError
+
+        def batches():
+            # A partner process that ends first closes or leaves the shared
+            # session: stop cleanly (and still write the checkpoints).
+            nonlocal stop_reason
+            it = iter(collector)
+            while True:
+                try:
+                    yield next(it)
+                except StopIteration:
+                    return
+                except UavsimError as exc:
+                    if not (args.session or args.create_session):
+                        raise
+                    stop_reason = f"session ended by the partner ({type(exc).__name__})"
+                    return
+
+        for batch in batches():
+            # Batch of a [N]-batched env: [N, T], time last.
+            frames += batch.numel()
+            for r in roles:
+                if single:
+                    flat = _rl.group_transitions(batch, r.short_name)
+                else:
+                    flat = _rl.transitions(batch)
+                nxt = flat.get("next")
+                logs[r].add(nxt.get("reward").squeeze(-1).numpy(), nxt.get("done").squeeze(-1).numpy(),
+                            batch.get(("next", "outcome")).squeeze(-1).numpy(), frames)
+                learners[r].extend(flat)
+                if frames >= args.init_random_frames and len(learners[r].buffer) >= cfg.batch_size:
+                    k = max(1, int(round(batch.numel() * args.updates_per_frame)))
+                    ls = learners[r].update(k)
+                    losses_seen[r.short_name] = ls
+                    all_finite &= _finite(ls)
+            el = time.monotonic() - t0
+            eps = logs[lead].episodes
+            if bar is not None:
+                bar.n = min(eps, args.max_episodes)
+                post = {"succ": f"{logs[lead].rate('success'):.2f}", "wsps": f"{frames / max(el, 1e-9):.0f}"}
+                if single:
+                    post["icpt"] = f"{logs[Role.INTERCEPTOR].rate('success'):.2f}"
+                ls = losses_seen.get(lead.short_name, {})
+                for k in ("loss_qvalue", "loss_value", "loss_actor"):
+                    if k in ls:
+                        post[k.replace("loss_", "L")] = f"{ls[k]:.3g}"
+                bar.set_postfix(post, refresh=False)
+                bar.refresh()
+            if time.monotonic() - last_ck > args.checkpoint_minutes * 60:
+                checkpoint()
+                last_ck = time.monotonic()
+                if bar is None:
+                    print(f"[{el / 60:.1f} min] frames={frames} episodes={eps} success={logs[lead].rate('success'):.3f} "
+                          f"losses={losses_seen}", flush=True)
+            if eps >= args.max_episodes:
+                break
+            if args.max_frames and frames >= args.max_frames:
+                stop_reason = "max_frames"
+                break
+            if args.max_wall_minutes and el >= args.max_wall_minutes * 60:
+                stop_reason = "max_wall_minutes"
+                break
+        if bar is not None:
+            bar.close()
+        checkpoint(final=True)
+        summary = {
+            "stop_reason": stop_reason, "frames": frames, "wall_time_s": round(time.monotonic() - t0, 1),
+            "episodes": {r.short_name: logs[r].episodes for r in roles},
+            "updates": {r.short_name: learners[r].num_updates for r in roles},
+            "success_last200": {r.short_name: logs[r].rate("success") for r in roles},
+            "losses": losses_seen, "losses_finite": bool(all_finite),
+            "out": str(out),
+        }
+        (out / "summary.json").write_text(json.dumps(summary, indent=1))
+        return summary
+
+
+def _sigterm(signum, frame):  # pragma: no cover - signal path
+    raise SystemExit(128 + signum)
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    args = build_parser().parse_args(argv)
+    import signal
+
+    signal.signal(signal.SIGTERM, _sigterm)  # so a spawned server is stopped too
+    summary = train(args)
+    print(json.dumps(summary), flush=True)
+    return 0 if summary["losses_finite"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,147 @@
+"""Smoke tests of uavsim.train / uavsim.evaluate / uavsim.plot through a real server.
+
+A few thousand frames per algorithm (finite losses, a CSV log and checkpoints
+written), the two intercept self-play modes, evaluation and plots on that
+output, and the numpy port of the baseline pilot. The long training runs of
+results/ are never part of the tests. Episodes are shortened here with the
+documented ``time_limit.cap`` setting so that the log fills quickly.
+"""
+
+import csv
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torchrl")
+pytest.importorskip("matplotlib")
+
+from uavsim import evaluate, plot, train  # noqa: E402
+from uavsim.enums import Outcome, Role, Scenario  # noqa: E402
+
+SHORT = ["--set", "time_limit.cap=4"]  # 80 steps per episode at most
+SMALL = ["--num-worlds", "16", "--steps-per-batch", "8", "--init-random-frames", "512",
+         "--batch-size", "64", "--updates-per-frame", "0.03", "--no-progress", "--threads", "1"]
+
+
+def _train(tmp_path, address, *extra):
+    out = tmp_path / "run"
+    args = train.build_parser().parse_args(
+        ["--address", address, "--out", str(out), "--max-frames", "2500", "--seed", "7", *SMALL, *SHORT, *extra])
+    return out, train.train(args)
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory, uavsim_server):  # noqa: F811 - fixture from conftest
+    out = {}
+    for algo in ("sac", "td3", "ddpg"):
+        d = tmp_path_factory.mktemp(algo)
+        out[algo] = _train(d, uavsim_server.address, "--algo", algo, "--scenario", "fly_to_point")
+    return out
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3", "ddpg"])
+def test_train_writes_log_and_checkpoints(runs, algo):
+    out, summary = runs[algo]
+    assert summary["losses_finite"]
+    losses = summary["losses"]["evader"]
+    assert losses and all(math.isfinite(v) for v in losses.values())
+    assert summary["updates"]["evader"] > 0 and summary["frames"] >= 2500
+    with open(out / "episodes.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == summary["episodes"]["evader"] > 0
+    for r in rows:
+        assert r["algo"] == algo and r["seed"] == "7" and r["scenario"] == "fly_to_point"
+        assert int(r["length"]) >= 1 and math.isfinite(float(r["final_reward"])) and math.isfinite(float(r["return"]))
+        assert r["outcome"] in {o.short_name for o in Outcome}
+    for name in ("policy_evader.pt", "checkpoint_evader.pt", "config.json", "summary.json"):
+        assert (out / name).is_file()
+    assert (out / "policy_evader.pt").stat().st_size < 1_000_000
+
+
+def test_evaluate_and_plot_on_smoke_output(runs, uavsim_server, tmp_path):
+    out, _ = runs["sac"]
+    npz = tmp_path / "traj.npz"
+    rep = evaluate.evaluate(uavsim_server.address, "fly_to_point", 8, 3, str(out / "policy_evader.pt"),
+                            settings={"time_limit.cap": 4}, trajectories=str(npz), num_trajectories=2)
+    for case in ("policy", "pilot"):
+        r = rep[case]
+        assert r["episodes"] == 8 and r["unfinished_rate"] == 0.0
+        total = r["reached_rate"] + r["crash_rate"] + r["timeout_rate"]
+        assert abs(total - 1.0) < 1e-9
+    figs = plot.learning_curves(plot.read_csvs([str(d / "episodes.csv") for d, _ in runs.values()]), tmp_path / "fig")
+    assert [p.name for p in figs] == ["fig3_fly_to_point.png"] and figs[0].stat().st_size > 10_000
+    trajs = plot.trajectory_plots(npz, tmp_path / "fig")
+    assert len(trajs) == 4 and all(p.stat().st_size > 5_000 for p in trajs)
+
+
+def test_evaluate_cli(runs, uavsim_server, tmp_path):
+    out, _ = runs["td3"]
+    js = tmp_path / "r.json"
+    subprocess.run([sys.executable, "-m", "uavsim.evaluate", "--address", uavsim_server.address, "--checkpoint",
+                    str(out / "policy_evader.pt"), "--scenario", "fly_to_point", "--episodes", "4", "--seed", "1",
+                    "--no-pilot", "--json", str(js), *SHORT], check=True, capture_output=True, timeout=120)
+    rep = json.loads(js.read_text())
+    assert rep["policy"]["episodes"] == 4 and "pilot" not in rep
+
+
+def test_self_play_single_process(tmp_path, uavsim_server):  # noqa: F811
+    out, summary = _train(tmp_path, uavsim_server.address, "--algo", "td3", "--scenario", "intercept",
+                          "--self-play", "single")
+    assert summary["losses_finite"] and set(summary["losses"]) == {"evader", "interceptor"}
+    for role in ("evader", "interceptor"):
+        assert (out / f"policy_{role}.pt").is_file()
+        with open(out / f"episodes_{role}.csv", newline="") as f:
+            rows = list(csv.DictReader(f))
+        assert rows and all(r["role"] == role for r in rows)
+
+
+def test_self_play_two_processes(tmp_path, uavsim_server):  # noqa: F811
+    common = ["--algo", "ddpg", "--scenario", "intercept", "--address", uavsim_server.address, "--max-frames", "1500",
+              "--seed", "5", *SMALL, *SHORT]
+    a = subprocess.Popen([sys.executable, "-m", "uavsim.train", *common, "--role", "evader", "--create-session",
+                          "--out", str(tmp_path / "ev")], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        line = a.stdout.readline()
+        assert line.startswith("session: "), line
+        sid = line.split()[1]
+        b = subprocess.run([sys.executable, "-m", "uavsim.train", *common, "--role", "interceptor", "--session", sid,
+                            "--out", str(tmp_path / "in")], capture_output=True, text=True, timeout=150)
+        assert b.returncode == 0, b.stderr[-2000:]
+        assert a.wait(timeout=60) == 0
+    finally:
+        if a.poll() is None:
+            a.kill()
+    for role, d in (("evader", "ev"), ("interceptor", "in")):
+        s = json.loads((tmp_path / d / "summary.json").read_text())
+        assert s["losses_finite"] and role in s["losses"]
+        assert (tmp_path / d / f"policy_{role}.pt").is_file()
+    # Both sides saw the same episodes end (they share the worlds).
+    ev = list(csv.DictReader(open(tmp_path / "ev" / "episodes.csv")))
+    inn = list(csv.DictReader(open(tmp_path / "in" / "episodes.csv")))
+    assert [(r["world"], r["length"], r["outcome"]) for r in ev] == [(r["world"], r["length"], r["outcome"]) for r in inn]
+
+
+def test_pilot_port_reaches_most_targets(uavsim_server):  # noqa: F811
+    res = evaluate.run_episodes(uavsim_server.address, Scenario.FLY_TO_POINT, 12, 2024, {Role.EVADER: evaluate.Pilot().act})
+    s = evaluate.summarize(res, Role.EVADER)
+    assert s["reached_rate"] >= 0.75, s
+    assert s["crash_rate"] <= 0.1
+
+
+def test_pilot_actions_in_box():
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(500, 13)) * np.array([1000, 3, 2, 2, 20, 3000, 10, 2, 2, 0, 0, 0, 0])
+    obs[:, 0] = np.abs(obs[:, 0])
+    obs[:, 4:7] = np.abs(obs[:, 4:7])
+    a = evaluate.Pilot().act(obs)
+    assert a.shape == (500, 2) and np.isfinite(a).all() and (a >= 0).all() and (a <= 1).all()
+
+
+def test_plot_rolling_band():
+    v = np.arange(300, dtype=float)
+    m, lo, hi = plot.rolling(v, 200)
+    assert m[0] == 0 and m[-1] == np.mean(v[100:]) and lo[-1] < m[-1] < hi[-1]
