@@ -24,6 +24,11 @@ spec:
       labels:
         app.kubernetes.io/name: uavsim-server
         app.kubernetes.io/component: simulator
+      annotations:
+        # For Prometheus setups that discover pods by annotation.
+        prometheus.io/scrape: "true"
+        prometheus.io/port: "9090"
+        prometheus.io/path: /metrics
     spec:
       # Longer than UAVSIM_SHUTDOWN_GRACE + the preStop pause.
       terminationGracePeriodSeconds: 30
@@ -50,6 +55,9 @@ spec:
             - name: grpc
               containerPort: 50051
               protocol: TCP
+            - name: metrics
+              containerPort: 9090
+              protocol: TCP
           env:
             - name: UAVSIM_LISTEN
               value: "0.0.0.0:50051"
@@ -59,6 +67,8 @@ spec:
               value: info
             - name: UAVSIM_SHUTDOWN_GRACE
               value: "5"
+            - name: UAVSIM_METRICS_LISTEN
+              value: "0.0.0.0:9090"
           resources:
             # Stepping is CPU-bound: large batches use every core the
             # container is given (tokio and rayon size their pools with
