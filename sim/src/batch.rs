@@ -118,6 +118,7 @@ struct Out<'a> {
     steps: &'a mut [u32],
 }
 
+#[cfg(feature = "parallel")]
 fn split_mut<T>(s: &mut [T], at: usize) -> (&mut [T], &mut [T]) {
     if s.is_empty() {
         (&mut [], &mut [])
@@ -126,6 +127,7 @@ fn split_mut<T>(s: &mut [T], at: usize) -> (&mut [T], &mut [T]) {
     }
 }
 
+#[cfg(feature = "parallel")]
 fn split_ref<T>(s: &[T], at: usize) -> (&[T], &[T]) {
     if s.is_empty() {
         (&[], &[])
@@ -136,7 +138,7 @@ fn split_ref<T>(s: &[T], at: usize) -> (&[T], &[T]) {
 
 impl<'a> Out<'a> {
     /// Splits after `k` worlds.
-    #[allow(dead_code)]
+    #[cfg(feature = "parallel")]
     fn split(self, k: usize) -> (Out<'a>, Out<'a>) {
         let [o0, o1] = self.obs;
         let [r0, r1] = self.reward;
@@ -210,6 +212,16 @@ impl Batch {
             return Err(SimError::InvalidArgument {
                 field: "num_worlds",
                 reason: format!("must be within 1..={MAX_WORLDS}, got {}", opts.num_worlds),
+            });
+        }
+        if opts
+            .first_world_index
+            .checked_add(opts.num_worlds as u64)
+            .is_none()
+        {
+            return Err(SimError::InvalidArgument {
+                field: "first_world_index",
+                reason: format!("{} + num_worlds overflows", opts.first_world_index),
             });
         }
         let roles = opts.scenario.roles();

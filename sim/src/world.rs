@@ -259,7 +259,13 @@ impl World {
                 self.uav[1] = spawn_uav(&mut rng, cfg, m);
             }
         }
-        self.prev_dt_min = self.dt_min_all(ctx);
+        // The evader's dt_min was computed for the spawn radius already.
+        let di = if ctx.scenario == Scenario::Intercept {
+            self.dt_min_role(ctx, Role::Interceptor)
+        } else {
+            0.0
+        };
+        self.prev_dt_min = [dt0, di];
         let tl = &cfg.time_limit;
         self.time_limit = (tl.factor * self.prev_dt_min[0] + tl.margin).min(tl.cap);
     }

@@ -31,11 +31,12 @@ fn run(scenario: Scenario, seed: u64, steps: usize, random: bool) -> Vec<Outcome
                 let p = pilot.act_as(*r, &obs[i * OBS_SIZE..(i + 1) * OBS_SIZE]);
                 for k in 0..2 {
                     a[2 * i + k] = if random {
-                        // xorshift noise around the pilot's command
+                        // xorshift: uniform actions in [0, 1], which spin
+                        // the UAV or drop it out of the arena.
                         state ^= state << 13;
                         state ^= state >> 7;
                         state ^= state << 17;
-                        (p[k] + ((state % 1000) as f64 / 1000.0 - 0.5) * 0.6).clamp(0.0, 1.0)
+                        (state % 1001) as f64 / 1000.0
                     } else {
                         p[k]
                     };
@@ -113,9 +114,14 @@ fn fly_to_point_rewards_telescope() {
 
 #[test]
 fn noisy_flight_rewards_telescope() {
-    // Violent noise: the episodes end by spin or leaving the arena, with -100.
+    // Uniform random actions: the episodes end by spin or leaving the
+    // arena, and run() checks the -100 adjustment.
     let o = run(Scenario::FlyToPoint, 12, 3_000, true);
-    println!("{o:?}");
+    assert!(
+        o.iter()
+            .any(|o| matches!(o, Outcome::EvaderSpin | Outcome::EvaderOutOfBounds)),
+        "{o:?}"
+    );
 }
 
 #[test]
