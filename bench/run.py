@@ -418,7 +418,9 @@ def _heaptrack_count(path: Path, stack_file: Path) -> dict:
     total = int(m.group(1)) if m else None
     sim = server = 0
     # heaptrack names frames "function (file.rs)": classify a stack by the files it passes through.
-    sim_re = re.compile(r"\((batch|world|bezier|dynamics|observation|poly|atmosphere|pilot|interceptor)\.rs\)")
+    # Match the sim crate by module path: a bare file name would also match
+    # tonic's own interceptor.rs.
+    sim_re = re.compile(r"(?<![\w])uavsim::(batch|world|bezier|dynamics|observation|poly|atmosphere|pilot|interceptor)::")
     srv_re = re.compile(r"\((convert|session|registry)\.rs\)|step(_inner)? \(service\.rs\)|step_stream")
     try:
         for line in stack_file.read_text(errors="replace").splitlines():
