@@ -4,13 +4,14 @@
 
 mod common;
 
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::{Read, Write};
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use bytes::Bytes;
 use common::certs::pki;
+use common::proc::Running;
 use tonic::Code;
 use uavsim_proto::v1 as pb;
 use uavsim_proto::v1::simulator_client::SimulatorClient;
@@ -38,74 +39,6 @@ impl TempDir {
 impl Drop for TempDir {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
-
-/// A running binary: its gRPC address and (when asked) metrics URL.
-struct Running {
-    child: Child,
-    addr: String,
-    metrics: Option<String>,
-}
-
-impl Running {
-    fn start(args: &[&str]) -> Running {
-        let mut child = Command::new(BIN)
-            .args(["--listen", "127.0.0.1:0"])
-            .args(args)
-            .env_remove("RUST_LOG")
-            .env_remove("UAVSIM_TOKEN")
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("spawn the server");
-        let mut out = BufReader::new(child.stdout.take().unwrap());
-        let mut line = String::new();
-        out.read_line(&mut line).unwrap();
-        let addr = line
-            .trim()
-            .strip_prefix("uavsim-server listening on ")
-            .unwrap_or_else(|| panic!("unexpected first line {line:?}"))
-            .to_string();
-        let metrics = args.contains(&"--metrics-listen").then(|| {
-            let mut l = String::new();
-            out.read_line(&mut l).unwrap();
-            l.trim()
-                .strip_prefix("uavsim-server metrics on ")
-                .unwrap_or_else(|| panic!("unexpected second line {l:?}"))
-                .to_string()
-        });
-        Running {
-            child,
-            addr,
-            metrics,
-        }
-    }
-
-    /// SIGTERM, wait for a clean exit, return stderr.
-    fn stop(mut self) -> String {
-        let ok = Command::new("kill")
-            .args(["-TERM", &self.child.id().to_string()])
-            .status()
-            .unwrap();
-        assert!(ok.success());
-        let t0 = Instant::now();
-        loop {
-            if let Some(s) = self.child.try_wait().unwrap() {
-                assert!(s.success(), "{s:?}");
-                break;
-            }
-            assert!(t0.elapsed() < Duration::from_secs(10), "no exit on SIGTERM");
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        let mut err = String::new();
-        self.child
-            .stderr
-            .take()
-            .unwrap()
-            .read_to_string(&mut err)
-            .unwrap();
-        err
     }
 }
 
@@ -137,7 +70,7 @@ fn healthcheck_subcommand_plain_token_and_tls() {
     assert!(t0.elapsed() < Duration::from_secs(5));
 
     // A server with a token: health stays open, so the probe needs none.
-    let srv = Running::start(&["--token", "abc123"]);
+    let srv = Running::start("127.0.0.1:0", &["--token", "abc123"]);
     let (rc, out) = healthcheck(&["--address", &srv.addr]);
     assert_eq!(rc, 0, "{out}");
     assert!(out.contains("SERVING"), "{out}");
@@ -153,7 +86,7 @@ fn healthcheck_subcommand_plain_token_and_tls() {
     let cert = dir.write("server.pem", &p.server_cert_pem);
     let key = dir.write("server.key", &p.server_key_pem);
     let ca = dir.write("ca.pem", &p.ca_pem);
-    let srv = Running::start(&["--tls-cert", &cert, "--tls-key", &key]);
+    let srv = Running::start("127.0.0.1:0", &["--tls-cert", &cert, "--tls-key", &key]);
     let (rc, out) = healthcheck(&[
         "--address",
         &srv.addr,
@@ -170,14 +103,17 @@ fn healthcheck_subcommand_plain_token_and_tls() {
     // Mutual TLS: the probe presents a client certificate.
     let ccert = dir.write("client.pem", &p.client_cert_pem);
     let ckey = dir.write("client.key", &p.client_key_pem);
-    let srv = Running::start(&[
-        "--tls-cert",
-        &cert,
-        "--tls-key",
-        &key,
-        "--tls-client-ca",
-        &ca,
-    ]);
+    let srv = Running::start(
+        "127.0.0.1:0",
+        &[
+            "--tls-cert",
+            &cert,
+            "--tls-key",
+            &key,
+            "--tls-client-ca",
+            &ca,
+        ],
+    );
     let (rc, out) = healthcheck(&[
         "--address",
         &srv.addr,
@@ -266,14 +202,17 @@ fn sample(body: &str, name: &str) -> f64 {
 async fn metrics_endpoint_after_steps_and_json_logs() {
     let dir = TempDir::new("tok");
     let token_file = dir.write("t", "tok-from-file\n");
-    let srv = Running::start(&[
-        "--metrics-listen",
+    let srv = Running::start(
         "127.0.0.1:0",
-        "--log-format",
-        "json",
-        "--token-file",
-        &token_file,
-    ]);
+        &[
+            "--metrics-listen",
+            "127.0.0.1:0",
+            "--log-format",
+            "json",
+            "--token-file",
+            &token_file,
+        ],
+    );
     let url = srv.metrics.clone().unwrap();
     let channel = tonic::transport::Endpoint::from_shared(format!("http://{}", srv.addr))
         .unwrap()

@@ -16,6 +16,8 @@ pub struct Running {
     pub child: Child,
     /// `127.0.0.1:PORT`.
     pub addr: String,
+    /// The metrics URL the binary printed, when started with `--metrics-listen`.
+    pub metrics: Option<String>,
     stderr: Option<std::thread::JoinHandle<String>>,
 }
 
@@ -39,6 +41,14 @@ impl Running {
             .strip_prefix("uavsim-server listening on ")
             .unwrap_or_else(|| panic!("unexpected first line {line:?}"))
             .to_string();
+        let metrics = args.contains(&"--metrics-listen").then(|| {
+            let mut l = String::new();
+            out.read_line(&mut l).unwrap();
+            l.trim()
+                .strip_prefix("uavsim-server metrics on ")
+                .unwrap_or_else(|| panic!("unexpected second line {l:?}"))
+                .to_string()
+        });
         // Drain stderr so that the server never blocks on a full pipe.
         let mut err = child.stderr.take().unwrap();
         let stderr = std::thread::spawn(move || {
@@ -49,6 +59,7 @@ impl Running {
         Running {
             child,
             addr,
+            metrics,
             stderr: Some(stderr),
         }
     }
@@ -82,6 +93,14 @@ impl Running {
             assert!(t0.elapsed() < limit, "still running after {limit:?}");
             std::thread::sleep(Duration::from_millis(10));
         }
+    }
+
+    /// SIGTERM, a clean exit within 10 s, and its stderr.
+    pub fn stop(mut self) -> String {
+        self.signal("TERM");
+        let (status, _) = self.wait_exit(Duration::from_secs(10));
+        assert!(status.success(), "{status:?}");
+        self.stderr()
     }
 
     /// Its stderr so far (after it exited).
