@@ -1,7 +1,7 @@
 //! Request validation at the edge and conversions between the protocol's
 //! messages and the sim crate's types: packed F64LE/U8 arrays, enums, specs.
 
-use bytes::Bytes;
+use bytes::{BufMut, Bytes, BytesMut};
 use uavsim::{
     AutoresetMode, Batch, ObservationScaling, Outcome, Role, Scenario, ACTION_NAMES, ACTION_SIZE,
     OBS_SIZE,
@@ -14,19 +14,44 @@ use crate::error::{Error, Result};
 /// the request field in the error.
 pub fn decode_f64le(field: &str, bytes: &[u8], expected: usize) -> Result<Vec<f64>> {
     if bytes.len() != expected * 8 {
-        return Err(Error::invalid(
-            field,
-            format!(
-                "expected {expected} F64LE values ({} bytes), got {} bytes",
-                expected * 8,
-                bytes.len()
-            ),
-        ));
+        return Err(f64le_length_error(field, expected, bytes.len()));
     }
     Ok(bytes
         .chunks_exact(8)
         .map(|c| f64::from_le_bytes(c.try_into().expect("chunk of 8")))
         .collect())
+}
+
+/// The error for a packed F64LE array of `got` bytes where `expected`
+/// values were due.
+pub fn f64le_length_error(field: &str, expected: usize, got: usize) -> Error {
+    Error::invalid(
+        field,
+        format!(
+            "expected {expected} F64LE values ({} bytes), got {got} bytes",
+            expected * 8
+        ),
+    )
+}
+
+/// [`decode_f64le`] into a reused buffer (cleared first): the hot path's
+/// version, which allocates nothing once `out` has grown to size.
+pub fn decode_f64le_into(
+    field: &str,
+    bytes: &[u8],
+    expected: usize,
+    out: &mut Vec<f64>,
+) -> Result<()> {
+    if bytes.len() != expected * 8 {
+        return Err(f64le_length_error(field, expected, bytes.len()));
+    }
+    out.clear();
+    out.extend(
+        bytes
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().expect("chunk of 8"))),
+    );
+    Ok(())
 }
 
 /// Encodes f64 values as a packed F64LE array.
@@ -242,6 +267,79 @@ pub fn step_response(batch: &Batch, role: Role, tick: u64) -> pb::StepResponse {
     }
 }
 
+/// Builds step responses whose arrays are slices of one reused buffer.
+///
+/// Each array is written into `buf` and split off as a [`Bytes`] that shares
+/// the buffer. Once tonic has encoded and dropped the previous response, the
+/// next [`StepEncoder::step_response`] reclaims the same memory, so a session
+/// stepped one request at a time allocates nothing here after its first step.
+/// If an earlier response is still alive, `reserve` falls back to a fresh
+/// buffer: correctness never depends on the reuse.
+#[derive(Debug, Default)]
+pub struct StepEncoder {
+    buf: BytesMut,
+}
+
+impl StepEncoder {
+    /// One role's view of the batch after a step, like [`step_response`].
+    pub fn step_response(&mut self, batch: &Batch, role: Role, tick: u64) -> pb::StepResponse {
+        let n = batch.num_worlds();
+        let same_step = batch.options().autoreset == AutoresetMode::SameStep;
+        // observations, rewards, dt_min (+ final ones), 4 flag/outcome bytes, episode_steps.
+        let f64s = n * OBS_SIZE + 2 * n + if same_step { n * OBS_SIZE + n } else { 0 };
+        self.buf.reserve(f64s * 8 + 4 * n + 4 * n);
+        let observations = self.put_f64le(batch.observations(role));
+        let rewards = self.put_f64le(batch.rewards(role));
+        let terminated = self.put_flags(batch.terminated());
+        let truncated = self.put_flags(batch.truncated());
+        let dt_min = self.put_f64le(batch.dt_min(role));
+        let outcome = {
+            self.buf.extend(batch.outcomes().iter().map(|&o| o as u8));
+            self.buf.split().freeze()
+        };
+        let (final_observations, final_dt_min) = if same_step {
+            (
+                self.put_f64le(batch.final_observations(role)),
+                self.put_f64le(batch.final_dt_min(role)),
+            )
+        } else {
+            (Bytes::new(), Bytes::new())
+        };
+        let reset = self.put_flags(batch.reset_flags());
+        let episode_steps = {
+            for v in batch.episode_steps() {
+                self.buf.put_u32_le(*v);
+            }
+            self.buf.split().freeze()
+        };
+        pb::StepResponse {
+            observations,
+            rewards,
+            terminated,
+            truncated,
+            dt_min,
+            outcome,
+            final_observations,
+            final_dt_min,
+            reset,
+            tick,
+            episode_steps,
+        }
+    }
+
+    fn put_f64le(&mut self, values: &[f64]) -> Bytes {
+        for v in values {
+            self.buf.put_f64_le(*v);
+        }
+        self.buf.split().freeze()
+    }
+
+    fn put_flags(&mut self, values: &[bool]) -> Bytes {
+        self.buf.extend(values.iter().map(|&b| u8::from(b)));
+        self.buf.split().freeze()
+    }
+}
+
 /// One role's view of the batch after a reset.
 pub fn reset_response(batch: &Batch, role: Role, tick: u64) -> pb::ResetResponse {
     pb::ResetResponse {
@@ -262,6 +360,39 @@ mod tests {
         assert_eq!(decode_f64le("actions", &b, 3).unwrap(), v);
         let e = decode_f64le("actions", &b[..23], 3).unwrap_err();
         assert!(e.to_string().starts_with("actions:"), "{e}");
+    }
+
+    #[test]
+    fn pooled_step_response_equals_the_allocating_one() {
+        use uavsim::{BatchOptions, SimConfig};
+        for autoreset in [AutoresetMode::NextStep, AutoresetMode::SameStep] {
+            let mut opts = BatchOptions::new(Scenario::Intercept, 3, 7);
+            opts.autoreset = autoreset;
+            let mut batch = Batch::new(SimConfig::default(), opts).unwrap();
+            batch.reset(None, None).unwrap();
+            let mut enc = StepEncoder::default();
+            let actions = vec![0.6; 3 * ACTION_SIZE];
+            for tick in 1..40 {
+                batch.step(&[&actions, &actions]).unwrap();
+                for role in [Role::Evader, Role::Interceptor] {
+                    let pooled = enc.step_response(&batch, role, tick);
+                    assert_eq!(pooled, step_response(&batch, role, tick));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn decode_into_matches_decode() {
+        let b = encode_f64le(&[1.0, -0.5]);
+        let mut out = vec![9.0; 5];
+        decode_f64le_into("actions", &b, 2, &mut out).unwrap();
+        assert_eq!(out, vec![1.0, -0.5]);
+        let e = decode_f64le_into("actions", &b[..9], 2, &mut out).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            decode_f64le("actions", &b[..9], 2).unwrap_err().to_string()
+        );
     }
 
     #[test]

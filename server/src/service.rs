@@ -81,6 +81,9 @@ impl SimulatorService {
 
     async fn step_once(&self, req: pb::StepRequest) -> Result<pb::StepResponse> {
         let session = self.registry.get(&req.session_id)?;
+        if let Some(reply) = session.step_single(&req.agent_id, &req.actions) {
+            return reply;
+        }
         let actions =
             convert::decode_f64le("actions", &req.actions, session.num_worlds() * ACTION_SIZE)?;
         match session

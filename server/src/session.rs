@@ -87,6 +87,16 @@ struct State {
     last_used: Instant,
     closed: bool,
     next_ticket: u64,
+    /// Reused buffers of [`Session::step_single`].
+    scratch: Scratch,
+}
+
+/// The single-agent hot path's buffers, kept between steps so that a step
+/// allocates nothing in this crate once they have grown to size.
+#[derive(Debug, Default)]
+struct Scratch {
+    actions: Vec<f64>,
+    encoder: convert::StepEncoder,
 }
 
 /// How a session behaves (from the server's settings).
@@ -166,6 +176,7 @@ impl Session {
                 last_used: Instant::now(),
                 closed: false,
                 next_ticket: 0,
+                scratch: Scratch::default(),
             }),
         }
     }
@@ -440,6 +451,68 @@ impl Session {
             (role, ticket, rx)
         };
         self.wait(role, ticket, rx).await
+    }
+
+    /// Steps a session with a single agent role at once, under the lock: the
+    /// tick barrier has nobody to wait for, so this skips its channel and
+    /// builds the reply from reused buffers (no heap allocation in this
+    /// crate per step once warm). `actions_le` is the request's packed
+    /// F64LE array. Checks and errors are those of [`Session::submit`].
+    ///
+    /// `None` when the session needs the general path: two agent roles, or
+    /// a batch large enough to step on the blocking pool.
+    pub fn step_single(
+        &self,
+        agent_id: &str,
+        actions_le: &[u8],
+    ) -> Option<Result<pb::StepResponse>> {
+        if self.agent_roles.len() != 1 || self.num_worlds > self.opts.inline_step_max_worlds {
+            return None;
+        }
+        let expected = self.num_worlds * uavsim::ACTION_SIZE;
+        if actions_le.len() != expected * 8 {
+            return Some(Err(convert::f64le_length_error(
+                "actions",
+                expected,
+                actions_le.len(),
+            )));
+        }
+        let mut guard = self.lock();
+        if guard.pending.is_some() {
+            return None;
+        }
+        Some(self.step_single_locked(&mut guard, agent_id, actions_le, expected))
+    }
+
+    fn step_single_locked(
+        &self,
+        st: &mut State,
+        agent_id: &str,
+        actions_le: &[u8],
+        expected: usize,
+    ) -> Result<pb::StepResponse> {
+        self.check_open(st)?;
+        st.last_used = Instant::now();
+        let role = self.role_of(st, agent_id)?;
+        let State {
+            batch,
+            scratch,
+            ticks,
+            ..
+        } = st;
+        let batch = batch.as_mut().ok_or_else(|| {
+            Error::FailedPrecondition(format!(
+                "{role} already took part in tick {}, which is still running",
+                *ticks + 1
+            ))
+        })?;
+        convert::decode_f64le_into("actions", actions_le, expected, &mut scratch.actions)?;
+        batch.validate_actions(&scratch.actions)?;
+        batch.check_steppable()?;
+        batch.step_prevalidated(&[scratch.actions.as_slice()])?;
+        *ticks += 1;
+        self.count(&TickKind::Step);
+        Ok(scratch.encoder.step_response(batch, role, *ticks))
     }
 
     /// Names the roles a pending tick still waits for.

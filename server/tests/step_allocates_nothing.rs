@@ -1,0 +1,190 @@
+//! A warm single-agent step allocates nothing in the server's own code: the
+//! session decodes the actions into a reused buffer, steps inline and builds
+//! the reply's arrays from one reclaimed buffer (`Session::step_single`).
+//!
+//! Allocations are counted per thread by a wrapping global allocator, so the
+//! figure covers exactly the calls made on the test's thread.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::Arc;
+use std::time::Duration;
+
+use uavsim::{AutoresetMode, Batch, BatchOptions, Role, Scenario, SimConfig, ACTION_SIZE};
+use uavsim_server::metrics::Metrics;
+use uavsim_server::session::{Session, SessionOptions, TickKind};
+
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+// SAFETY: forwards to the system allocator; only counts.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations() -> u64 {
+    ALLOCATIONS.with(Cell::get)
+}
+
+#[test]
+fn the_counter_sees_an_allocation() {
+    let before = allocations();
+    let boxed = std::hint::black_box(Box::new([0u8; 64]));
+    assert!(allocations() > before);
+    drop(boxed);
+}
+
+fn session(scenario: Scenario, n: usize, autoreset: AutoresetMode) -> Arc<Session> {
+    let mut opts = BatchOptions::new(scenario, n, 11);
+    opts.autoreset = autoreset;
+    let batch = Batch::new(SimConfig::default(), opts).unwrap();
+    Arc::new(Session::with_metrics(
+        batch,
+        String::new(),
+        SessionOptions {
+            barrier_deadline: Duration::from_secs(5),
+            inline_step_max_worlds: 64,
+        },
+        Some(Arc::new(Metrics::new())),
+    ))
+}
+
+/// Steps `steps` times through the hot path; returns the allocations made by
+/// the steps after the first `warm` (and the last reply, dropped before the
+/// next step as tonic drops it once encoded).
+fn allocations_while_stepping(
+    s: &Session,
+    agent: &str,
+    n: usize,
+    warm: usize,
+    steps: usize,
+) -> u64 {
+    // Alternating actions keep the UAVs moving and ending episodes (autoresets).
+    let bytes: Vec<Vec<u8>> = [0.3, 0.9]
+        .iter()
+        .map(|&a: &f64| {
+            (0..n * ACTION_SIZE)
+                .flat_map(|i| if i % 2 == 0 { a } else { 1.0 - a }.to_le_bytes())
+                .collect()
+        })
+        .collect();
+    let mut before = 0;
+    let mut dones = 0u64;
+    for k in 0..steps {
+        if k == warm {
+            before = allocations();
+        }
+        let reply = s
+            .step_single(agent, &bytes[(k / 7) % 2])
+            .expect("a single-agent inline session takes the fast path")
+            .expect("step succeeds");
+        dones += reply.terminated.iter().filter(|&&b| b == 1).count() as u64;
+        assert_eq!(
+            reply.tick,
+            k as u64 + 2,
+            "tick counts the reset and every step"
+        );
+        drop(reply);
+    }
+    let spent = allocations() - before;
+    assert!(
+        dones > 0,
+        "the run must include episode ends and autoresets"
+    );
+    spent
+}
+
+#[tokio::test(flavor = "current_thread")]
+async fn warm_single_agent_steps_allocate_nothing() {
+    for (scenario, autoreset) in [
+        (Scenario::FlyToPoint, AutoresetMode::NextStep),
+        (Scenario::Evade, AutoresetMode::SameStep),
+        (Scenario::FlyToPoint, AutoresetMode::Disabled),
+    ] {
+        let n = 16;
+        let s = session(scenario, n, autoreset);
+        let (agent, _left) = s.join(Role::Evader).unwrap();
+        let reset = TickKind::Reset {
+            mask: None,
+            seed: None,
+        };
+        s.submit(&agent, reset, Vec::new()).await.unwrap();
+        if autoreset == AutoresetMode::Disabled {
+            // Without autoreset a finished world refuses to step: stay short of episode ends
+            // by checking only that 50 steps allocate nothing, then stop.
+            let bytes: Vec<u8> = (0..n * ACTION_SIZE)
+                .flat_map(|_| 0.59f64.to_le_bytes())
+                .collect();
+            for _ in 0..5 {
+                drop(s.step_single(&agent, &bytes).unwrap().unwrap());
+            }
+            let before = allocations();
+            for _ in 0..50 {
+                drop(s.step_single(&agent, &bytes).unwrap().unwrap());
+            }
+            assert_eq!(allocations() - before, 0, "{scenario:?} {autoreset:?}");
+            continue;
+        }
+        let spent = allocations_while_stepping(&s, &agent, n, 5, 3_000);
+        assert_eq!(
+            spent, 0,
+            "{scenario:?} {autoreset:?}: {spent} allocations in 2,995 warm steps"
+        );
+    }
+}
+
+#[tokio::test(flavor = "current_thread")]
+async fn a_reply_kept_alive_costs_a_fresh_buffer_not_a_wrong_reply() {
+    let n = 4;
+    let s = session(Scenario::FlyToPoint, n, AutoresetMode::NextStep);
+    let (agent, _left) = s.join(Role::Evader).unwrap();
+    let reset = TickKind::Reset {
+        mask: None,
+        seed: None,
+    };
+    s.submit(&agent, reset, Vec::new()).await.unwrap();
+    let bytes: Vec<u8> = (0..n * ACTION_SIZE)
+        .flat_map(|_| 0.7f64.to_le_bytes())
+        .collect();
+    let first = s.step_single(&agent, &bytes).unwrap().unwrap();
+    let kept = first.observations.clone();
+    let second = s.step_single(&agent, &bytes).unwrap().unwrap();
+    // The held reply still reads its own values after the buffer moved on.
+    assert_eq!(kept, first.observations);
+    assert_ne!(
+        first.observations, second.observations,
+        "the UAVs moved between steps"
+    );
+}
+
+#[tokio::test(flavor = "current_thread")]
+async fn two_agent_and_large_sessions_take_the_barrier_path() {
+    let s = session(Scenario::Intercept, 2, AutoresetMode::NextStep);
+    let (agent, _left) = s.join(Role::Evader).unwrap();
+    assert!(s.step_single(&agent, &[0u8; 2 * ACTION_SIZE * 8]).is_none());
+    let big = session(Scenario::FlyToPoint, 65, AutoresetMode::NextStep);
+    let (agent, _left) = big.join(Role::Evader).unwrap();
+    assert!(big
+        .step_single(&agent, &[0u8; 65 * ACTION_SIZE * 8])
+        .is_none());
+}
