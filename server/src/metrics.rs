@@ -206,35 +206,60 @@ where
 {
     type Response = http::Response<ResB>;
     type Error = BoxError;
-    type Future = Pin<Box<dyn Future<Output = Result<Self::Response, BoxError>> + Send>>;
+    type Future = StatusCountFuture<S::Future>;
 
     fn poll_ready(&mut self, cx: &mut Context<'_>) -> Poll<Result<(), BoxError>> {
         self.inner.poll_ready(cx).map_err(Into::into)
     }
 
     fn call(&mut self, req: http::Request<ReqB>) -> Self::Future {
-        let fut = self.inner.call(req);
-        let metrics = Arc::clone(&self.metrics);
-        Box::pin(async move {
-            match fut.await {
-                Ok(resp) => {
-                    if let Some(code) = resp
-                        .headers()
-                        .get("grpc-status")
-                        .and_then(|v| v.to_str().ok())
-                        .and_then(|v| v.parse::<i32>().ok())
-                    {
-                        metrics.error(Code::from_i32(code));
-                    }
-                    Ok(resp)
+        StatusCountFuture {
+            inner: self.inner.call(req),
+            metrics: Arc::clone(&self.metrics),
+        }
+    }
+}
+
+pin_project_lite::pin_project! {
+    /// The response future of [`StatusCount`]: counts the status when the
+    /// inner future resolves. A named future rather than a boxed one, so the
+    /// middleware costs no heap allocation per request.
+    pub struct StatusCountFuture<F> {
+        #[pin]
+        inner: F,
+        metrics: Arc<Metrics>,
+    }
+}
+
+impl<F, ResB, E> Future for StatusCountFuture<F>
+where
+    F: Future<Output = Result<http::Response<ResB>, E>>,
+    E: Into<BoxError>,
+{
+    type Output = Result<http::Response<ResB>, BoxError>;
+
+    fn poll(self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<Self::Output> {
+        let this = self.project();
+        let result = std::task::ready!(this.inner.poll(cx));
+        Poll::Ready(match result {
+            Ok(resp) => {
+                // Trailers-only responses (errors) carry the status in the headers.
+                if let Some(code) = resp
+                    .headers()
+                    .get("grpc-status")
+                    .and_then(|v| v.to_str().ok())
+                    .and_then(|v| v.parse::<i32>().ok())
+                {
+                    this.metrics.error(Code::from_i32(code));
                 }
-                Err(e) => {
-                    let e: BoxError = e.into();
-                    if e.is::<tower::load_shed::error::Overloaded>() {
-                        metrics.error(Code::ResourceExhausted);
-                    }
-                    Err(e)
+                Ok(resp)
+            }
+            Err(e) => {
+                let e: BoxError = e.into();
+                if e.is::<tower::load_shed::error::Overloaded>() {
+                    this.metrics.error(Code::ResourceExhausted);
                 }
+                Err(e)
             }
         })
     }
