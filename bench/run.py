@@ -583,6 +583,10 @@ def markdown(res: dict) -> str:
     L.append(f"# uavsim bench ({res['started']})\n")
     L.append(f"{m['cpu']}, {m['cores']} cores, git {m['git']}; load average at start {res['loadavg_start']}, "
              f"end {res['loadavg_end']} (cores shared with other work: expect noise). Total {res['wall_s']:.0f} s.\n")
+    if res.get("merged"):
+        L.append("Sections rerun with `--merge` keep their own dates: "
+                 + ", ".join(f"{k} {v.get('started')} (load {v.get('loadavg_start')})" for k, v in res["sections"].items())
+                 + ".\n")
     L.append("## World-steps per second\n")
     L.append("| path | N worlds | world-steps/s | calls/s | p50 us | p99 us | server CPU us/world-step | client CPU us/call |")
     L.append("|---|---:|---:|---:|---:|---:|---:|---:|")
@@ -650,11 +654,19 @@ def markdown(res: dict) -> str:
     return "\n".join(L) + "\n"
 
 
+#: --skip names and the result keys of the sections they skip.
+SECTION_KEYS = {"rust": "rust_inprocess", "python": "python_remote", "loadgen": "rust_remote",
+                "numpy": "numpy", "sac": "sac", "alloc": "allocations"}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="uavsim benchmark (see the module docstring)")
     ap.add_argument("--quick", action="store_true", help="short windows (smoke test)")
     ap.add_argument("--skip", default="", help="comma list of sections to skip: rust,python,loadgen,numpy,sac,alloc")
     ap.add_argument("--out", default=str(HERE / "results"))
+    ap.add_argument("--merge", action="store_true",
+                    help="update only the sections that ran in the existing OUT/latest.json (the others keep "
+                         "their figures and their run's date, listed under 'sections')")
     args = ap.parse_args(argv)
     skip = set(filter(None, args.skip.split(",")))
     if not SERVER_BIN.exists():
@@ -685,9 +697,21 @@ def main(argv=None) -> int:
         res["allocations"] = allocations(args.quick)
     res["loadavg_end"] = loadavg()
     res["wall_s"] = time.time() - t0
-    res["goals"] = evaluate(res)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    ran = [k for k in SECTION_KEYS.values() if k in res]
+    res["sections"] = {k: {"started": res["started"], "loadavg_start": res["loadavg_start"]} for k in ran}
+    if args.merge and (out / "latest.json").exists():
+        base = json.loads((out / "latest.json").read_text())
+        sections = base.get("sections") or {k: {"started": base.get("started"), "loadavg_start": base.get("loadavg_start")}
+                                            for k in SECTION_KEYS.values() if k in base}
+        for k in ran:
+            base[k] = res[k]
+            sections[k] = res["sections"][k]
+        base["sections"] = sections
+        base["merged"] = res["started"]
+        res = base
+    res["goals"] = evaluate(res)
     (out / "latest.json").write_text(json.dumps(res, indent=2, default=float))
     md = markdown(res)
     (out / "latest.md").write_text(md)

@@ -90,7 +90,7 @@ impl SimulatorService {
             .submit(&req.agent_id, TickKind::Step, actions)
             .await?
         {
-            Reply::Step(r) => Ok(*r),
+            Reply::Step(r) => Ok(r),
             Reply::Reset(_) => Err(Error::Internal("a step got a reset reply".into())),
         }
     }

@@ -27,10 +27,13 @@ use crate::ids::new_id;
 use crate::metrics::Metrics;
 
 /// What one agent receives when its tick completes.
+// Not boxed: a reply is built once and moved once, and a Box would cost an
+// allocation per agent and tick.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug)]
 pub enum Reply {
     /// The agent's view of a step tick.
-    Step(Box<pb::StepResponse>),
+    Step(pb::StepResponse),
     /// The agent's view of a reset tick.
     Reset(pb::ResetResponse),
 }
@@ -118,6 +121,9 @@ pub struct Session {
     opts: SessionOptions,
     metrics: Option<Arc<Metrics>>,
     state: Mutex<State>,
+    /// Per-role reply buffers of the barrier path (locked only while a tick
+    /// builds its replies, inline or on the blocking pool).
+    encoders: Mutex<[convert::StepEncoder; 2]>,
 }
 
 impl std::fmt::Debug for Session {
@@ -178,6 +184,7 @@ impl Session {
                 next_ticket: 0,
                 scratch: Scratch::default(),
             }),
+            encoders: Mutex::default(),
         }
     }
 
@@ -598,7 +605,7 @@ impl Session {
         let tick_no = st.ticks + 1;
         if self.num_worlds <= self.opts.inline_step_max_worlds {
             let batch = st.batch.as_mut().expect("batch present");
-            let replies = execute(batch, &self.agent_roles, &tick, tick_no);
+            let replies = execute(batch, &self.agent_roles, &tick, tick_no, &self.encoders);
             if replies.is_ok() {
                 st.ticks = tick_no;
                 self.count(&tick.kind);
@@ -611,9 +618,15 @@ impl Session {
         // A detached task, so that the batch comes back even if every
         // waiting caller is cancelled.
         tokio::spawn(async move {
-            let agent_roles = session.agent_roles.clone();
+            let worker = Arc::clone(&session);
             let joined = tokio::task::spawn_blocking(move || {
-                let replies = execute(&mut batch, &agent_roles, &tick, tick_no);
+                let replies = execute(
+                    &mut batch,
+                    &worker.agent_roles,
+                    &tick,
+                    tick_no,
+                    &worker.encoders,
+                );
                 (batch, tick, replies)
             })
             .await;
@@ -639,51 +652,51 @@ impl Session {
     }
 }
 
+/// Each role's reply, by [`Role::index`].
+type Replies = [Option<Reply>; 2];
+
 /// Steps or resets the batch and builds each arrival's view.
 fn execute(
     batch: &mut Batch,
     agent_roles: &[Role],
     tick: &PendingTick,
     tick_no: u64,
-) -> Result<Vec<(Role, Reply)>> {
+    encoders: &Mutex<[convert::StepEncoder; 2]>,
+) -> Result<Replies> {
+    let mut replies: Replies = [None, None];
     match &tick.kind {
         TickKind::Step => {
-            let actions: Vec<&[f64]> = agent_roles
-                .iter()
-                .map(|r| {
-                    tick.arrivals[r.index()]
-                        .as_ref()
-                        .map_or(&[][..], |a| a.actions.as_slice())
-                })
-                .collect();
+            let mut actions: [&[f64]; 2] = [&[], &[]];
+            for (slot, r) in actions.iter_mut().zip(agent_roles) {
+                *slot = tick.arrivals[r.index()]
+                    .as_ref()
+                    .map_or(&[][..], |a| a.actions.as_slice());
+            }
             // Every arrival ran `validate_actions` when it came in.
-            batch.step_prevalidated(&actions)?;
-            Ok(agent_roles
-                .iter()
-                .map(|&r| {
-                    (
-                        r,
-                        Reply::Step(Box::new(convert::step_response(batch, r, tick_no))),
-                    )
-                })
-                .collect())
+            batch.step_prevalidated(&actions[..agent_roles.len()])?;
+            let mut encoders = encoders.lock().unwrap_or_else(|e| e.into_inner());
+            for &r in agent_roles {
+                replies[r.index()] = Some(Reply::Step(
+                    encoders[r.index()].step_response(batch, r, tick_no),
+                ));
+            }
         }
         TickKind::Reset { mask, seed } => {
             batch.reset(mask.as_deref(), *seed)?;
-            Ok(agent_roles
-                .iter()
-                .map(|&r| (r, Reply::Reset(convert::reset_response(batch, r, tick_no))))
-                .collect())
+            for &r in agent_roles {
+                replies[r.index()] = Some(Reply::Reset(convert::reset_response(batch, r, tick_no)));
+            }
         }
     }
+    Ok(replies)
 }
 
-fn deliver(tick: PendingTick, replies: Result<Vec<(Role, Reply)>>) {
-    let mut arrivals = tick.arrivals;
+fn deliver(tick: PendingTick, replies: Result<Replies>) {
+    let arrivals = tick.arrivals;
     match replies {
         Ok(replies) => {
-            for (role, reply) in replies {
-                if let Some(a) = arrivals[role.index()].take() {
+            for (arrival, reply) in arrivals.into_iter().zip(replies) {
+                if let (Some(a), Some(reply)) = (arrival, reply) {
                     let _ = a.tx.send(Ok(reply));
                 }
             }
