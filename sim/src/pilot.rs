@@ -87,8 +87,8 @@ impl Pilot {
     }
 
     /// The middle and inner loops: rotor commands that track the desired
-    /// velocity (dvx, dvy).
-    fn track(&self, obs: &[f64], dvx: f64, dvy: f64) -> [f64; 2] {
+    /// world-frame velocity (dvx, dvy), m/s, from one raw observation row.
+    pub fn track(&self, obs: &[f64], dvx: f64, dvy: f64) -> [f64; 2] {
         let (h, omega, alpha, beta, speed) = (obs[0], obs[1], obs[2], obs[3], obs[4]);
         let theta_v = alpha + beta;
         let (vx, vy) = (speed * theta_v.cos(), speed * theta_v.sin());
