@@ -556,9 +556,13 @@ def evaluate(res: dict) -> list:
                   "met": bool(val and val >= GOALS["inprocess_steps_per_core"])})
     py = res.get("python_remote", {})
     b = py.get("unary_1024", {}).get("world_steps_per_s")
+    bs = py.get("stream_1024_d2", {}).get("world_steps_per_s")
     frac = b / ref if (b and ref) else None
+    frac_s = bs / ref if (bs and ref) else None
     goals.append({"goal": "Python batched N=1024 >= 50% of in-process single-core rate", "value": frac,
-                  "detail": f"{fmt(b)} / {fmt(ref)} world-steps/s (in-process: batch_step 1thread N=1024)",
+                  "detail": (f"unary Step: {fmt(b)} / {fmt(ref)} world-steps/s (in-process: batch_step 1thread N=1024); "
+                             f"StepStream with two 1024-world requests in flight: {fmt(bs)}, i.e. {fmt(frac_s)} "
+                             f"({'meets' if frac_s and frac_s >= GOALS['python_batched_1024_fraction'] else 'misses'} it)"),
                   "met": bool(frac and frac >= GOALS["python_batched_1024_fraction"])})
     p50 = py.get("unary_1", {}).get("p50_us")
     goals.append({"goal": "Python unary step p50 <= 150 us", "value": p50, "detail": "1 world, unary Step",
@@ -570,7 +574,9 @@ def evaluate(res: dict) -> list:
     srv = al.get("server_unary1", {}).get("allocs_per_step")
     sim = al.get("server_unary1", {}).get("allocs_per_step_in_sim")
     goals.append({"goal": "no heap allocation per step on the server's hot path", "value": srv,
-                  "detail": (f"server allocs/Step RPC (1 world): {fmt(srv)} in all, {fmt(sim)} inside sim code; "
+                  "detail": (f"server allocs/Step RPC (1 world): {fmt(srv)} in all, {fmt(sim)} inside sim code, "
+                             f"{fmt(al.get('server_unary1', {}).get('allocs_per_step_in_server_code'))} in server/src code "
+                             f"(the future box of tonic's async_trait service method), the rest in tonic/hyper/h2; "
                              f"in-process World::step: {fmt(al.get('world_step_in_process', {}).get('allocs_per_step'))}"
                              if srv is not None else al.get("error", "not measured")),
                   "met": (srv == 0) if srv is not None else None})
