@@ -278,23 +278,26 @@ impl Registry {
 
     /// Closes the sessions idle for longer than `ttl` (not those in a tick);
     /// returns their ids.
+    ///
+    /// The idle check and the close happen under the session's own lock
+    /// ([`Session::close_if_idle`]), so a request that arrives in between
+    /// keeps its session instead of finding it closed mid-use.
     pub fn reap_idle(&self, ttl: Duration) -> Vec<String> {
-        let stale: Vec<String> = self
-            .list()
-            .into_iter()
-            .filter(|s| s.idle_for() > ttl && !s.busy())
-            .map(|s| s.id().to_string())
-            .collect();
-        for id in &stale {
-            if self
-                .close(id, "was closed by the server after being idle")
-                .is_ok()
-            {
-                if let Some(m) = &self.metrics {
-                    m.sessions_reaped.inc();
-                }
+        let mut reaped = Vec::new();
+        for s in self.list() {
+            if !s.close_if_idle(ttl, "was closed by the server after being idle") {
+                continue;
             }
+            let mut map = self.sessions.write().unwrap_or_else(|e| e.into_inner());
+            if map.get(s.id()).is_some_and(|live| Arc::ptr_eq(live, &s)) {
+                map.remove(s.id());
+            }
+            drop(map);
+            if let Some(m) = &self.metrics {
+                m.sessions_reaped.inc();
+            }
+            reaped.push(s.id().to_string());
         }
-        stale
+        reaped
     }
 }

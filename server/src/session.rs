@@ -349,9 +349,26 @@ impl Session {
         }
     }
 
+    /// Closes the session if it has been idle for longer than `ttl` and no
+    /// tick is being collected or run, deciding and closing under one lock;
+    /// true when it closed it.
+    pub fn close_if_idle(&self, ttl: Duration, why: &str) -> bool {
+        let mut st = self.lock();
+        if st.closed || st.last_used.elapsed() <= ttl || st.pending.is_some() || st.batch.is_none()
+        {
+            return false;
+        }
+        self.close_locked(&mut st, why);
+        true
+    }
+
     /// Closes the session: pending arrivals get ABORTED with `why`.
     pub fn close(&self, why: &str) {
         let mut st = self.lock();
+        self.close_locked(&mut st, why);
+    }
+
+    fn close_locked(&self, st: &mut State, why: &str) {
         st.closed = true;
         for agent in st.agents.iter_mut().filter_map(Option::take) {
             agent.left.cancel();

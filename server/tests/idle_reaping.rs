@@ -37,3 +37,55 @@ async fn idle_sessions_are_reaped() {
     assert!(listed.sessions[0].idle_ms < 400);
     server.shutdown().await;
 }
+
+/// The reaper decides and closes under the session's lock: a session in a
+/// tick or used within the TTL stays open, an idle one closes.
+#[tokio::test]
+async fn close_if_idle_spares_busy_and_recent_sessions() {
+    use std::sync::Arc;
+    use uavsim::{Batch, BatchOptions, Role, Scenario, SimConfig};
+    use uavsim_server::session::{Session, SessionOptions, TickKind};
+
+    let batch = Batch::new(
+        SimConfig::default(),
+        BatchOptions::new(Scenario::Intercept, 2, 1),
+    )
+    .unwrap();
+    let s = Arc::new(Session::new(
+        batch,
+        String::new(),
+        SessionOptions {
+            barrier_deadline: Duration::from_secs(5),
+            inline_step_max_worlds: 64,
+        },
+    ));
+    let (evader, _l1) = s.join(Role::Evader).unwrap();
+    let (_interceptor, _l2) = s.join(Role::Interceptor).unwrap();
+    assert!(
+        !s.close_if_idle(Duration::from_secs(60), "idle"),
+        "just used"
+    );
+    // The evader's reset waits for the interceptor: a pending tick.
+    let waiting = {
+        let s = Arc::clone(&s);
+        tokio::spawn(async move {
+            let reset = TickKind::Reset {
+                mask: None,
+                seed: None,
+            };
+            s.submit(&evader, reset, Vec::new()).await
+        })
+    };
+    tokio::time::sleep(Duration::from_millis(50)).await;
+    assert!(s.busy());
+    assert!(
+        !s.close_if_idle(Duration::ZERO, "idle"),
+        "a tick is pending"
+    );
+    waiting.abort();
+    let _ = waiting.await;
+    tokio::time::sleep(Duration::from_millis(20)).await;
+    assert!(!s.busy(), "the aborted arrival was withdrawn");
+    assert!(s.close_if_idle(Duration::from_millis(10), "idle"));
+    assert!(!s.close_if_idle(Duration::ZERO, "idle"), "already closed");
+}
