@@ -134,3 +134,15 @@ def test_mutual_tls(pki):
             exercise(c)
         with pytest.raises(ValueError):
             uavsim.Client(addr, tls=uavsim.TlsConfig(ca_cert=pki / "ca.pem", client_cert=pki / "client.pem"))
+
+
+def test_testing_server_with_a_token(monkeypatch):
+    monkeypatch.delenv("UAVSIM_TOKEN", raising=False)
+    from uavsim.testing import running_server
+
+    with running_server(token=TOKEN) as srv:
+        assert srv.token == TOKEN
+        with pytest.raises(uavsim.Unauthenticated):
+            uavsim.Client(srv.address)
+        with uavsim.Client(srv.address, token=TOKEN) as c:
+            exercise(c)

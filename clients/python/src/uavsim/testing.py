@@ -135,9 +135,14 @@ class ServerProcess:
         args: extra command-line arguments for the server.
         env: extra environment variables for the server.
         startup_timeout: seconds to wait for the server to answer.
+        token: require this bearer token on every RPC (the server's
+            ``--token``, passed through ``UAVSIM_TOKEN`` so that it stays out
+            of the process list); the start-up probe sends it. Clients must
+            pass ``token=`` (or set ``UAVSIM_TOKEN``) too.
 
     Attributes:
         address: ``"host:port"`` once started.
+        token: the required token, or ``None``.
         process: the :class:`subprocess.Popen`.
     """
 
@@ -150,8 +155,10 @@ class ServerProcess:
         args: Sequence[str] = (),
         env: Optional[dict] = None,
         startup_timeout: float = 60.0,
+        token: Optional[str] = None,
     ):
         """Configure (does not start; call :meth:`start` or use ``with``)."""
+        self.token = token
         self.binary = Path(binary) if binary is not None else None
         self.host = host
         self.port = port
@@ -205,6 +212,11 @@ class ServerProcess:
         port = free_port(self.host) if self.port is None else int(self.port)
         listen = f"{self.host}:{port}"
         env = {**os.environ, **self.env}
+        if self.token is not None:
+            env["UAVSIM_TOKEN"] = self.token
+        else:
+            # A token in this process's environment is for its clients, not a server requirement.
+            env.pop("UAVSIM_TOKEN", None)
         env.setdefault("NO_COLOR", "1")
         env.setdefault("RUST_LOG_STYLE", "never")
         self.process = subprocess.Popen(
@@ -233,7 +245,7 @@ class ServerProcess:
                     address = self._bound
                 continue
             try:
-                with Client(address, connect_timeout=1.0, timeout=2.0) as c:
+                with Client(address, connect_timeout=1.0, timeout=2.0, token=self.token or "") as c:
                     c.server_info()
                 self.address = address
                 return self
