@@ -97,6 +97,11 @@ struct Args {
     /// Batches of at most this many worlds step inline; larger ones on the blocking pool.
     #[arg(long, env = "UAVSIM_INLINE_STEP_MAX_WORLDS", default_value_t = 64)]
     inline_step_max_worlds: usize,
+    /// Async worker threads (0: one per CPU). 1 keeps each RPC on one thread,
+    /// which saves a cross-core wake-up per call on small machines; large
+    /// batches still step on the blocking pool and rayon.
+    #[arg(long, env = "UAVSIM_WORKER_THREADS", default_value_t = 0)]
+    worker_threads: usize,
     /// RPCs in flight at most; beyond it requests get RESOURCE_EXHAUSTED.
     #[arg(long, env = "UAVSIM_MAX_CONCURRENT_RPCS", default_value_t = 8192)]
     max_concurrent_rpcs: usize,
@@ -286,9 +291,23 @@ async fn healthcheck(h: HealthArgs) -> std::process::ExitCode {
     }
 }
 
-#[tokio::main]
-async fn main() -> std::process::ExitCode {
+fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
+    let mut runtime = tokio::runtime::Builder::new_multi_thread();
+    runtime.enable_all();
+    if cli.serve.worker_threads > 0 {
+        runtime.worker_threads(cli.serve.worker_threads);
+    }
+    match runtime.build() {
+        Ok(rt) => rt.block_on(run(cli)),
+        Err(e) => {
+            eprintln!("uavsim-server: cannot start the async runtime: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+async fn run(cli: Cli) -> std::process::ExitCode {
     if let Some(Command::Healthcheck(h)) = cli.command {
         return healthcheck(h).await;
     }

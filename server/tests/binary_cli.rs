@@ -24,6 +24,8 @@ async fn binary_starts_reports_its_address_and_stops_on_sigterm() {
         ])
         .env("UAVSIM_MAX_SESSIONS", "3")
         .env("UAVSIM_MAX_WORLDS", "10")
+        // One async worker: serving and the graceful stop must not need two.
+        .env("UAVSIM_WORKER_THREADS", "1")
         .env_remove("RUST_LOG")
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
