@@ -340,6 +340,26 @@ def rust_remote(address: str, quick: bool) -> dict:
     return out
 
 
+def worker_threads_1(quick: bool) -> dict:
+    """1-world unary latency against a server with one async worker thread."""
+    global SERVER_PID
+    secs = 1.5 if quick else 3.0
+    one = ServerProcess(SERVER_BIN, args=["--log", "warn", "--worker-threads", "1"])
+    one.start()
+    SERVER_PID = one.process.pid
+    out: dict = {"server_args": "--worker-threads 1"}
+    try:
+        with uavsim.Client(one.address) as c:
+            log("python unary, 1 world, --worker-threads 1")
+            out["python_unary_1"] = py_unary(c, 1, secs)
+        if LOADGEN.exists():
+            log("rust loadgen unary, 1 world, --worker-threads 1")
+            out["rust_unary_1"] = loadgen(one.address, 1, "unary", secs)
+    finally:
+        one.stop()
+    return out
+
+
 # ----------------------------------------------------------------------------- 4
 def _numpy_rate(env, n: int, secs: float, vector: bool) -> float:
     rng = np.random.default_rng(0)
@@ -640,6 +660,13 @@ def markdown(res: dict) -> str:
             continue
         L.append(f"| {k} | {v['frames']} | {v['updates']} | {fmt(v['frames_per_s'])} | {fmt(v['collect_frames_per_s'])} | "
                  f"{v['collect_s']:.1f} | {v['update_s']:.1f} |")
+    w1 = res.get("worker_threads_1", {})
+    if w1:
+        L.append("\n## One async worker (`--worker-threads 1`), 1-world unary Step\n")
+        for k, label in (("python_unary_1", "Python"), ("rust_unary_1", "Rust loadgen")):
+            v = w1.get(k, {})
+            L.append(f"- {label}: p50 {fmt(v.get('p50_us'))} us, p99 {fmt(v.get('p99_us'))} us, "
+                     f"{fmt(v.get('calls_per_s'))} calls/s")
     L.append("\n## Heap allocations per step (heaptrack)\n")
     al = res.get("allocations", {})
     if "error" in al:
@@ -662,13 +689,13 @@ def markdown(res: dict) -> str:
 
 #: --skip names and the result keys of the sections they skip.
 SECTION_KEYS = {"rust": "rust_inprocess", "python": "python_remote", "loadgen": "rust_remote",
-                "numpy": "numpy", "sac": "sac", "alloc": "allocations"}
+                "numpy": "numpy", "sac": "sac", "worker1": "worker_threads_1", "alloc": "allocations"}
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="uavsim benchmark (see the module docstring)")
     ap.add_argument("--quick", action="store_true", help="short windows (smoke test)")
-    ap.add_argument("--skip", default="", help="comma list of sections to skip: rust,python,loadgen,numpy,sac,alloc")
+    ap.add_argument("--skip", default="", help="comma list of sections to skip: rust,python,loadgen,numpy,sac,worker1,alloc")
     ap.add_argument("--out", default=str(HERE / "results"))
     ap.add_argument("--merge", action="store_true",
                     help="update only the sections that ran in the existing OUT/latest.json (the others keep "
@@ -699,6 +726,8 @@ def main(argv=None) -> int:
             res["sac"] = sac(server.address, args.quick)
     finally:
         server.stop()
+    if "worker1" not in skip:
+        res["worker_threads_1"] = worker_threads_1(args.quick)
     if "alloc" not in skip:
         res["allocations"] = allocations(args.quick)
     res["loadavg_end"] = loadavg()
