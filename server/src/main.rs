@@ -97,9 +97,9 @@ struct Args {
     /// Batches of at most this many worlds step inline; larger ones on the blocking pool.
     #[arg(long, env = "UAVSIM_INLINE_STEP_MAX_WORLDS", default_value_t = 64)]
     inline_step_max_worlds: usize,
-    /// Async worker threads (0: one per CPU). 1 keeps each RPC on one thread,
-    /// which saves a cross-core wake-up per call on small machines; large
-    /// batches still step on the blocking pool and rayon.
+    /// Async worker threads (0: tokio's default, one per CPU unless
+    /// TOKIO_WORKER_THREADS says otherwise). Large batches step on the
+    /// blocking pool and rayon whatever this is.
     #[arg(long, env = "UAVSIM_WORKER_THREADS", default_value_t = 0)]
     worker_threads: usize,
     /// RPCs in flight at most; beyond it requests get RESOURCE_EXHAUSTED.

@@ -202,7 +202,6 @@ impl<S, ReqB, ResB> tower::Service<http::Request<ReqB>> for StatusCount<S>
 where
     S: tower::Service<http::Request<ReqB>, Response = http::Response<ResB>>,
     S::Error: Into<BoxError>,
-    S::Future: Send + 'static,
 {
     type Response = http::Response<ResB>;
     type Error = BoxError;

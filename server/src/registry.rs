@@ -33,7 +33,7 @@ pub struct RegistryLimits {
     pub max_worlds_per_session: usize,
     /// Worlds over all live sessions at most (bounds the memory the
     /// sessions take; each world is a few hundred bytes plus its share of
-    /// a step reply).
+    /// the reply buffer each role keeps for the session's life).
     pub max_total_worlds: usize,
     /// Largest message the server sends or receives.
     pub max_message_bytes: usize,
@@ -277,26 +277,30 @@ impl Registry {
     }
 
     /// Closes the sessions idle for longer than `ttl` (not those in a tick);
-    /// returns their ids.
+    /// returns their ids. Also drops sessions already closed but still
+    /// listed (a tick that panicked closes its session in place), without
+    /// counting them as reaped.
     ///
-    /// The idle check and the close happen under the session's own lock
-    /// ([`Session::close_if_idle`]), so a request that arrives in between
-    /// keeps its session instead of finding it closed mid-use.
+    /// Under the registry's write lock, each idle check and close happens
+    /// under the session's own lock ([`Session::close_if_idle`]) and the
+    /// session leaves the map at once: a request that arrives in between
+    /// keeps its session, and no closed session stays visible.
     pub fn reap_idle(&self, ttl: Duration) -> Vec<String> {
+        // Lock order: registry, then session. Nothing takes the registry's
+        // lock while holding a session's.
         let mut reaped = Vec::new();
-        for s in self.list() {
-            if !s.close_if_idle(ttl, "was closed by the server after being idle") {
-                continue;
+        let mut map = self.sessions.write().unwrap_or_else(|e| e.into_inner());
+        map.retain(|id, s| {
+            if s.close_if_idle(ttl, "was closed by the server after being idle") {
+                reaped.push(id.clone());
+                false
+            } else {
+                !s.is_closed()
             }
-            let mut map = self.sessions.write().unwrap_or_else(|e| e.into_inner());
-            if map.get(s.id()).is_some_and(|live| Arc::ptr_eq(live, &s)) {
-                map.remove(s.id());
-            }
-            drop(map);
-            if let Some(m) = &self.metrics {
-                m.sessions_reaped.inc();
-            }
-            reaped.push(s.id().to_string());
+        });
+        drop(map);
+        if let Some(m) = &self.metrics {
+            m.sessions_reaped.inc_by(reaped.len() as u64);
         }
         reaped
     }

@@ -12,6 +12,11 @@
 //! disconnecting aborts the pending tick (ABORTED). Small batches are stepped
 //! inline under the session's lock; large ones on tokio's blocking pool (the
 //! sim itself fans out over rayon), so the async runtime never stalls.
+//!
+//! A session with a single agent role and a batch small enough to step
+//! inline has nobody to wait for: [`Session::step_single`] steps it at once,
+//! with the same checks and errors, without the barrier's channel and from
+//! reused buffers (the zero-allocation hot path).
 
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
@@ -220,10 +225,19 @@ impl Session {
         self.lock().last_used.elapsed()
     }
 
-    /// True while a tick is being collected or run (the reaper skips it).
+    /// True while a tick is being collected or run.
     pub fn busy(&self) -> bool {
-        let st = self.lock();
+        Self::in_tick(&self.lock())
+    }
+
+    fn in_tick(st: &State) -> bool {
         st.pending.is_some() || st.batch.is_none()
+    }
+
+    /// True once the session was closed (by a client, the reaper, shutdown
+    /// or a failed tick).
+    pub fn is_closed(&self) -> bool {
+        self.lock().closed
     }
 
     /// The session's description.
@@ -495,6 +509,7 @@ impl Session {
         }
         let expected = self.num_worlds * uavsim::ACTION_SIZE;
         if actions_le.len() != expected * 8 {
+            // Refused before the lock, as the general path does.
             return Some(Err(convert::f64le_length_error(
                 "actions",
                 expected,

@@ -89,3 +89,43 @@ async fn close_if_idle_spares_busy_and_recent_sessions() {
     assert!(s.close_if_idle(Duration::from_millis(10), "idle"));
     assert!(!s.close_if_idle(Duration::ZERO, "idle"), "already closed");
 }
+
+/// `reap_idle` removes what it closes at once, counts it, spares sessions in
+/// use, and drops sessions already closed in place (a panicked tick) without
+/// counting them as reaped.
+#[test]
+fn reap_idle_removes_closed_and_idle_sessions() {
+    use std::sync::Arc;
+    use uavsim_server::session::SessionOptions;
+    use uavsim_server::{Metrics, Registry, RegistryLimits};
+
+    let metrics = Arc::new(Metrics::new());
+    let registry = Registry::with_metrics(
+        RegistryLimits {
+            max_sessions: 10,
+            max_worlds_per_session: 10,
+            max_total_worlds: 100,
+            max_message_bytes: 1 << 20,
+            session: SessionOptions {
+                barrier_deadline: Duration::from_secs(5),
+                inline_step_max_worlds: 64,
+            },
+        },
+        Some(Arc::clone(&metrics)),
+    );
+    let req = create_req(pb::Scenario::FlyToPoint, 1, 0);
+    let idle = registry.create(&req).unwrap();
+    let broken = registry.create(&req).unwrap();
+    std::thread::sleep(Duration::from_millis(60));
+    let fresh = registry.create(&req).unwrap();
+    broken.close("failed: the simulation panicked");
+    let reaped = registry.reap_idle(Duration::from_millis(40));
+    assert_eq!(reaped, vec![idle.id().to_string()]);
+    assert!(idle.is_closed());
+    assert!(!fresh.is_closed());
+    assert_eq!(registry.len(), 1, "only the fresh session stays listed");
+    assert!(registry.get(broken.id()).is_err());
+    assert!(metrics
+        .render(&registry)
+        .contains("uavsim_sessions_reaped_total 1"));
+}

@@ -166,13 +166,23 @@ async fn a_reply_kept_alive_costs_a_fresh_buffer_not_a_wrong_reply() {
     let bytes: Vec<u8> = (0..n * ACTION_SIZE)
         .flat_map(|_| 0.7f64.to_le_bytes())
         .collect();
+    // A whole reply held across the next steps.
     let first = s.step_single(&agent, &bytes).unwrap().unwrap();
-    let kept = first.observations.clone();
-    let second = s.step_single(&agent, &bytes).unwrap().unwrap();
-    // The held reply still reads its own values after the buffer moved on.
-    assert_eq!(kept, first.observations);
+    let copy = first.clone();
+    let copied_bytes = (first.observations.to_vec(), first.rewards.to_vec());
+    // Only one field of another reply held (the rest dropped at once).
+    let kept_rewards = s.step_single(&agent, &bytes).unwrap().unwrap().rewards;
+    let kept_copy = kept_rewards.to_vec();
+    for _ in 0..20 {
+        drop(s.step_single(&agent, &bytes).unwrap().unwrap());
+    }
+    assert_eq!(first, copy);
+    assert_eq!(first.observations.to_vec(), copied_bytes.0);
+    assert_eq!(first.rewards.to_vec(), copied_bytes.1);
+    assert_eq!(kept_rewards.to_vec(), kept_copy);
+    let last = s.step_single(&agent, &bytes).unwrap().unwrap();
     assert_ne!(
-        first.observations, second.observations,
+        first.observations, last.observations,
         "the UAVs moved between steps"
     );
 }
