@@ -368,8 +368,7 @@ impl Session {
     /// true when it closed it.
     pub fn close_if_idle(&self, ttl: Duration, why: &str) -> bool {
         let mut st = self.lock();
-        if st.closed || st.last_used.elapsed() <= ttl || st.pending.is_some() || st.batch.is_none()
-        {
+        if st.closed || st.last_used.elapsed() <= ttl || Self::in_tick(&st) {
             return false;
         }
         self.close_locked(&mut st, why);
