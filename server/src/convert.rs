@@ -3,8 +3,7 @@
 
 use bytes::{BufMut, Bytes, BytesMut};
 use uavsim::{
-    AutoresetMode, Batch, ObservationScaling, Outcome, Role, Scenario, ACTION_NAMES, ACTION_SIZE,
-    OBS_SIZE,
+    AutoresetMode, Batch, ObservationScaling, Role, Scenario, ACTION_NAMES, ACTION_SIZE, OBS_SIZE,
 };
 use uavsim_proto::v1 as pb;
 
@@ -57,29 +56,6 @@ pub fn decode_f64le_into(
 /// Encodes f64 values as a packed F64LE array.
 pub fn encode_f64le(values: &[f64]) -> Bytes {
     let mut out = Vec::with_capacity(values.len() * 8);
-    for v in values {
-        out.extend_from_slice(&v.to_le_bytes());
-    }
-    Bytes::from(out)
-}
-
-/// Encodes flags as a packed U8 array of 0/1.
-pub fn encode_flags(values: &[bool]) -> Bytes {
-    values
-        .iter()
-        .map(|&b| u8::from(b))
-        .collect::<Vec<u8>>()
-        .into()
-}
-
-/// Encodes outcomes as a packed U8 array of protocol `Outcome` values.
-pub fn encode_outcomes(values: &[Outcome]) -> Bytes {
-    values.iter().map(|&o| o as u8).collect::<Vec<u8>>().into()
-}
-
-/// Encodes u32 values as a packed U32LE array.
-pub fn encode_u32le(values: &[u32]) -> Bytes {
-    let mut out = Vec::with_capacity(values.len() * 4);
     for v in values {
         out.extend_from_slice(&v.to_le_bytes());
     }
@@ -241,32 +217,6 @@ pub fn session_spec(batch: &Batch) -> pb::SessionSpec {
     }
 }
 
-/// One role's view of the batch after a step.
-pub fn step_response(batch: &Batch, role: Role, tick: u64) -> pb::StepResponse {
-    let same_step = batch.options().autoreset == AutoresetMode::SameStep;
-    pb::StepResponse {
-        observations: encode_f64le(batch.observations(role)),
-        rewards: encode_f64le(batch.rewards(role)),
-        terminated: encode_flags(batch.terminated()),
-        truncated: encode_flags(batch.truncated()),
-        dt_min: encode_f64le(batch.dt_min(role)),
-        outcome: encode_outcomes(batch.outcomes()),
-        final_observations: if same_step {
-            encode_f64le(batch.final_observations(role))
-        } else {
-            Bytes::new()
-        },
-        final_dt_min: if same_step {
-            encode_f64le(batch.final_dt_min(role))
-        } else {
-            Bytes::new()
-        },
-        reset: encode_flags(batch.reset_flags()),
-        tick,
-        episode_steps: encode_u32le(batch.episode_steps()),
-    }
-}
-
 /// Builds step responses whose arrays are slices of one reused buffer.
 ///
 /// Each array is written into `buf` and split off as a [`Bytes`] that shares
@@ -281,7 +231,8 @@ pub struct StepEncoder {
 }
 
 impl StepEncoder {
-    /// One role's view of the batch after a step, like [`step_response`].
+    /// One role's view of the batch after a step (the tests check it
+    /// against a reference that allocates one `Bytes` per array).
     pub fn step_response(&mut self, batch: &Batch, role: Role, tick: u64) -> pb::StepResponse {
         let n = batch.num_worlds();
         let same_step = batch.options().autoreset == AutoresetMode::SameStep;
@@ -352,6 +303,57 @@ pub fn reset_response(batch: &Batch, role: Role, tick: u64) -> pb::ResetResponse
 #[cfg(test)]
 mod tests {
     use super::*;
+    use uavsim::Outcome;
+
+    /// Encodes flags as a packed U8 array of 0/1.
+    fn encode_flags(values: &[bool]) -> Bytes {
+        values
+            .iter()
+            .map(|&b| u8::from(b))
+            .collect::<Vec<u8>>()
+            .into()
+    }
+
+    /// Encodes outcomes as a packed U8 array of protocol `Outcome` values.
+    fn encode_outcomes(values: &[Outcome]) -> Bytes {
+        values.iter().map(|&o| o as u8).collect::<Vec<u8>>().into()
+    }
+
+    /// Encodes u32 values as a packed U32LE array.
+    fn encode_u32le(values: &[u32]) -> Bytes {
+        let mut out = Vec::with_capacity(values.len() * 4);
+        for v in values {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        Bytes::from(out)
+    }
+
+    /// The reference: one freshly allocated `Bytes` per array, as the server
+    /// encoded replies before [`StepEncoder`].
+    fn step_response(batch: &Batch, role: Role, tick: u64) -> pb::StepResponse {
+        let same_step = batch.options().autoreset == AutoresetMode::SameStep;
+        pb::StepResponse {
+            observations: encode_f64le(batch.observations(role)),
+            rewards: encode_f64le(batch.rewards(role)),
+            terminated: encode_flags(batch.terminated()),
+            truncated: encode_flags(batch.truncated()),
+            dt_min: encode_f64le(batch.dt_min(role)),
+            outcome: encode_outcomes(batch.outcomes()),
+            final_observations: if same_step {
+                encode_f64le(batch.final_observations(role))
+            } else {
+                Bytes::new()
+            },
+            final_dt_min: if same_step {
+                encode_f64le(batch.final_dt_min(role))
+            } else {
+                Bytes::new()
+            },
+            reset: encode_flags(batch.reset_flags()),
+            tick,
+            episode_steps: encode_u32le(batch.episode_steps()),
+        }
+    }
 
     #[test]
     fn f64le_round_trip_and_length_check() {
