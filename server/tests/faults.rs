@@ -30,6 +30,13 @@ async fn connect(addr: &str) -> Client {
     SimulatorClient::new(ch)
 }
 
+/// The code the typed client gives a failed call: tonic reports a broken
+/// connection as INTERNAL, CANCELLED or UNKNOWN by the moment it broke, and
+/// `uavsim_client::Error` maps all of them to UNAVAILABLE.
+fn connection_code(status: tonic::Status) -> Code {
+    uavsim_client::Error::from(status).code()
+}
+
 fn lazy(addr: &str) -> Client {
     let ch: Channel = Endpoint::from_shared(format!("http://{addr}"))
         .unwrap()
@@ -189,13 +196,17 @@ async fn server_restart_unavailable_then_reconnect() {
     srv.signal("KILL");
     srv.wait_exit(Duration::from_secs(5));
     let t0 = Instant::now();
-    let e = step(&mut c, &s, &a, actions(2)).await.unwrap_err();
-    assert_eq!(e.code(), Code::Unavailable, "{e:?}");
+    // The first call may find the dead connection (tonic: CANCELLED or
+    // UNKNOWN "transport error"), the next the refused reconnect (UNAVAILABLE);
+    // the typed client reports both as UNAVAILABLE.
+    let e = uavsim_client::Error::from(step(&mut c, &s, &a, actions(2)).await.unwrap_err());
+    assert_eq!(e.code(), Code::Unavailable, "{e}");
     let e = c
         .get_server_info(pb::GetServerInfoRequest {})
         .await
         .unwrap_err();
-    assert_eq!(e.code(), Code::Unavailable, "{e:?}");
+    let e = uavsim_client::Error::from(e);
+    assert_eq!(e.code(), Code::Unavailable, "{e}");
     assert!(
         t0.elapsed() < Duration::from_secs(5),
         "UNAVAILABLE promptly"
@@ -345,7 +356,10 @@ async fn sigterm_under_load_drains_within_grace() {
                         Ok(_) => steps.fetch_add(1, Ordering::Relaxed),
                         Err(e) => {
                             eprintln!("unary ended: {e:?}");
-                            return e.code();
+                            // A request in flight as the server's graceful
+                            // GOAWAY arrives is reported by tonic as INTERNAL;
+                            // the typed client reports it as UNAVAILABLE.
+                            return connection_code(e);
                         }
                     };
                 }
@@ -375,7 +389,7 @@ async fn sigterm_under_load_drains_within_grace() {
                         Ok(None) => break Code::Ok,
                         Err(e) => {
                             eprintln!("stream ended: {e:?}");
-                            break e.code();
+                            break connection_code(e);
                         }
                     }
                 };
@@ -411,10 +425,7 @@ async fn sigterm_under_load_drains_within_grace() {
     let ended = t0.elapsed();
     for c in &codes {
         assert!(
-            matches!(
-                c,
-                Code::Unavailable | Code::Ok | Code::Cancelled | Code::Unknown
-            ),
+            matches!(c, Code::Unavailable | Code::Ok | Code::Cancelled),
             "{codes:?}"
         );
     }

@@ -23,6 +23,11 @@ pub enum Error {
     /// The server answered with a gRPC status (INVALID_ARGUMENT, NOT_FOUND,
     /// DEADLINE_EXCEEDED, ...). The status code and message are the server's,
     /// untouched. A rejected request on a step stream also lands here.
+    ///
+    /// So does a call that a broken connection cut off, always as
+    /// UNAVAILABLE (tonic alone says INTERNAL, CANCELLED or UNKNOWN by the
+    /// moment it broke); [`is_graceful_go_away`](crate::is_graceful_go_away)
+    /// tells whether the server is known not to have applied it.
     #[error("server returned {}: {}", code_name(.0.code()), .0.message())]
     Status(Box<tonic::Status>),
 
@@ -95,9 +100,86 @@ impl Error {
 }
 
 impl From<tonic::Status> for Error {
+    /// Wraps the status. A status that tonic made on this side from a broken
+    /// connection (not one the server sent) becomes UNAVAILABLE, as in the
+    /// other gRPC implementations: tonic itself reports a lost connection as
+    /// INTERNAL (a GOAWAY), CANCELLED ("connection closed") or UNKNOWN
+    /// ("transport error") depending on the moment it broke, so without this
+    /// a caller could not tell a dead server from a server-side fault.
     fn from(status: tonic::Status) -> Self {
-        Error::Status(Box::new(status))
+        if status.code() == Code::Unavailable || !is_connection_failure(&status) {
+            return Error::Status(Box::new(status));
+        }
+        let msg = if is_graceful_go_away(&status) {
+            format!(
+                "the server closed the connection (HTTP/2 GOAWAY, NO_ERROR) before it read \
+                 this request, so it did not apply it: the server is shutting down ({})",
+                status.message()
+            )
+        } else {
+            let cause = std::error::Error::source(&status)
+                .map(|c| format!(": {c}"))
+                .unwrap_or_default();
+            format!(
+                "the connection to the server failed before the reply came ({}{cause}); \
+                 whether the server applied the request is unknown",
+                status.message()
+            )
+        };
+        Error::Status(Box::new(tonic::Status::unavailable(msg)))
     }
+}
+
+/// The `h2::Error` in a status's source chain, if any.
+fn h2_cause(status: &tonic::Status) -> Option<&h2::Error> {
+    let mut cause: Option<&(dyn std::error::Error + 'static)> = std::error::Error::source(status);
+    while let Some(e) = cause {
+        if let Some(h2) = e.downcast_ref::<h2::Error>() {
+            return Some(h2);
+        }
+        cause = e.source();
+    }
+    None
+}
+
+/// True when tonic made `status` on this side because the connection broke.
+///
+/// A status the server sent has no source. One with a transport or HTTP/2
+/// connection error as its source is a connection failure; an HTTP/2 stream
+/// reset (RST_STREAM) is not, because it ends just that call, and tonic
+/// already maps its reason the way the gRPC spec says; nor is a client-side
+/// timeout.
+fn is_connection_failure(status: &tonic::Status) -> bool {
+    if let Some(h2) = h2_cause(status) {
+        return !h2.is_reset();
+    }
+    let mut cause: Option<&(dyn std::error::Error + 'static)> = std::error::Error::source(status);
+    let mut transport = false;
+    while let Some(e) = cause {
+        // A client-side deadline (`Endpoint::timeout`) also arrives wrapped
+        // as a transport error; the connection is fine, so it keeps its code.
+        if e.is::<tonic::TimeoutExpired>() {
+            return false;
+        }
+        transport |= e.is::<tonic::transport::Error>();
+        cause = e.source();
+    }
+    transport
+}
+
+/// True when `status` came from the server's graceful GOAWAY (reason
+/// NO_ERROR, as a draining server sends on SIGTERM) arriving before the
+/// server had read the request: the server never saw the request, so sending
+/// it again (to another replica) cannot apply it twice.
+///
+/// ```
+/// let plain = tonic::Status::internal("boom");
+/// assert!(!uavsim_client::is_graceful_go_away(&plain));
+/// ```
+pub fn is_graceful_go_away(status: &tonic::Status) -> bool {
+    h2_cause(status).is_some_and(|h2| {
+        h2.is_go_away() && h2.is_remote() && h2.reason() == Some(h2::Reason::NO_ERROR)
+    })
 }
 
 /// The upper-snake name of a code (`INVALID_ARGUMENT`), as gRPC spells it.

@@ -43,7 +43,7 @@ mod stream;
 mod types;
 
 pub use client::{AuthInterceptor, Client, ClientOptions, RawClient, TlsOptions};
-pub use error::{Error, Result};
+pub use error::{is_graceful_go_away, Error, Result};
 pub use output::{ResetOutput, StepOutput};
 pub use session::{Agent, Session};
 pub use stream::{AgentStream, Reply, ReplyBody};
