@@ -8,6 +8,7 @@ never alias a protobuf buffer.
 
 from __future__ import annotations
 
+import math
 from typing import Optional
 
 import grpc
@@ -30,10 +31,12 @@ def _malformed(field: str, got: int, expected: int) -> Internal:
 
 def decode_f64(data: bytes, shape: tuple, field: str) -> np.ndarray:
     """Decode F64LE bytes into a new native float64 array of ``shape``."""
-    expected = int(np.prod(shape))
+    # math.prod, not np.prod: this runs several times per step, and numpy's
+    # reduction machinery costs microseconds on a 2-element tuple.
+    expected = math.prod(shape)
     if len(data) != expected * 8:
         raise _malformed(field, len(data) // 8, expected)
-    return np.frombuffer(data, dtype=_F64).astype(np.float64).reshape(shape)
+    return np.frombuffer(data, dtype=_F64).reshape(shape).astype(np.float64)
 
 
 def decode_optional_f64(data: bytes, shape: tuple, field: str) -> Optional[np.ndarray]:
@@ -52,7 +55,11 @@ def decode_u8(data: bytes, n: int, field: str) -> np.ndarray:
 
 def decode_bool(data: bytes, n: int, field: str) -> np.ndarray:
     """Decode a U8 0/1 field into a new bool array of length ``n``."""
-    return decode_u8(data, n, field).astype(bool)
+    if len(data) != n:
+        raise _malformed(field, len(data), n)
+    # != 0 rather than a view as bool: any nonzero byte is true, and it is
+    # a single pass that makes the new array.
+    return np.frombuffer(data, dtype=np.uint8) != 0
 
 
 def decode_u32(data: bytes, n: int, field: str) -> np.ndarray:
@@ -101,6 +108,13 @@ def validate_actions(actions, num_worlds: int, action_size: int = 2, clip: bool 
         a = a.reshape(1, action_size)
     if a.shape != (num_worlds, action_size):
         raise ValueError(f"actions must have shape ({num_worlds}, {action_size}) (worlds x (a1, a2)), got {a.shape}")
+    if a.size:
+        # The common case in two reductions: NaN makes both comparisons
+        # false and an infinity fails one, so anything bad takes the slow
+        # path below, which finds the offending entry.
+        lo, hi = a.min(), a.max()
+        if lo >= 0.0 and hi <= 1.0:
+            return a if a.flags.c_contiguous and a.dtype == _F64 else np.ascontiguousarray(a, dtype=_F64)
     finite = np.isfinite(a)
     if not finite.all():
         i, j = np.argwhere(~finite)[0]
