@@ -14,7 +14,10 @@ Measures, on this machine, in this order:
      SyncVectorEnv and AsyncVectorEnv;
   5. torchrl SAC frames/s with the remote env and with the numpy env (bench/sac_bench.py);
   6. heap allocations per step (heaptrack): in-process World::step and the
-     release server's Step RPC.
+     release server's Step RPC;
+  7. placement (bench/placement.py): TCP ping-pong and the 1-world unary Step
+     from Rust and Python with client and server pinned to one core, then to
+     two cores.
 Writes bench/results/latest.json and bench/results/latest.md and prints the table.
 """
 
@@ -41,6 +44,7 @@ ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(ROOT / "clients" / "python" / "src"))
 
+import placement  # noqa: E402
 import uavsim  # noqa: E402
 from uavsim.testing import ServerProcess  # noqa: E402
 
@@ -590,6 +594,18 @@ def evaluate(res: dict) -> list:
     rp50 = res.get("rust_remote", {}).get("unary_1", {}).get("p50_us")
     goals.append({"goal": "Rust unary step p50 <= 60 us", "value": rp50, "detail": "loadgen, 1 session x 1 world, unary",
                   "met": bool(rp50 is not None and rp50 <= GOALS["rust_unary_p50_us"])})
+    pl = res.get("placement", {})
+    floor = pl.get("two_cores", {}).get("tcp_pingpong", {}).get("p50_us")
+    for lang, key in (("Python", "python_unary_p50_us"), ("Rust", "rust_unary_p50_us")):
+        one = pl.get("same_core", {}).get(lang.lower(), {}).get("p50_us")
+        two = pl.get("two_cores", {}).get(lang.lower(), {}).get("p50_us")
+        goals.append({"goal": f"{lang} unary step p50 <= {GOALS[key]:.0f} us, client and server pinned to one core",
+                      "value": one,
+                      "detail": (f"server --worker-threads 1; pinned to two cores instead: {fmt(two)} us; a bare "
+                                 f"150-byte TCP ping-pong between two cores already takes {fmt(floor)} us p50, on one "
+                                 f"core {fmt(pl.get('same_core', {}).get('tcp_pingpong', {}).get('p50_us'))} us"
+                                 if one is not None else pl.get("error", "not measured")),
+                      "met": bool(one is not None and one <= GOALS[key]) if one is not None else None})
     al = res.get("allocations", {})
     srv = al.get("server_unary1", {}).get("allocs_per_step")
     sim = al.get("server_unary1", {}).get("allocs_per_step_in_sim")
@@ -667,6 +683,10 @@ def markdown(res: dict) -> str:
             v = w1.get(k, {})
             L.append(f"- {label}: p50 {fmt(v.get('p50_us'))} us, p99 {fmt(v.get('p99_us'))} us, "
                      f"{fmt(v.get('calls_per_s'))} calls/s")
+    pl = res.get("placement")
+    if pl:
+        L.append("\n## Placement: client and server on one core or on two (`bench/placement.py`)\n")
+        L.append(placement.markdown(pl))
     L.append("\n## Heap allocations per step (heaptrack)\n")
     al = res.get("allocations", {})
     if "error" in al:
@@ -689,13 +709,14 @@ def markdown(res: dict) -> str:
 
 #: --skip names and the result keys of the sections they skip.
 SECTION_KEYS = {"rust": "rust_inprocess", "python": "python_remote", "loadgen": "rust_remote",
-                "numpy": "numpy", "sac": "sac", "worker1": "worker_threads_1", "alloc": "allocations"}
+                "numpy": "numpy", "sac": "sac", "worker1": "worker_threads_1", "alloc": "allocations",
+                "placement": "placement"}
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="uavsim benchmark (see the module docstring)")
     ap.add_argument("--quick", action="store_true", help="short windows (smoke test)")
-    ap.add_argument("--skip", default="", help="comma list of sections to skip: rust,python,loadgen,numpy,sac,worker1,alloc")
+    ap.add_argument("--skip", default="", help="comma list of sections to skip: rust,python,loadgen,numpy,sac,worker1,alloc,placement")
     ap.add_argument("--out", default=str(HERE / "results"))
     ap.add_argument("--merge", action="store_true",
                     help="update only the sections that ran in the existing OUT/latest.json (the others keep "
@@ -730,6 +751,8 @@ def main(argv=None) -> int:
         res["worker_threads_1"] = worker_threads_1(args.quick)
     if "alloc" not in skip:
         res["allocations"] = allocations(args.quick)
+    if "placement" not in skip:
+        res["placement"] = placement.run(args.quick, log=log)
     res["loadavg_end"] = loadavg()
     res["wall_s"] = time.time() - t0
     out = Path(args.out)
