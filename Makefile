@@ -25,12 +25,21 @@ test-rust: venv
 build-debug:
 	$(CARGO) build -p uavsim-server -p uavsim-client --bins --examples
 
-venv: $(VENV)/.installed
+venv: $(VENV)/.installed $(VENV)/.native-installed
 
 $(VENV)/.installed: clients/python/pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PIP) install -q --upgrade pip
 	$(PIP) install -q -e './clients/python[torch,test]'
+	touch $@
+
+# The native unary transport (uavsim.Client(transport="native")): a pyo3
+# extension that maturin builds (about 2 minutes from scratch on 2 cores),
+# kept in target/native so that a rebuild reuses it.
+NATIVE_SRC := clients/python/native/Cargo.toml clients/python/native/Cargo.lock \
+	clients/python/native/pyproject.toml clients/python/native/src/lib.rs
+$(VENV)/.native-installed: $(VENV)/.installed $(NATIVE_SRC)
+	CARGO_TARGET_DIR=$(CURDIR)/target/native $(PIP) install -q ./clients/python/native
 	touch $@
 
 test-python: venv build-debug
@@ -42,6 +51,8 @@ fmt:
 lint:
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --workspace --all-targets --features uavsim-client/tls -- -D warnings
+	$(CARGO) fmt --manifest-path clients/python/native/Cargo.toml -- --check
+	CARGO_TARGET_DIR=$(CURDIR)/target/native $(CARGO) clippy --manifest-path clients/python/native/Cargo.toml --release -- -D warnings
 
 bench: venv
 	$(CARGO) build --release -p uavsim-server -p uavsim-client --bins --examples

@@ -7,7 +7,8 @@ On a virtual machine a message between processes on two different vCPUs
 wakes a halted vCPU through the hypervisor, which costs far more than a
 context switch on one vCPU. This section measures that floor with no gRPC at
 all (a 150-byte TCP ping-pong between two processes) and then the 1-world
-unary Step from Rust (``loadgen``) and from Python (``uavsim.Agent.step``),
+unary Step from Rust (``loadgen``) and from Python (``uavsim.Agent.step``
+over grpcio and over the native transport),
 each with the client and the server pinned (``sched_setaffinity``) to the
 same core and to two different cores. The server runs with
 ``--worker-threads 1`` in both, so only the placement changes.
@@ -118,7 +119,7 @@ import json, sys, time
 import numpy as np
 sys.path.insert(0, sys.argv[3])
 import uavsim
-with uavsim.Client(sys.argv[1]) as c, c.create_session("fly_to_point", num_worlds=1, seed=1) as s:
+with uavsim.Client(sys.argv[1], transport=sys.argv[4]) as c, c.create_session("fly_to_point", num_worlds=1, seed=1) as s:
     a = s.join("evader"); a.reset(); act = np.full((1, 2), 0.59)
     for _ in range(50):
         a.step(act)
@@ -131,8 +132,9 @@ print(json.dumps({"lat": lat, "wall": wall}))
 """
 
 
-def _python(address: str, secs: float) -> dict:
-    p = subprocess.run([sys.executable, "-c", PY_CLIENT, address, str(secs), str(ROOT / "clients" / "python" / "src")],
+def _python(address: str, secs: float, transport: str) -> dict:
+    p = subprocess.run([sys.executable, "-c", PY_CLIENT, address, str(secs), str(ROOT / "clients" / "python" / "src"),
+                        transport],
                        capture_output=True, text=True, timeout=secs + 60)
     if p.returncode != 0:
         return {"error": p.stderr[-1000:]}
@@ -150,7 +152,8 @@ def unary_latency(client_cpu: int, server_cpu: int, secs: float) -> dict:
         with pinned(client_cpu):
             if LOADGEN.exists():
                 out["rust"] = _loadgen(server.address, secs)
-            out["python"] = _python(server.address, secs)
+            out["python"] = _python(server.address, secs, "grpcio")
+            out["python_native"] = _python(server.address, secs, "native")
     finally:
         server.stop()
     return out
@@ -179,7 +182,8 @@ def markdown(res: dict) -> str:
     if "error" in res:
         return f"placement: {res['error']}\n"
     rows = ["| client and server | TCP ping-pong 150 B p50 / p99 us | Rust unary Step p50 / p99 us | "
-            "Python unary Step p50 / p99 us |", "|---|---:|---:|---:|"]
+            "Python unary Step (grpcio) p50 / p99 us | Python unary Step (native transport) p50 / p99 us |",
+            "|---|---:|---:|---:|---:|"]
 
     def cell(v):
         if not v or "error" in v:
@@ -189,7 +193,8 @@ def markdown(res: dict) -> str:
     for key, label in (("same_core", f"one core (CPU {res['cpus'][0]})"),
                        ("two_cores", f"two cores (CPU {res['cpus'][0]} and {res['cpus'][1]})")):
         r = res.get(key, {})
-        rows.append(f"| {label} | {cell(r.get('tcp_pingpong'))} | {cell(r.get('rust'))} | {cell(r.get('python'))} |")
+        rows.append(f"| {label} | {cell(r.get('tcp_pingpong'))} | {cell(r.get('rust'))} | {cell(r.get('python'))} | "
+                    f"{cell(r.get('python_native'))} |")
     return "\n".join(rows) + "\n"
 
 

@@ -294,6 +294,15 @@ def python_remote(address: str, quick: bool) -> dict:
         out["stream_1_d1"] = py_stream(c, 1, 1, secs * 0.75)
         out["stream_1_d4"] = py_stream(c, 1, 4, secs * 0.75)
         out["stream_1024_d2"] = py_stream(c, 1024, 2, secs * 0.75)
+    try:
+        native = uavsim.Client(address, transport="native")
+    except ImportError as exc:  # the extension is not installed
+        out["native_error"] = str(exc)
+        return out
+    with native:
+        log("python unary over the native transport, 1 and 1024 worlds")
+        out["native_unary_1"] = py_unary(native, 1, secs)
+        out["native_unary_1024"] = py_unary(native, 1024, secs * 0.75)
     return out
 
 
@@ -581,24 +590,30 @@ def evaluate(res: dict) -> list:
     py = res.get("python_remote", {})
     b = py.get("unary_1024", {}).get("world_steps_per_s")
     bs = py.get("stream_1024_d2", {}).get("world_steps_per_s")
+    bn = py.get("native_unary_1024", {}).get("world_steps_per_s")
     frac = b / ref if (b and ref) else None
     frac_s = bs / ref if (bs and ref) else None
     goals.append({"goal": "Python batched N=1024 >= 50% of in-process single-core rate", "value": frac,
                   "detail": (f"unary Step: {fmt(b)} / {fmt(ref)} world-steps/s (in-process: batch_step 1thread N=1024); "
                              f"StepStream with two 1024-world requests in flight: {fmt(bs)}, i.e. {fmt(frac_s)} "
-                             f"({'meets' if frac_s and frac_s >= GOALS['python_batched_1024_fraction'] else 'misses'} it)"),
+                             f"({'meets' if frac_s and frac_s >= GOALS['python_batched_1024_fraction'] else 'misses'} it); "
+                             f"unary over the native transport: {fmt(bn)}, i.e. {fmt(bn / ref if (bn and ref) else None)}"),
                   "met": bool(frac and frac >= GOALS["python_batched_1024_fraction"])})
     p50 = py.get("unary_1", {}).get("p50_us")
-    goals.append({"goal": "Python unary step p50 <= 150 us", "value": p50, "detail": "1 world, unary Step",
+    np50 = py.get("native_unary_1", {}).get("p50_us")
+    goals.append({"goal": "Python unary step p50 <= 150 us", "value": p50,
+                  "detail": f"1 world, unary Step over grpcio; over the native transport: {fmt(np50)} us",
                   "met": bool(p50 and p50 <= GOALS["python_unary_p50_us"])})
     rp50 = res.get("rust_remote", {}).get("unary_1", {}).get("p50_us")
     goals.append({"goal": "Rust unary step p50 <= 60 us", "value": rp50, "detail": "loadgen, 1 session x 1 world, unary",
                   "met": bool(rp50 is not None and rp50 <= GOALS["rust_unary_p50_us"])})
     pl = res.get("placement", {})
     floor = pl.get("two_cores", {}).get("tcp_pingpong", {}).get("p50_us")
-    for lang, key in (("Python", "python_unary_p50_us"), ("Rust", "rust_unary_p50_us")):
-        one = pl.get("same_core", {}).get(lang.lower(), {}).get("p50_us")
-        two = pl.get("two_cores", {}).get(lang.lower(), {}).get("p50_us")
+    for lang, key, col in (("Python", "python_unary_p50_us", "python"),
+                           ("Python (native transport)", "python_unary_p50_us", "python_native"),
+                           ("Rust", "rust_unary_p50_us", "rust")):
+        one = pl.get("same_core", {}).get(col, {}).get("p50_us")
+        two = pl.get("two_cores", {}).get(col, {}).get("p50_us")
         goals.append({"goal": f"{lang} unary step p50 <= {GOALS[key]:.0f} us, client and server pinned to one core",
                       "value": one,
                       "detail": (f"server --worker-threads 1; pinned to two cores instead: {fmt(two)} us; a bare "

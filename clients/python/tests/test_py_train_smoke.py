@@ -10,6 +10,7 @@ documented ``time_limit.cap`` setting so that the log fills quickly.
 import csv
 import json
 import math
+import os
 import subprocess
 import sys
 
@@ -19,6 +20,7 @@ import pytest
 pytest.importorskip("torchrl")
 pytest.importorskip("matplotlib")
 
+import uavsim.client as client_mod  # noqa: E402
 from uavsim import evaluate, plot, train  # noqa: E402
 from uavsim.enums import Outcome, Role, Scenario  # noqa: E402
 
@@ -41,6 +43,25 @@ def runs(tmp_path_factory, uavsim_server):  # noqa: F811 - fixture from conftest
         d = tmp_path_factory.mktemp(algo)
         out[algo] = _train(d, uavsim_server.address, "--algo", algo, "--scenario", "fly_to_point")
     return out
+
+
+def test_train_over_the_native_transport(tmp_path, uavsim_server, monkeypatch):  # noqa: F811
+    """--transport native: the same smoke run; the environment is restored after it."""
+    monkeypatch.delenv("UAVSIM_TRANSPORT", raising=False)
+    seen = []
+
+    init = client_mod.Client.__init__
+
+    def spy(self, *a, **k):
+        init(self, *a, **k)
+        seen.append(self.transport)
+
+    monkeypatch.setattr(client_mod.Client, "__init__", spy)
+    out, summary = _train(tmp_path, uavsim_server.address, "--algo", "sac", "--scenario", "fly_to_point",
+                          "--max-frames", "600", "--transport", "native")
+    assert summary["losses_finite"] and summary["frames"] >= 600
+    assert seen and set(seen) == {"native"}
+    assert "UAVSIM_TRANSPORT" not in os.environ
 
 
 @pytest.mark.parametrize("algo", ["sac", "td3", "ddpg"])

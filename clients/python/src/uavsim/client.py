@@ -69,6 +69,9 @@ __all__ = [
 
 RoleLike = Union[Role, str, int]
 
+#: The values of ``Client(transport=...)``.
+TRANSPORTS = ("grpcio", "native")
+
 #: Extra seconds a step/reset waits beyond the server's barrier deadline, so
 #: the server's own DEADLINE_EXCEEDED (nothing advanced, retry allowed) comes
 #: back rather than a client-side timeout.
@@ -457,6 +460,12 @@ class Client:
             address starts with ``https://``), ``True`` for TLS with gRPC's
             bundled roots, or a :class:`TlsConfig` (own CA, client
             certificate for mutual TLS, server name).
+        transport: ``"grpcio"`` (default, or ``$UAVSIM_TRANSPORT``) or
+            ``"native"``: unary calls (steps, resets, session management)
+            through the ``uavsim_native`` extension (tonic on the calling
+            thread, several times less client CPU per call; plain text only),
+            while ``StepStream`` and ``*_async`` futures stay on grpcio. Same
+            messages, same errors, same results.
 
     Use as a context manager, or call :meth:`close`.
     """
@@ -471,8 +480,12 @@ class Client:
         options: Optional[Sequence[Tuple[str, Any]]] = None,
         token: Optional[str] = None,
         tls: Union[bool, TlsConfig, None] = None,
+        transport: Optional[str] = None,
     ):
         """Open the channel (and, with ``check``, probe the server)."""
+        transport = (os.environ.get("UAVSIM_TRANSPORT") or "grpcio") if transport is None else transport
+        if transport not in TRANSPORTS:
+            raise ValueError(f"transport must be one of {TRANSPORTS}, got {transport!r}")
         if tls is None:
             tls = str(address).strip().startswith("https://")
         if tls is True:
@@ -493,6 +506,15 @@ class Client:
         else:
             self._channel = grpc.insecure_channel(self.address, options=opts)
         self._stub = pb_grpc.SimulatorStub(self._channel)
+        #: ``"grpcio"`` or ``"native"``: what unary calls go through.
+        self.transport = transport
+        if transport == "native":
+            if isinstance(tls, TlsConfig):
+                self._channel.close()
+                raise ValueError("transport='native' has no TLS: use transport='grpcio' with tls")
+            from ._native import NativeStub
+
+            self._stub = NativeStub(self.address, self._stub, self.connect_timeout)
         token = os.environ.get("UAVSIM_TOKEN") if token is None else token
         self._metadata = (("authorization", f"Bearer {token}"),) if token else None
         self._info: Optional[ServerInfo] = None

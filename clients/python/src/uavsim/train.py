@@ -42,6 +42,7 @@ import argparse
 import contextlib
 import json
 import math
+import os
 import sys
 import time
 from dataclasses import asdict
@@ -86,6 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--address", help="HOST:PORT of a running uavsim server (default $UAVSIM_ADDRESS)")
     g.add_argument("--spawn-server", action="store_true", help="start a local server (uavsim.testing) for this run")
     p.add_argument("--server-bin", help="server binary for --spawn-server (default: uavsim.testing's search)")
+    p.add_argument("--transport", choices=["grpcio", "native"],
+                   help="how steps reach the server: uavsim.Client's transport (default $UAVSIM_TRANSPORT, else grpcio)")
     p.add_argument("--role", choices=["evader", "interceptor"], default="evader")
     p.add_argument("--create-session", action="store_true", help="intercept: leave the other role to an agent and print the session id")
     p.add_argument("--session", help="intercept: join this session (created by another process with --create-session)")
@@ -118,6 +121,20 @@ def _finite(losses: Dict[str, float]) -> bool:
     return all(math.isfinite(v) for v in losses.values())
 
 
+@contextlib.contextmanager
+def _environment(name: str, value: str):
+    """Set an environment variable for the block, then restore it."""
+    old = os.environ.get(name)
+    os.environ[name] = value
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = old
+
+
 def train(args) -> dict:
     """Run one training job; returns a summary dict (also written to ``summary.json``)."""
     torch.manual_seed(args.seed)
@@ -144,6 +161,9 @@ def train(args) -> dict:
     settings = _parse_settings(args.settings)
 
     with contextlib.ExitStack() as stack:
+        if getattr(args, "transport", None):
+            # Every Client the envs open reads it; restored when the run ends.
+            stack.enter_context(_environment("UAVSIM_TRANSPORT", args.transport))
         address = args.address
         if args.spawn_server:
             from .testing import running_server

@@ -1,0 +1,222 @@
+"""The native unary transport (``Client(transport="native")``) gives the same
+episodes and the same errors as grpcio, against the real server."""
+
+import re
+import time
+
+import grpc
+import numpy as np
+import pytest
+
+import uavsim
+from uavsim.testing import HOVER, SPIN, ServerProcess, free_port, running_server
+
+# make venv installs the extension: a missing one fails here, it is not skipped.
+import uavsim_native  # noqa: E402
+
+TRANSPORTS = ("grpcio", "native")
+
+
+def _episode(address, transport, scenario, autoreset, steps=300, n=4):
+    """Every array of `steps` steps of random actions, as one dict of lists."""
+    rng = np.random.default_rng(7)
+    out = {}
+    with uavsim.Client(address, transport=transport) as c:
+        assert c.transport == transport
+        with c.create_session(scenario, num_worlds=n, seed=11, autoreset=autoreset) as s:
+            agent = s.join("evader")
+            obs, dt = agent.reset()
+            out["reset"] = [obs, dt]
+            for _ in range(steps):
+                act = rng.uniform(0.3, 0.8, size=(n, 2))
+                act[-1] = SPIN  # the last world spins out every ~24 steps: episode ends and resets
+                r = agent.step(act)
+                for name in ("observations", "rewards", "terminated", "truncated", "dt_min", "outcome", "reset",
+                             "episode_steps", "final_observations", "final_dt_min"):
+                    out.setdefault(name, []).append(getattr(r, name))
+                out.setdefault("tick", []).append(r.tick)
+    return out
+
+
+@pytest.mark.parametrize("scenario,autoreset", [("fly_to_point", "next_step"), ("evade", "same_step")])
+def test_identical_episodes(address, scenario, autoreset):
+    a = _episode(address, "grpcio", scenario, autoreset)
+    b = _episode(address, "native", scenario, autoreset)
+    assert a.keys() == b.keys()
+    for name in a:
+        for x, y in zip(a[name], b[name]):
+            if x is None or y is None:
+                assert x is None and y is None, name
+            else:
+                np.testing.assert_array_equal(x, y, err_msg=name)
+    # The run did go through episode ends and resets, not just mid-flight steps.
+    assert sum(int(t.sum()) for t in a["terminated"]) >= 5
+    assert sum(int(r.sum()) for r in a["reset"][2:]) >= 5
+
+
+def _error_of(address, transport, action):
+    with uavsim.Client(address, transport=transport) as c:
+        try:
+            action(c)
+        except uavsim.UavsimError as exc:
+            return type(exc), exc.code, exc.details
+    raise AssertionError(f"{transport}: no error")
+
+
+def _step_out_of_range(c):
+    with c.create_session("fly_to_point", num_worlds=2, seed=1) as s:
+        a = s.join("evader")
+        a.reset()
+        a.step(np.array([[0.5, 0.5], [1.5, 0.5]]), validate=False)  # the server must reject it
+
+
+def _step_not_finite(c):
+    with c.create_session("fly_to_point", num_worlds=1, seed=1) as s:
+        a = s.join("evader")
+        a.reset()
+        a.step(np.array([[np.nan, 0.5]]), validate=False)
+
+
+def _wrong_length(c):
+    with c.create_session("fly_to_point", num_worlds=3, seed=1) as s:
+        a = s.join("evader")
+        a.reset()
+        a.step(np.full((2, 2), 0.5), validate=False)
+
+
+def _unknown_session(c):
+    c.get_session("no-such-session")
+
+
+def _role_taken(c):
+    with c.create_session("fly_to_point", num_worlds=1, seed=1) as s:
+        s.join("evader")
+        s.join("evader")
+
+
+@pytest.mark.parametrize("action,cls,code", [
+    (_step_out_of_range, uavsim.InvalidArgument, grpc.StatusCode.INVALID_ARGUMENT),
+    (_step_not_finite, uavsim.InvalidArgument, grpc.StatusCode.INVALID_ARGUMENT),
+    (_wrong_length, uavsim.InvalidArgument, grpc.StatusCode.INVALID_ARGUMENT),
+    (_unknown_session, uavsim.NotFound, grpc.StatusCode.NOT_FOUND),
+    (_role_taken, uavsim.AlreadyExists, grpc.StatusCode.ALREADY_EXISTS),
+])
+def test_same_errors_as_grpcio(address, action, cls, code):
+    got = {t: _error_of(address, t, action) for t in TRANSPORTS}
+    for t, (exc_cls, exc_code, details) in got.items():
+        assert exc_cls is cls and exc_code is code, (t, got)
+        assert details, t
+    # The server's message, word for word (session ids differ between runs).
+    same = [re.sub(r"s\d+-[0-9a-f]+", "<session>", got[t][2]) for t in TRANSPORTS]
+    assert same[0] == same[1], got
+
+
+def test_bad_input_loses_nothing(address):
+    """A rejected step leaves the episode where it was: the next good step
+    gives what it would have given without the bad one."""
+    results = {}
+    for t in TRANSPORTS:
+        with uavsim.Client(address, transport=t) as c, c.create_session("fly_to_point", num_worlds=2, seed=3) as s:
+            a = s.join("evader")
+            a.reset()
+            a.step(np.full((2, 2), 0.6))
+            with pytest.raises(uavsim.InvalidArgument):
+                a.step(np.array([[np.inf, 0.5], [0.5, 0.5]]), validate=False)
+            results[t] = a.step(np.full((2, 2), 0.6))
+    np.testing.assert_array_equal(results["grpcio"].observations, results["native"].observations)
+    # reset, good step, rejected step, good step: three ticks, two steps taken.
+    for r in results.values():
+        assert r.tick == 3
+        np.testing.assert_array_equal(r.episode_steps, [2, 2])
+
+
+def test_dead_server_is_unavailable_at_once():
+    port = free_port()
+    for t in TRANSPORTS:
+        t0 = time.monotonic()
+        with pytest.raises(uavsim.Unavailable) as e:
+            uavsim.Client(f"127.0.0.1:{port}", transport=t, connect_timeout=5)
+        assert time.monotonic() - t0 < 4, t
+        assert f"127.0.0.1:{port}" in str(e.value), t
+
+
+def test_client_deadline_is_deadline_exceeded(address):
+    """The call's own deadline passing (the partner never comes, the server's
+    barrier deadline is longer) is DEADLINE_EXCEEDED on both transports."""
+    for t in TRANSPORTS:
+        with uavsim.Client(address, transport=t) as c, c.create_session("intercept", num_worlds=1, seed=1) as s:
+            ev = s.join("evader")
+            t0 = time.monotonic()
+            with pytest.raises(uavsim.DeadlineExceeded) as e:
+                ev.reset(timeout=0.5)
+            assert 0.4 < time.monotonic() - t0 < 5, t
+            assert not e.value.barrier, t  # our deadline, not the server's barrier
+
+
+def test_server_stopping_mid_session_is_unavailable(uavsim_server):
+    with running_server(uavsim_server.binary) as srv:
+        c = uavsim.Client(srv.address, transport="native")
+        s = c.create_session("fly_to_point", num_worlds=1, seed=1)
+        a = s.join("evader")
+        a.reset()
+        a.step(np.array([HOVER]))
+        srv.stop()
+        with pytest.raises(uavsim.Unavailable):
+            a.step(np.array([HOVER]))
+        c.close()
+
+
+def test_token(uavsim_server):
+    with ServerProcess(uavsim_server.binary, token="s3cret-native") as srv:
+        with uavsim.Client(srv.address, transport="native", token="s3cret-native") as c:
+            assert c.server_info().protocol_version == "uavsim.v1"
+        codes = {}
+        for t in TRANSPORTS:
+            with pytest.raises(uavsim.UavsimError) as e:
+                uavsim.Client(srv.address, transport=t, token="wrong")
+            codes[t] = e.value.code
+        assert codes["native"] == codes["grpcio"] == grpc.StatusCode.UNAUTHENTICATED
+
+
+def test_streams_and_futures_stay_on_grpcio(address):
+    with uavsim.Client(address, transport="native") as c, c.create_session("fly_to_point", num_worlds=2, seed=5) as s:
+        a = s.join("evader")
+        a.reset()
+        r1 = a.step(np.full((2, 2), 0.6))
+        r2 = a.step_async(np.full((2, 2), 0.6)).result(timeout=10)
+        with a.stream() as st:
+            r3 = st.step(np.full((2, 2), 0.6))
+        assert (r1.tick, r2.tick, r3.tick) == (2, 3, 4)
+
+
+def test_transport_setting():
+    with pytest.raises(ValueError, match="transport must be one of"):
+        uavsim.Client("127.0.0.1:1", transport="carrier-pigeon", check=False)
+    with pytest.raises(ValueError, match="no TLS"):
+        uavsim.Client("127.0.0.1:1", transport="native", tls=True, check=False)
+
+
+def test_transport_from_environment(address, monkeypatch):
+    monkeypatch.setenv("UAVSIM_TRANSPORT", "native")
+    with uavsim.Client(address) as c:
+        assert c.transport == "native"
+        assert c.server_info().protocol_version == "uavsim.v1"
+    monkeypatch.setenv("UAVSIM_TRANSPORT", "grpcio")
+    with uavsim.Client(address) as c:
+        assert c.transport == "grpcio"
+
+
+def test_extension_rejects_bad_arguments():
+    ch = uavsim_native.Channel("127.0.0.1:1")
+    with pytest.raises(ValueError, match="timeout"):
+        ch.unary("/uavsim.v1.Simulator/GetServerInfo", b"", -1.0)
+    with pytest.raises(ValueError, match="metadata"):
+        ch.unary("/uavsim.v1.Simulator/GetServerInfo", b"", 1.0, [("bad key\n", "v")])
+    with pytest.raises(ValueError, match="path"):
+        ch.unary("not a path", b"", 1.0)
+    with pytest.raises(ValueError, match="TLS"):
+        uavsim_native.Channel("https://example.invalid:443")
+    with pytest.raises(uavsim_native.RpcFailure) as e:
+        ch.unary("/uavsim.v1.Simulator/GetServerInfo", b"", 2.0)
+    code, message = e.value.args
+    assert code == grpc.StatusCode.UNAVAILABLE.value[0] and message
