@@ -303,6 +303,9 @@ def python_remote(address: str, quick: bool) -> dict:
         log("python unary over the native transport, 1 and 1024 worlds")
         out["native_unary_1"] = py_unary(native, 1, secs)
         out["native_unary_1024"] = py_unary(native, 1024, secs * 0.75)
+        log("python stream over the native transport")
+        out["native_stream_1_d1"] = py_stream(native, 1, 1, secs * 0.75)
+        out["native_stream_1024_d2"] = py_stream(native, 1024, 2, secs * 0.75)
     return out
 
 
@@ -591,13 +594,15 @@ def evaluate(res: dict) -> list:
     b = py.get("unary_1024", {}).get("world_steps_per_s")
     bs = py.get("stream_1024_d2", {}).get("world_steps_per_s")
     bn = py.get("native_unary_1024", {}).get("world_steps_per_s")
+    bns = py.get("native_stream_1024_d2", {}).get("world_steps_per_s")
     frac = b / ref if (b and ref) else None
     frac_s = bs / ref if (bs and ref) else None
     goals.append({"goal": "Python batched N=1024 >= 50% of in-process single-core rate", "value": frac,
                   "detail": (f"unary Step: {fmt(b)} / {fmt(ref)} world-steps/s (in-process: batch_step 1thread N=1024); "
                              f"StepStream with two 1024-world requests in flight: {fmt(bs)}, i.e. {fmt(frac_s)} "
                              f"({'meets' if frac_s and frac_s >= GOALS['python_batched_1024_fraction'] else 'misses'} it); "
-                             f"unary over the native transport: {fmt(bn)}, i.e. {fmt(bn / ref if (bn and ref) else None)}"),
+                             f"over the native transport: unary {fmt(bn)}, i.e. {fmt(bn / ref if (bn and ref) else None)}, "
+                             f"StepStream depth 2 {fmt(bns)}, i.e. {fmt(bns / ref if (bns and ref) else None)}"),
                   "met": bool(frac and frac >= GOALS["python_batched_1024_fraction"])})
     p50 = py.get("unary_1", {}).get("p50_us")
     np50 = py.get("native_unary_1", {}).get("p50_us")

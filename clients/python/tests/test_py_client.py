@@ -148,7 +148,15 @@ def test_reset_seed_restarts_episodes_and_mask_keeps_others(client):
         assert not np.array_equal(obs[1], before[1])
 
 
-def test_stream_matches_unary_and_pipelines(client):
+@pytest.fixture(params=["grpcio", "native"])
+def any_client(request, address):
+    """A client on each transport (the stream tests run on both)."""
+    with uavsim.Client(address, transport=request.param) as c:
+        yield c
+
+
+def test_stream_matches_unary_and_pipelines(any_client):
+    client = any_client
     n, steps = 3, 30
     acts = np.random.default_rng(1).uniform(0.3, 0.9, size=(steps, n, 2))
     with client.create_session("fly_to_point", num_worlds=n, seed=9) as s:
@@ -178,7 +186,8 @@ def test_stream_matches_unary_and_pipelines(client):
     assert [v.tick for v in streamed] == sorted(v.tick for v in streamed)
 
 
-def test_stream_error_response_keeps_stream_open(client):
+def test_stream_error_response_keeps_stream_open(any_client):
+    client = any_client
     with client.create_session("fly_to_point", num_worlds=2, seed=9) as s:
         agent = s.join()
         with agent.stream() as st:

@@ -178,15 +178,57 @@ def test_token(uavsim_server):
         assert codes["native"] == codes["grpcio"] == grpc.StatusCode.UNAUTHENTICATED
 
 
-def test_streams_and_futures_stay_on_grpcio(address):
+def test_stream_and_futures_on_the_native_client(address):
+    """Unary steps (native), a future (grpcio) and a stream (native) advance
+    one session in turn."""
     with uavsim.Client(address, transport="native") as c, c.create_session("fly_to_point", num_worlds=2, seed=5) as s:
         a = s.join("evader")
         a.reset()
         r1 = a.step(np.full((2, 2), 0.6))
         r2 = a.step_async(np.full((2, 2), 0.6)).result(timeout=10)
         with a.stream() as st:
+            assert st._native is not None
             r3 = st.step(np.full((2, 2), 0.6))
-        assert (r1.tick, r2.tick, r3.tick) == (2, 3, 4)
+        r4 = a.step(np.full((2, 2), 0.6))
+        assert (r1.tick, r2.tick, r3.tick, r4.tick) == (2, 3, 4, 5)
+
+
+def test_stream_recv_timeout_keeps_the_stream(address):
+    """A recv that times out (the partner has not come) raises
+    DeadlineExceeded, and the reply still arrives on a later recv."""
+    with uavsim.Client(address, transport="native") as c, c.create_session("intercept", num_worlds=1, seed=2) as s:
+        ev, ic = s.join("evader"), s.join("interceptor")
+        with ev.stream() as st:
+            st.send_reset(seed=3)
+            with pytest.raises(uavsim.DeadlineExceeded):
+                st.recv(timeout=0.3)
+            ic.reset(seed=3)  # completes the tick
+            obs, dt = st.recv(timeout=10)
+            assert obs.shape == (1, 13)
+
+
+def test_stream_on_a_closed_session_reports_it(address):
+    with uavsim.Client(address, transport="native") as c:
+        s = c.create_session("fly_to_point", num_worlds=1, seed=2)
+        a = s.join("evader")
+        with a.stream() as st:
+            st.reset()
+            s.close()
+            with pytest.raises(uavsim.UavsimError) as e:
+                st.step(np.array([HOVER]))
+            assert e.value.code in (grpc.StatusCode.NOT_FOUND, grpc.StatusCode.ABORTED,
+                                    grpc.StatusCode.FAILED_PRECONDITION), e.value
+
+
+def test_stream_from_a_dead_server_is_unavailable(uavsim_server):
+    with running_server(uavsim_server.binary) as srv:
+        c = uavsim.Client(srv.address, transport="native")
+        s = c.create_session("fly_to_point", num_worlds=1, seed=1)
+        a = s.join("evader")
+        srv.stop()
+        with pytest.raises(uavsim.Unavailable):
+            a.stream()
+        c.close()
 
 
 def test_transport_setting():
@@ -220,3 +262,18 @@ def test_extension_rejects_bad_arguments():
         ch.unary("/uavsim.v1.Simulator/GetServerInfo", b"", 2.0)
     code, message = e.value.args
     assert code == grpc.StatusCode.UNAVAILABLE.value[0] and message
+
+
+def test_an_idle_client_keeps_its_connection_and_role(address):
+    """The server pings every 10 s and drops a connection that leaves a ping
+    unanswered for 20 s, and with it the roles joined on it. A native client
+    that makes no call for longer than that still steps its session: the
+    extension's runtime answers pings between calls."""
+    with uavsim.Client(address, transport="native") as c, c.create_session("fly_to_point", num_worlds=1, seed=4) as s:
+        a = s.join("evader")
+        a.reset()
+        a.step(np.array([HOVER]))
+        time.sleep(33)
+        r = a.step(np.array([HOVER]))
+        assert r.episode_steps.tolist() == [2]
+        assert s.info().joined_roles == (uavsim.Role.EVADER,)

@@ -3,21 +3,21 @@
 //! grpcio's synchronous stack spends about half a millisecond of CPU per call
 //! on the 2-core machines this project is measured on (its Python layer, its
 //! C core and their thread hand-offs), which bounds a one-world Python step
-//! far above what the server needs. This module makes the same unary calls
-//! with tonic on a current-thread tokio runtime that runs on the calling
-//! Python thread (with the GIL released): the request future, tonic's buffer
-//! worker and the HTTP/2 connection are all polled by that one thread, so a
-//! call costs no thread hand-off on the client side.
+//! far above what the server needs. This module makes the same calls with
+//! tonic: unary calls block the calling Python thread (GIL released) on the
+//! call's future, and `StepStream` gets a send/receive pair with no Python
+//! thread in between. A one-worker tokio runtime serves the connection.
 //!
-//! It moves bytes only: Python serializes the request with the generated
-//! protobuf classes and parses the reply the same way, so both transports
-//! share every message definition and all decoding. Streams stay on grpcio.
+//! It moves bytes only: Python serializes the requests with the generated
+//! protobuf classes and parses the replies the same way, so both transports
+//! share every message definition and all decoding.
 //!
 //! Failures raise [`RpcFailure`] with the gRPC status code and message; a
 //! call cut off by a broken connection is UNAVAILABLE, as the Rust client
 //! reports it.
 
 use std::str::FromStr;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use bytes::{Buf, BufMut, Bytes};
@@ -25,7 +25,9 @@ use pyo3::create_exception;
 use pyo3::exceptions::{PyException, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
-use tonic::codec::{Codec, DecodeBuf, Decoder, EncodeBuf, Encoder};
+use tokio::sync::mpsc;
+use tokio_stream::wrappers::UnboundedReceiverStream;
+use tonic::codec::{Codec, DecodeBuf, Decoder, EncodeBuf, Encoder, Streaming};
 use tonic::metadata::{AsciiMetadataValue, MetadataKey};
 use tonic::transport::{Channel as TonicChannel, Endpoint};
 use tonic::Status;
@@ -87,7 +89,7 @@ impl Codec for PassThrough {
 /// time drive the runtime and the others' calls wait their turn.
 #[pyclass(frozen, module = "uavsim_native")]
 struct Channel {
-    runtime: tokio::runtime::Runtime,
+    runtime: Arc<tokio::runtime::Runtime>,
     channel: TonicChannel,
     /// `host:port` or the URI as given, for messages.
     #[pyo3(get)]
@@ -147,7 +149,13 @@ impl Channel {
             .map_err(|e| PyValueError::new_err(format!("bad server address {address:?}: {e}")))?
             .connect_timeout(Duration::from_secs_f64(connect_timeout))
             .tcp_nodelay(true);
-        let runtime = tokio::runtime::Builder::new_current_thread()
+        // One worker keeps the connection served between calls (HTTP/2
+        // PINGs answered, GOAWAYs seen, stream replies read), so an idle
+        // client is never dropped by the server's keepalive; each call's
+        // future is still polled on the calling thread by block_on.
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(1)
+            .thread_name("uavsim-native")
             .enable_all()
             .build()
             .map_err(|e| PyException::new_err(format!("cannot start a tokio runtime: {e}")))?;
@@ -157,7 +165,7 @@ impl Channel {
             endpoint.connect_lazy()
         };
         Ok(Self {
-            runtime,
+            runtime: Arc::new(runtime),
             channel,
             address: address.to_owned(),
         })
@@ -182,8 +190,7 @@ impl Channel {
         timeout: Option<f64>,
         metadata: Option<Vec<(String, String)>>,
     ) -> PyResult<Bound<'py, PyBytes>> {
-        let path = tonic::codegen::http::uri::PathAndQuery::from_str(path)
-            .map_err(|e| PyValueError::new_err(format!("bad method path {path:?}: {e}")))?;
+        let path = method_path(path)?;
         let mut req = tonic::Request::new(Bytes::copy_from_slice(request));
         if let Some(t) = timeout {
             if !(t.is_finite() && t > 0.0) {
@@ -193,14 +200,7 @@ impl Channel {
             }
             req.set_timeout(Duration::from_secs_f64(t));
         }
-        for (key, value) in metadata.unwrap_or_default() {
-            let k = MetadataKey::from_bytes(key.as_bytes())
-                .map_err(|e| PyValueError::new_err(format!("bad metadata key {key:?}: {e}")))?;
-            let v = AsciiMetadataValue::try_from(value.as_str()).map_err(|e| {
-                PyValueError::new_err(format!("bad metadata value for {key:?}: {e}"))
-            })?;
-            req.metadata_mut().append(k, v);
-        }
+        add_metadata(&mut req, metadata)?;
         let channel = self.channel.clone();
         let runtime = &self.runtime;
         let reply = py.detach(move || {
@@ -222,15 +222,195 @@ impl Channel {
         }
     }
 
+    /// Open the bidirectional streaming method `path`
+    /// (`"/uavsim.v1.Simulator/StepStream"`); returns a [`Stream`] once the
+    /// server has answered with its headers.
+    ///
+    /// Raises:
+    ///     RpcFailure: the server refused the stream or cannot be reached.
+    #[pyo3(signature = (path, metadata = None))]
+    fn stream(
+        &self,
+        py: Python<'_>,
+        path: &str,
+        metadata: Option<Vec<(String, String)>>,
+    ) -> PyResult<Stream> {
+        let path = method_path(path)?;
+        let (sender, receiver) = mpsc::unbounded_channel::<Bytes>();
+        let mut req = tonic::Request::new(UnboundedReceiverStream::new(receiver));
+        add_metadata(&mut req, metadata)?;
+        let channel = self.channel.clone();
+        let runtime = &self.runtime;
+        let opened = py.detach(move || {
+            runtime.block_on(async move {
+                let mut grpc = tonic::client::Grpc::new(channel)
+                    .max_decoding_message_size(usize::MAX)
+                    .max_encoding_message_size(usize::MAX);
+                grpc.ready()
+                    .await
+                    .map_err(|e| Status::from_error(Box::new(e)))?;
+                grpc.streaming(req, path, PassThrough)
+                    .await
+                    .map(tonic::Response::into_inner)
+            })
+        });
+        match opened {
+            Ok(responses) => Ok(Stream {
+                runtime: Arc::clone(&self.runtime),
+                sender: Mutex::new(Some(sender)),
+                responses: Mutex::new(Some(responses)),
+            }),
+            Err(status) => Err(failure(status, None)),
+        }
+    }
+
     fn __repr__(&self) -> String {
         format!("uavsim_native.Channel({:?})", self.address)
     }
 }
 
-/// The module: [`Channel`] and [`RpcFailure`].
+/// One open bidirectional stream of serialized messages.
+///
+/// `send` queues a message and returns at once (the runtime's worker writes
+/// it); `recv` waits for the next message from the server. One thread
+/// should receive; sending from another is fine.
+#[pyclass(frozen, module = "uavsim_native")]
+struct Stream {
+    runtime: Arc<tokio::runtime::Runtime>,
+    /// `None` once half-closed.
+    sender: Mutex<Option<mpsc::UnboundedSender<Bytes>>>,
+    /// `None` once closed.
+    responses: Mutex<Option<Streaming<Bytes>>>,
+}
+
+#[pymethods]
+impl Stream {
+    /// Queue one serialized request.
+    ///
+    /// Raises:
+    ///     ValueError: the stream was closed here.
+    ///     RpcFailure: UNAVAILABLE, the stream has already ended.
+    fn send(&self, request: &[u8]) -> PyResult<()> {
+        let guard = self.sender.lock().unwrap_or_else(|e| e.into_inner());
+        let Some(sender) = guard.as_ref() else {
+            return Err(PyValueError::new_err("this stream is closed"));
+        };
+        sender.send(Bytes::copy_from_slice(request)).map_err(|_| {
+            RpcFailure::new_err((
+                tonic::Code::Unavailable as i32,
+                "the step stream has ended".to_owned(),
+            ))
+        })
+    }
+
+    /// The next serialized reply, or `None` when the server ended the
+    /// stream. `timeout` (seconds) bounds the wait; when it passes,
+    /// RpcFailure DEADLINE_EXCEEDED is raised and the stream stays usable.
+    ///
+    /// Raises:
+    ///     RpcFailure: the stream failed (its status), or the timeout passed.
+    ///     ValueError: the stream was closed here, or a bad timeout.
+    #[pyo3(signature = (timeout = None))]
+    fn recv<'py>(
+        &self,
+        py: Python<'py>,
+        timeout: Option<f64>,
+    ) -> PyResult<Option<Bound<'py, PyBytes>>> {
+        let wait = match timeout {
+            Some(t) if t.is_finite() && t > 0.0 => Some(Duration::from_secs_f64(t)),
+            Some(t) => {
+                return Err(PyValueError::new_err(format!(
+                    "timeout must be a positive number of seconds, got {t}"
+                )))
+            }
+            None => None,
+        };
+        let mut guard = self.responses.lock().unwrap_or_else(|e| e.into_inner());
+        let Some(responses) = guard.as_mut() else {
+            return Err(PyValueError::new_err("this stream is closed"));
+        };
+        let runtime = &self.runtime;
+        // Streaming::message is cancel-safe: a timed-out wait loses nothing.
+        let got = py.detach(move || {
+            runtime.block_on(async move {
+                match wait {
+                    Some(d) => tokio::time::timeout(d, responses.message()).await.ok(),
+                    None => Some(responses.message().await),
+                }
+            })
+        });
+        match got {
+            None => Err(RpcFailure::new_err((
+                tonic::Code::DeadlineExceeded as i32,
+                format!(
+                    "no stream response within {} s",
+                    timeout.unwrap_or_default()
+                ),
+            ))),
+            Some(Ok(Some(bytes))) => Ok(Some(PyBytes::new(py, &bytes))),
+            Some(Ok(None)) => Ok(None),
+            Some(Err(status)) => Err(failure(status, None)),
+        }
+    }
+
+    /// Half-close (no more requests), read what the server still sends for
+    /// up to `drain` seconds, then drop the stream (idempotent).
+    #[pyo3(signature = (drain = 2.0))]
+    fn close(&self, py: Python<'_>, drain: f64) {
+        drop(self.sender.lock().unwrap_or_else(|e| e.into_inner()).take());
+        let taken = self
+            .responses
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .take();
+        if let Some(mut responses) = taken {
+            let secs = if drain.is_finite() && drain > 0.0 {
+                drain
+            } else {
+                0.0
+            };
+            let runtime = &self.runtime;
+            py.detach(move || {
+                runtime.block_on(async move {
+                    let drained = async { while let Ok(Some(_)) = responses.message().await {} };
+                    let _ = tokio::time::timeout(Duration::from_secs_f64(secs), drained).await;
+                })
+            });
+        }
+    }
+}
+
+/// A method path (`/package.Service/Method`).
+fn method_path(path: &str) -> PyResult<tonic::codegen::http::uri::PathAndQuery> {
+    if !path.starts_with('/') {
+        return Err(PyValueError::new_err(format!(
+            "bad method path {path:?}: it must look like /package.Service/Method"
+        )));
+    }
+    tonic::codegen::http::uri::PathAndQuery::from_str(path)
+        .map_err(|e| PyValueError::new_err(format!("bad method path {path:?}: {e}")))
+}
+
+/// Adds `(key, value)` ASCII pairs to a request's metadata.
+fn add_metadata<T>(
+    req: &mut tonic::Request<T>,
+    metadata: Option<Vec<(String, String)>>,
+) -> PyResult<()> {
+    for (key, value) in metadata.unwrap_or_default() {
+        let k = MetadataKey::from_bytes(key.as_bytes())
+            .map_err(|e| PyValueError::new_err(format!("bad metadata key {key:?}: {e}")))?;
+        let v = AsciiMetadataValue::try_from(value.as_str())
+            .map_err(|e| PyValueError::new_err(format!("bad metadata value for {key:?}: {e}")))?;
+        req.metadata_mut().append(k, v);
+    }
+    Ok(())
+}
+
+/// The module: [`Channel`], [`Stream`] and [`RpcFailure`].
 #[pymodule]
 fn uavsim_native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Channel>()?;
+    m.add_class::<Stream>()?;
     m.add("RpcFailure", m.py().get_type::<RpcFailure>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

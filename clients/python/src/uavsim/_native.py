@@ -5,7 +5,8 @@ Only bytes cross into Rust: requests are serialized and replies parsed with
 the same generated protobuf classes as on the grpcio path, and failures are
 raised as :class:`grpc.RpcError` look-alikes, so everything above the stub
 (error classes, retries, decoding) is shared by both transports.
-``StepStream`` and ``.future()`` calls stay on grpcio.
+``.future()`` calls stay on grpcio; :class:`uavsim.StepStream` drives a
+native stream itself (:meth:`NativeStub.open_stream`).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import grpc
 from ._proto.uavsim.v1 import uavsim_pb2 as pb
 from .errors import status_code_from_int
 
-__all__ = ["NativeStub", "import_native"]
+__all__ = ["NativeStub", "NativeRpcError", "import_native", "rpc_error"]
 
 
 def import_native():
@@ -49,6 +50,12 @@ class NativeRpcError(grpc.RpcError):
         return self._details
 
 
+def rpc_error(failure) -> NativeRpcError:
+    """The :class:`NativeRpcError` of a ``uavsim_native.RpcFailure``."""
+    code, message = failure.args
+    return NativeRpcError(status_code_from_int(code), message)
+
+
 class _NativeUnary:
     """One unary method: called natively, ``.future()`` through grpcio."""
 
@@ -65,8 +72,7 @@ class _NativeUnary:
             data = self._native.unary(self._path, request.SerializeToString(), timeout,
                                       list(metadata) if metadata else None)
         except self._failure as exc:
-            code, message = exc.args
-            raise NativeRpcError(status_code_from_int(code), message) from None
+            raise rpc_error(exc) from None
         return self._parse(data)
 
     def future(self, *args, **kwargs):
@@ -75,7 +81,8 @@ class _NativeUnary:
 
 
 class NativeStub:
-    """A stand-in for ``SimulatorStub``: unary methods native, streams grpcio.
+    """A stand-in for ``SimulatorStub``: unary methods native (its
+    ``StepStream`` attribute is grpcio's; :meth:`open_stream` is the native one).
 
     Args:
         address: ``host:port`` of the server.
@@ -85,6 +92,8 @@ class NativeStub:
 
     def __init__(self, address: str, grpc_stub, connect_timeout: float):
         module = import_native()
+        #: The ``uavsim_native`` module (its ``RpcFailure`` is what calls raise).
+        self.module = module
         self.channel = module.Channel(address, connect_timeout=connect_timeout)
         service = pb.DESCRIPTOR.services_by_name["Simulator"]
         for method in service.methods:
@@ -95,3 +104,14 @@ class NativeStub:
             response_cls = getattr(pb, method.output_type.name)
             path = f"/{service.full_name}/{method.name}"
             setattr(self, method.name, _NativeUnary(self.channel, module, path, response_cls, grpc_method))
+
+    def open_stream(self, metadata: Optional[Sequence[Tuple[str, str]]] = None):
+        """Open ``StepStream`` natively; returns a ``uavsim_native.Stream``.
+
+        Raises:
+            NativeRpcError: the server refused it or cannot be reached.
+        """
+        try:
+            return self.channel.stream("/uavsim.v1.Simulator/StepStream", list(metadata) if metadata else None)
+        except self.module.RpcFailure as exc:
+            raise rpc_error(exc) from None

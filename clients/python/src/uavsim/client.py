@@ -462,10 +462,10 @@ class Client:
             certificate for mutual TLS, server name).
         transport: ``"grpcio"`` (default, or ``$UAVSIM_TRANSPORT``) or
             ``"native"``: unary calls (steps, resets, session management)
-            through the ``uavsim_native`` extension (tonic on the calling
-            thread, several times less client CPU per call; plain text only),
-            while ``StepStream`` and ``*_async`` futures stay on grpcio. Same
-            messages, same errors, same results.
+            and :meth:`Agent.stream` through the ``uavsim_native`` extension
+            (tonic; several times less client CPU per call; plain text only),
+            while the ``*_async`` futures stay on grpcio. Same messages, same
+            errors, same results.
 
     Use as a context manager, or call :meth:`close`.
     """
@@ -1008,9 +1008,34 @@ class StepStream:
         client = agent.client
         if client._closed:
             raise ValueError("this uavsim.Client is closed")
+        #: The native stream (``transport="native"``): requests are sent and
+        #: replies read directly, with no reader thread; else ``None``.
+        self._native = None
+        if client.transport == "native":
+            try:
+                self._native = client._stub.open_stream(client._metadata)
+            except grpc.RpcError as err:
+                raise client._convert(err, "StepStream") from None
+            self._native_failure = client._stub.module.RpcFailure
+            return
         self._call = client._stub.StepStream(self._request_iter(), wait_for_ready=False, metadata=client._metadata)
         self._reader = threading.Thread(target=self._read, name="uavsim-stepstream", daemon=True)
         self._reader.start()
+
+    def _native_get(self, timeout: float):
+        """The next native reply as a ``StreamResponse``, a :class:`UavsimError`
+        or ``_SENTINEL`` (like the grpcio reader's queue); raises
+        :class:`queue.Empty` when ``timeout`` passes."""
+        from ._native import rpc_error
+
+        try:
+            data = self._native.recv(timeout)
+        except self._native_failure as exc:
+            err = rpc_error(exc)
+            if err.code() == grpc.StatusCode.DEADLINE_EXCEEDED:
+                raise queue.Empty from None
+            return self.agent.client._convert(err, "StepStream")
+        return _SENTINEL if data is None else pb.StreamResponse.FromString(data)
 
     def _request_iter(self):
         while True:
@@ -1040,8 +1065,18 @@ class StepStream:
             raise self._broken
         rid = self._next_id
         self._next_id += 1
+        req = pb.StreamRequest(request_id=rid, **fields)
+        if self._native is not None:
+            try:
+                self._native.send(req.SerializeToString())
+            except self._native_failure as exc:
+                from ._native import rpc_error
+
+                self._broken = self.agent.client._convert(rpc_error(exc), "StepStream")
+                raise self._broken from None
+        else:
+            self._requests.put(req)
         self._pending.append((rid, kind))
-        self._requests.put(pb.StreamRequest(request_id=rid, **fields))
         return rid
 
     def send_step(self, actions, *, clip: Optional[bool] = None) -> int:
@@ -1072,7 +1107,7 @@ class StepStream:
         if t is None:
             t = self.agent.client.barrier_timeout()
         try:
-            resp = self._responses.get(timeout=t)
+            resp = self._native_get(t) if self._native is not None else self._responses.get(timeout=t)
         except queue.Empty:
             raise DeadlineExceeded(
                 grpc.StatusCode.DEADLINE_EXCEEDED, f"no stream response within {t} s", "StepStream"
@@ -1119,6 +1154,9 @@ class StepStream:
         if self._closed:
             return
         self._closed = True
+        if self._native is not None:
+            self._native.close()
+            return
         self._requests.put(_SENTINEL)
         self._reader.join(timeout=2.0)
         if self._reader.is_alive():
