@@ -148,8 +148,8 @@ def test_client_deadline_is_deadline_exceeded(address):
             ev = s.join("evader")
             t0 = time.monotonic()
             with pytest.raises(uavsim.DeadlineExceeded) as e:
-                ev.reset(timeout=0.5)
-            assert 0.4 < time.monotonic() - t0 < 5, t
+                ev.reset(timeout=2.0)
+            assert 1.5 < time.monotonic() - t0 < 8, t
             assert not e.value.barrier, t  # our deadline, not the server's barrier
 
 
@@ -231,6 +231,50 @@ def test_stream_from_a_dead_server_is_unavailable(uavsim_server):
         c.close()
 
 
+def test_closing_the_client_releases_its_roles(address):
+    """Client.close() drops the native connection, so the server lets the
+    role go as it does for a closed grpcio channel."""
+    with uavsim.Client(address) as owner, owner.create_session("fly_to_point", num_worlds=1, seed=6) as s:
+        c = uavsim.Client(address, transport="native")
+        c.join(s.session_id, "evader").reset()
+        c.close()
+        deadline = time.monotonic() + 5
+        while True:
+            try:
+                agent = owner.join(s.session_id, "evader")
+                break
+            except uavsim.AlreadyExists:
+                assert time.monotonic() < deadline, "the closed client still holds the role"
+                time.sleep(0.05)
+        assert agent.step(np.array([HOVER])).tick >= 1
+        with pytest.raises(ValueError, match="closed"):
+            c.server_info()
+
+
+def test_stream_receivers_do_not_block_each_other(address):
+    """A second receiver on one stream is refused at once (it would wait on
+    the first while holding the GIL otherwise); a zero timeout polls."""
+    import threading
+
+    with uavsim.Client(address, transport="native") as c, c.create_session("intercept", num_worlds=1, seed=2) as s:
+        ev, ic = s.join("evader"), s.join("interceptor")
+        raw = c._stub.open_stream(c._metadata, 10.0)
+        with pytest.raises(TimeoutError):
+            raw.recv(0)
+        with ev.stream() as st:
+            st.send_reset(seed=1)  # waits for the interceptor
+            got = []
+            waiting = threading.Thread(target=lambda: got.append(st.recv(timeout=10)))
+            waiting.start()
+            time.sleep(0.3)
+            with pytest.raises(RuntimeError, match="another thread"):
+                st._native.recv(0.1)
+            ic.reset(seed=1)
+            waiting.join(10)
+            assert got and got[0].observations.shape == (1, 13)
+        raw.close()
+
+
 def test_transport_setting():
     with pytest.raises(ValueError, match="transport must be one of"):
         uavsim.Client("127.0.0.1:1", transport="carrier-pigeon", check=False)
@@ -258,6 +302,11 @@ def test_extension_rejects_bad_arguments():
         ch.unary("not a path", b"", 1.0)
     with pytest.raises(ValueError, match="TLS"):
         uavsim_native.Channel("https://example.invalid:443")
+    # Values Duration cannot hold are errors, not panics.
+    with pytest.raises(ValueError, match="timeout"):
+        ch.unary("/uavsim.v1.Simulator/GetServerInfo", b"", 1e300)
+    with pytest.raises(ValueError, match="connect_timeout"):
+        uavsim_native.Channel("127.0.0.1:1", connect_timeout=float("inf"))
     with pytest.raises(uavsim_native.RpcFailure) as e:
         ch.unary("/uavsim.v1.Simulator/GetServerInfo", b"", 2.0)
     code, message = e.value.args

@@ -21,6 +21,7 @@ async fn status_of_stream_cut_by_go_away(reason: h2::Reason) -> tonic::Status {
     let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = listener.local_addr().unwrap();
     let (opened_tx, opened_rx) = oneshot::channel::<()>();
+    let (seen_tx, seen_rx) = oneshot::channel::<()>();
     let server = tokio::spawn(async move {
         let (socket, _) = listener.accept().await.unwrap();
         // Wait until the client has opened its stream, so the GOAWAY cannot
@@ -28,10 +29,15 @@ async fn status_of_stream_cut_by_go_away(reason: h2::Reason) -> tonic::Status {
         opened_rx.await.unwrap();
         let mut conn = h2::server::handshake(socket).await.unwrap();
         conn.abrupt_shutdown(reason);
-        // Drive the connection until it has sent the GOAWAY and closed.
+        // Drive the connection until it has sent the GOAWAY.
         while let Some(accepted) = conn.accept().await {
             drop(accepted);
         }
+        // Keep the socket open until the client has read the GOAWAY:
+        // closing it with the client's frames unread would send a TCP RST,
+        // which could overtake the GOAWAY.
+        let _ = seen_rx.await;
+        drop(conn);
     });
 
     let socket = TcpStream::connect(addr).await.unwrap();
@@ -49,6 +55,7 @@ async fn status_of_stream_cut_by_go_away(reason: h2::Reason) -> tonic::Status {
     let err = response
         .await
         .expect_err("the server answered a stream it never processed");
+    let _ = seen_tx.send(());
     server.await.unwrap();
     driver.abort();
     assert!(err.is_go_away(), "expected a GOAWAY error, got {err:?}");

@@ -1,4 +1,4 @@
-//! `uavsim_native`: the uavsim Python client's native unary transport.
+//! `uavsim_native`: the uavsim Python client's native transport.
 //!
 //! grpcio's synchronous stack spends about half a millisecond of CPU per call
 //! on the 2-core machines this project is measured on (its Python layer, its
@@ -22,7 +22,7 @@ use std::time::Duration;
 
 use bytes::{Buf, BufMut, Bytes};
 use pyo3::create_exception;
-use pyo3::exceptions::{PyException, PyValueError};
+use pyo3::exceptions::{PyException, PyRuntimeError, PyTimeoutError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 use tokio::sync::mpsc;
@@ -83,14 +83,15 @@ impl Codec for PassThrough {
     }
 }
 
-/// A connection to one server, with its own current-thread runtime.
+/// A connection to one server, with its own one-worker runtime.
 ///
-/// Calls from several Python threads are safe: tokio lets one thread at a
-/// time drive the runtime and the others' calls wait their turn.
+/// Calls from several Python threads are safe and run concurrently (each
+/// blocks its own thread, with the GIL released).
 #[pyclass(frozen, module = "uavsim_native")]
 struct Channel {
     runtime: Arc<tokio::runtime::Runtime>,
-    channel: TonicChannel,
+    /// `None` once closed.
+    channel: Mutex<Option<TonicChannel>>,
     /// `host:port` or the URI as given, for messages.
     #[pyo3(get)]
     address: String,
@@ -135,11 +136,6 @@ impl Channel {
                 "the native transport has no TLS: use transport='grpcio' for https:// servers",
             ));
         }
-        if !(connect_timeout.is_finite() && connect_timeout > 0.0) {
-            return Err(PyValueError::new_err(format!(
-                "connect_timeout must be a positive number of seconds, got {connect_timeout}"
-            )));
-        }
         let uri = if address.contains("://") {
             address.to_owned()
         } else {
@@ -147,7 +143,7 @@ impl Channel {
         };
         let endpoint = Endpoint::from_shared(uri)
             .map_err(|e| PyValueError::new_err(format!("bad server address {address:?}: {e}")))?
-            .connect_timeout(Duration::from_secs_f64(connect_timeout))
+            .connect_timeout(seconds(connect_timeout, "connect_timeout")?)
             .tcp_nodelay(true);
         // One worker keeps the connection served between calls (HTTP/2
         // PINGs answered, GOAWAYs seen, stream replies read), so an idle
@@ -166,7 +162,7 @@ impl Channel {
         };
         Ok(Self {
             runtime: Arc::new(runtime),
-            channel,
+            channel: Mutex::new(Some(channel)),
             address: address.to_owned(),
         })
     }
@@ -193,15 +189,10 @@ impl Channel {
         let path = method_path(path)?;
         let mut req = tonic::Request::new(Bytes::copy_from_slice(request));
         if let Some(t) = timeout {
-            if !(t.is_finite() && t > 0.0) {
-                return Err(PyValueError::new_err(format!(
-                    "timeout must be a positive number of seconds, got {t}"
-                )));
-            }
-            req.set_timeout(Duration::from_secs_f64(t));
+            req.set_timeout(seconds(t, "timeout")?);
         }
         add_metadata(&mut req, metadata)?;
-        let channel = self.channel.clone();
+        let channel = self.live_channel()?;
         let runtime = &self.runtime;
         let reply = py.detach(move || {
             runtime.block_on(async move {
@@ -224,22 +215,24 @@ impl Channel {
 
     /// Open the bidirectional streaming method `path`
     /// (`"/uavsim.v1.Simulator/StepStream"`); returns a [`Stream`] once the
-    /// server has answered with its headers.
+    /// server has answered with its headers (within `timeout` seconds).
     ///
     /// Raises:
     ///     RpcFailure: the server refused the stream or cannot be reached.
-    #[pyo3(signature = (path, metadata = None))]
+    #[pyo3(signature = (path, metadata = None, timeout = None))]
     fn stream(
         &self,
         py: Python<'_>,
         path: &str,
         metadata: Option<Vec<(String, String)>>,
+        timeout: Option<f64>,
     ) -> PyResult<Stream> {
         let path = method_path(path)?;
+        let wait = timeout.map(|t| seconds(t, "timeout")).transpose()?;
         let (sender, receiver) = mpsc::unbounded_channel::<Bytes>();
         let mut req = tonic::Request::new(UnboundedReceiverStream::new(receiver));
         add_metadata(&mut req, metadata)?;
-        let channel = self.channel.clone();
+        let channel = self.live_channel()?;
         let runtime = &self.runtime;
         let opened = py.detach(move || {
             runtime.block_on(async move {
@@ -249,9 +242,17 @@ impl Channel {
                 grpc.ready()
                     .await
                     .map_err(|e| Status::from_error(Box::new(e)))?;
-                grpc.streaming(req, path, PassThrough)
-                    .await
-                    .map(tonic::Response::into_inner)
+                let open = grpc.streaming(req, path, PassThrough);
+                let opened = match wait {
+                    Some(d) => tokio::time::timeout(d, open).await.map_err(|_| {
+                        Status::deadline_exceeded(format!(
+                            "the server did not open the stream within {} s",
+                            d.as_secs_f64()
+                        ))
+                    })?,
+                    None => open.await,
+                };
+                opened.map(tonic::Response::into_inner)
             })
         });
         match opened {
@@ -264,9 +265,45 @@ impl Channel {
         }
     }
 
+    /// Drop this channel's connection (idempotent): calls after it raise
+    /// ValueError. Calls and streams already open keep their connection
+    /// until they end.
+    fn close(&self) {
+        drop(
+            self.channel
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .take(),
+        );
+    }
+
     fn __repr__(&self) -> String {
         format!("uavsim_native.Channel({:?})", self.address)
     }
+}
+
+impl Channel {
+    /// A handle on the open channel, or ValueError once closed. (The lock is
+    /// held only to clone, never across a GIL release.)
+    fn live_channel(&self) -> PyResult<TonicChannel> {
+        self.channel
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
+            .ok_or_else(|| PyValueError::new_err("this uavsim_native.Channel is closed"))
+    }
+}
+
+/// `secs` as a Duration, or ValueError for a negative, non-finite or huge
+/// value (`Duration::from_secs_f64` would panic on those).
+fn seconds(secs: f64, what: &str) -> PyResult<Duration> {
+    if !(secs.is_finite() && secs > 0.0) {
+        return Err(PyValueError::new_err(format!(
+            "{what} must be a positive number of seconds, got {secs}"
+        )));
+    }
+    Duration::try_from_secs_f64(secs)
+        .map_err(|e| PyValueError::new_err(format!("{what} of {secs} s: {e}")))
 }
 
 /// One open bidirectional stream of serialized messages.
@@ -304,12 +341,14 @@ impl Stream {
     }
 
     /// The next serialized reply, or `None` when the server ended the
-    /// stream. `timeout` (seconds) bounds the wait; when it passes,
-    /// RpcFailure DEADLINE_EXCEEDED is raised and the stream stays usable.
+    /// stream. `timeout` (seconds, 0 to poll) bounds the wait; when it
+    /// passes, TimeoutError is raised and the stream stays usable.
     ///
     /// Raises:
-    ///     RpcFailure: the stream failed (its status), or the timeout passed.
+    ///     RpcFailure: the stream failed, with its status.
+    ///     TimeoutError: nothing arrived within `timeout`.
     ///     ValueError: the stream was closed here, or a bad timeout.
+    ///     RuntimeError: another thread is receiving on this stream.
     #[pyo3(signature = (timeout = None))]
     fn recv<'py>(
         &self,
@@ -317,39 +356,47 @@ impl Stream {
         timeout: Option<f64>,
     ) -> PyResult<Option<Bound<'py, PyBytes>>> {
         let wait = match timeout {
-            Some(t) if t.is_finite() && t > 0.0 => Some(Duration::from_secs_f64(t)),
-            Some(t) => {
-                return Err(PyValueError::new_err(format!(
-                    "timeout must be a positive number of seconds, got {t}"
-                )))
-            }
+            Some(0.0) => Some(Duration::ZERO),
+            Some(t) => Some(seconds(t, "timeout")?),
             None => None,
         };
-        let mut guard = self.responses.lock().unwrap_or_else(|e| e.into_inner());
-        let Some(responses) = guard.as_mut() else {
-            return Err(PyValueError::new_err("this stream is closed"));
-        };
         let runtime = &self.runtime;
-        // Streaming::message is cancel-safe: a timed-out wait loses nothing.
-        let got = py.detach(move || {
-            runtime.block_on(async move {
-                match wait {
-                    Some(d) => tokio::time::timeout(d, responses.message()).await.ok(),
-                    None => Some(responses.message().await),
-                }
-            })
-        });
+        let responses = &self.responses;
+        // Everything that waits (the lock included) runs with the GIL
+        // released, so a receiver never holds the lock while it waits for
+        // the GIL. One receiver at a time: a second one is an error, not a
+        // wait, since replies must be read in order by one reader.
+        let got = py.detach(
+            move || -> Result<Option<Result<Option<Bytes>, Status>>, &'static str> {
+                let mut guard = match responses.try_lock() {
+                    Ok(g) => g,
+                    Err(std::sync::TryLockError::Poisoned(p)) => p.into_inner(),
+                    Err(std::sync::TryLockError::WouldBlock) => return Err("busy"),
+                };
+                let Some(stream) = guard.as_mut() else {
+                    return Err("closed");
+                };
+                // Streaming::message is cancel-safe: a timed-out wait loses nothing.
+                Ok(runtime.block_on(async move {
+                    match wait {
+                        Some(d) => tokio::time::timeout(d, stream.message()).await.ok(),
+                        None => Some(stream.message().await),
+                    }
+                }))
+            },
+        );
         match got {
-            None => Err(RpcFailure::new_err((
-                tonic::Code::DeadlineExceeded as i32,
-                format!(
-                    "no stream response within {} s",
-                    timeout.unwrap_or_default()
-                ),
+            Err("busy") => Err(PyRuntimeError::new_err(
+                "another thread is receiving on this stream",
+            )),
+            Err(_) => Err(PyValueError::new_err("this stream is closed")),
+            Ok(None) => Err(PyTimeoutError::new_err(format!(
+                "no stream response within {} s",
+                timeout.unwrap_or_default()
             ))),
-            Some(Ok(Some(bytes))) => Ok(Some(PyBytes::new(py, &bytes))),
-            Some(Ok(None)) => Ok(None),
-            Some(Err(status)) => Err(failure(status, None)),
+            Ok(Some(Ok(Some(bytes)))) => Ok(Some(PyBytes::new(py, &bytes))),
+            Ok(Some(Ok(None))) => Ok(None),
+            Ok(Some(Err(status))) => Err(failure(status, None)),
         }
     }
 
@@ -358,25 +405,20 @@ impl Stream {
     #[pyo3(signature = (drain = 2.0))]
     fn close(&self, py: Python<'_>, drain: f64) {
         drop(self.sender.lock().unwrap_or_else(|e| e.into_inner()).take());
-        let taken = self
-            .responses
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .take();
-        if let Some(mut responses) = taken {
-            let secs = if drain.is_finite() && drain > 0.0 {
-                drain
-            } else {
-                0.0
-            };
-            let runtime = &self.runtime;
-            py.detach(move || {
+        let limit = seconds(drain, "drain").unwrap_or(Duration::ZERO);
+        let runtime = &self.runtime;
+        let responses = &self.responses;
+        // As in recv: the lock is taken with the GIL released (a receiver in
+        // another thread finishes first).
+        py.detach(move || {
+            let taken = responses.lock().unwrap_or_else(|e| e.into_inner()).take();
+            if let Some(mut stream) = taken {
                 runtime.block_on(async move {
-                    let drained = async { while let Ok(Some(_)) = responses.message().await {} };
-                    let _ = tokio::time::timeout(Duration::from_secs_f64(secs), drained).await;
+                    let drained = async { while let Ok(Some(_)) = stream.message().await {} };
+                    let _ = tokio::time::timeout(limit, drained).await;
                 })
-            });
-        }
+            }
+        });
     }
 }
 

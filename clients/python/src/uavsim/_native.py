@@ -105,13 +105,15 @@ class NativeStub:
             path = f"/{service.full_name}/{method.name}"
             setattr(self, method.name, _NativeUnary(self.channel, module, path, response_cls, grpc_method))
 
-    def open_stream(self, metadata: Optional[Sequence[Tuple[str, str]]] = None):
-        """Open ``StepStream`` natively; returns a ``uavsim_native.Stream``.
+    def open_stream(self, metadata: Optional[Sequence[Tuple[str, str]]] = None, timeout: Optional[float] = None):
+        """Open ``StepStream`` natively (the server must answer within
+        ``timeout`` seconds); returns a ``uavsim_native.Stream``.
 
         Raises:
             NativeRpcError: the server refused it or cannot be reached.
         """
         try:
-            return self.channel.stream("/uavsim.v1.Simulator/StepStream", list(metadata) if metadata else None)
+            return self.channel.stream("/uavsim.v1.Simulator/StepStream", list(metadata) if metadata else None,
+                                       timeout)
         except self.module.RpcFailure as exc:
             raise rpc_error(exc) from None

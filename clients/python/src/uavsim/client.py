@@ -697,6 +697,10 @@ class Client:
         if not self._closed:
             self._closed = True
             self._channel.close()
+            if self.transport == "native":
+                # Drops the native connection, and with it the roles joined
+                # on it, as closing the grpcio channel does.
+                self._stub.channel.close()
 
     def __enter__(self) -> "Client":
         """Return self."""
@@ -1013,7 +1017,7 @@ class StepStream:
         self._native = None
         if client.transport == "native":
             try:
-                self._native = client._stub.open_stream(client._metadata)
+                self._native = client._stub.open_stream(client._metadata, client.timeout)
             except grpc.RpcError as err:
                 raise client._convert(err, "StepStream") from None
             self._native_failure = client._stub.module.RpcFailure
@@ -1030,11 +1034,10 @@ class StepStream:
 
         try:
             data = self._native.recv(timeout)
-        except self._native_failure as exc:
-            err = rpc_error(exc)
-            if err.code() == grpc.StatusCode.DEADLINE_EXCEEDED:
-                raise queue.Empty from None
-            return self.agent.client._convert(err, "StepStream")
+        except TimeoutError:  # our wait ran out; the stream is fine
+            raise queue.Empty from None
+        except self._native_failure as exc:  # the stream ended with this status
+            return self.agent.client._convert(rpc_error(exc), "StepStream")
         return _SENTINEL if data is None else pb.StreamResponse.FromString(data)
 
     def _request_iter(self):
@@ -1070,10 +1073,12 @@ class StepStream:
             try:
                 self._native.send(req.SerializeToString())
             except self._native_failure as exc:
+                # The stream has ended; not marked broken here, so that recv
+                # still gives the replies that arrived and then the stream's
+                # own final status.
                 from ._native import rpc_error
 
-                self._broken = self.agent.client._convert(rpc_error(exc), "StepStream")
-                raise self._broken from None
+                raise self.agent.client._convert(rpc_error(exc), "StepStream") from None
         else:
             self._requests.put(req)
         self._pending.append((rid, kind))
