@@ -196,12 +196,7 @@ impl Channel {
         let runtime = &self.runtime;
         let reply = py.detach(move || {
             runtime.block_on(async move {
-                let mut grpc = tonic::client::Grpc::new(channel)
-                    .max_decoding_message_size(usize::MAX)
-                    .max_encoding_message_size(usize::MAX);
-                grpc.ready()
-                    .await
-                    .map_err(|e| Status::from_error(Box::new(e)))?;
+                let mut grpc = ready(channel).await?;
                 grpc.unary(req, path, PassThrough)
                     .await
                     .map(tonic::Response::into_inner)
@@ -236,12 +231,7 @@ impl Channel {
         let runtime = &self.runtime;
         let opened = py.detach(move || {
             runtime.block_on(async move {
-                let mut grpc = tonic::client::Grpc::new(channel)
-                    .max_decoding_message_size(usize::MAX)
-                    .max_encoding_message_size(usize::MAX);
-                grpc.ready()
-                    .await
-                    .map_err(|e| Status::from_error(Box::new(e)))?;
+                let mut grpc = ready(channel).await?;
                 let open = grpc.streaming(req, path, PassThrough);
                 let opened = match wait {
                     Some(d) => tokio::time::timeout(d, open).await.map_err(|_| {
@@ -420,6 +410,18 @@ impl Stream {
             }
         });
     }
+}
+
+/// A gRPC client on `channel` with no message size limit (the server sets
+/// the limits), once the channel can take a call.
+async fn ready(channel: TonicChannel) -> Result<tonic::client::Grpc<TonicChannel>, Status> {
+    let mut grpc = tonic::client::Grpc::new(channel)
+        .max_decoding_message_size(usize::MAX)
+        .max_encoding_message_size(usize::MAX);
+    grpc.ready()
+        .await
+        .map_err(|e| Status::from_error(Box::new(e)))?;
+    Ok(grpc)
 }
 
 /// A method path (`/package.Service/Method`).
