@@ -287,6 +287,11 @@ def test_transport_from_environment(address, monkeypatch):
     with uavsim.Client(address) as c:
         assert c.transport == "native"
         assert c.server_info().protocol_version == "uavsim.v1"
+    # The variable is a preference: a TLS client (which the native transport
+    # cannot serve) stays on grpcio instead of failing.
+    tls_client = uavsim.Client(address, tls=True, check=False)
+    assert tls_client.transport == "grpcio"
+    tls_client.close()
     monkeypatch.setenv("UAVSIM_TRANSPORT", "grpcio")
     with uavsim.Client(address) as c:
         assert c.transport == "grpcio"

@@ -460,7 +460,8 @@ class Client:
             address starts with ``https://``), ``True`` for TLS with gRPC's
             bundled roots, or a :class:`TlsConfig` (own CA, client
             certificate for mutual TLS, server name).
-        transport: ``"grpcio"`` (default, or ``$UAVSIM_TRANSPORT``) or
+        transport: ``"grpcio"`` (default, or ``$UAVSIM_TRANSPORT``, which a
+            TLS client ignores) or
             ``"native"``: unary calls (steps, resets, session management)
             and :meth:`Agent.stream` through the ``uavsim_native`` extension
             (tonic; several times less client CPU per call; plain text only),
@@ -483,7 +484,8 @@ class Client:
         transport: Optional[str] = None,
     ):
         """Open the channel (and, with ``check``, probe the server)."""
-        transport = (os.environ.get("UAVSIM_TRANSPORT") or "grpcio") if transport is None else transport
+        from_env = transport is None
+        transport = (os.environ.get("UAVSIM_TRANSPORT") or "grpcio") if from_env else transport
         if transport not in TRANSPORTS:
             raise ValueError(f"transport must be one of {TRANSPORTS}, got {transport!r}")
         if tls is None:
@@ -508,10 +510,14 @@ class Client:
         self._stub = pb_grpc.SimulatorStub(self._channel)
         #: ``"grpcio"`` or ``"native"``: what unary calls go through.
         self.transport = transport
-        if transport == "native":
-            if isinstance(tls, TlsConfig):
+        if transport == "native" and isinstance(tls, TlsConfig):
+            if from_env:
+                # $UAVSIM_TRANSPORT is a preference: a TLS client keeps working.
+                transport = self.transport = "grpcio"
+            else:
                 self._channel.close()
                 raise ValueError("transport='native' has no TLS: use transport='grpcio' with tls")
+        if transport == "native":
             from ._native import NativeStub
 
             self._stub = NativeStub(self.address, self._stub, self.connect_timeout)
