@@ -163,6 +163,8 @@ def test_server_stopping_mid_session_is_unavailable(uavsim_server):
         srv.stop()
         with pytest.raises(uavsim.Unavailable):
             a.step(np.array([HOVER]))
+        with pytest.raises(uavsim.Unavailable):
+            a.stream()
         c.close()
 
 
@@ -218,17 +220,6 @@ def test_stream_on_a_closed_session_reports_it(address):
                 st.step(np.array([HOVER]))
             assert e.value.code in (grpc.StatusCode.NOT_FOUND, grpc.StatusCode.ABORTED,
                                     grpc.StatusCode.FAILED_PRECONDITION), e.value
-
-
-def test_stream_from_a_dead_server_is_unavailable(uavsim_server):
-    with running_server(uavsim_server.binary) as srv:
-        c = uavsim.Client(srv.address, transport="native")
-        s = c.create_session("fly_to_point", num_worlds=1, seed=1)
-        a = s.join("evader")
-        srv.stop()
-        with pytest.raises(uavsim.Unavailable):
-            a.stream()
-        c.close()
 
 
 def test_closing_the_client_releases_its_roles(address):
