@@ -55,9 +55,14 @@ def pinned(cpu: int):
         os.sched_setaffinity(0, old)
 
 
-def _percentiles(lat_ns) -> dict:
+def percentiles(lat_ns) -> dict:
+    """p50, p99 and mean in microseconds of latencies in nanoseconds ({} for none);
+    ``bench/run.py`` uses it too."""
     us = np.asarray(lat_ns, dtype=np.float64) / 1e3
-    return {"p50_us": float(np.median(us)), "p99_us": float(np.percentile(us, 99)), "samples": int(us.size)}
+    if us.size == 0:
+        return {}
+    return {"p50_us": float(np.percentile(us, 50)), "p99_us": float(np.percentile(us, 99)),
+            "mean_us": float(us.mean()), "samples": int(us.size)}
 
 
 def pingpong(client_cpu: int, server_cpu: int, rounds: int) -> dict:
@@ -99,7 +104,7 @@ def pingpong(client_cpu: int, server_cpu: int, rounds: int) -> dict:
                 lat.append(pc() - t)
         c.close()
     os.waitpid(pid, 0)
-    return _percentiles(lat)
+    return percentiles(lat)
 
 
 def _loadgen(address: str, secs: float) -> dict:
@@ -139,7 +144,7 @@ def _python(address: str, secs: float, transport: str) -> dict:
     if p.returncode != 0:
         return {"error": p.stderr[-1000:]}
     r = json.loads(p.stdout.strip().splitlines()[-1])
-    return {**_percentiles(r["lat"]), "calls_per_s": len(r["lat"]) / r["wall"]}
+    return {**percentiles(r["lat"]), "calls_per_s": len(r["lat"]) / r["wall"]}
 
 
 def unary_latency(client_cpu: int, server_cpu: int, secs: float) -> dict:

@@ -173,11 +173,7 @@ class CpuMeter:
                 "client_cpu_us_per_call": self.client / calls * 1e6}
 
 
-def _pct(lat_ns: list) -> dict:
-    a = np.asarray(lat_ns, dtype=np.float64) / 1e3
-    if a.size == 0:
-        return {}
-    return {"p50_us": float(np.percentile(a, 50)), "p99_us": float(np.percentile(a, 99)), "mean_us": float(a.mean())}
+_pct = placement.percentiles
 
 
 def py_unary(client, n: int, secs: float) -> dict:

@@ -35,6 +35,7 @@ import grpc
 import numpy as np
 
 from . import _codec
+from ._native import NativeStub, rpc_error  # imports uavsim_native only when used
 from ._proto.uavsim.v1 import uavsim_pb2 as pb
 from ._proto.uavsim.v1 import uavsim_pb2_grpc as pb_grpc
 from .enums import AutoresetMode, ObservationScaling, Outcome, Role, Scenario
@@ -518,8 +519,6 @@ class Client:
                 self._channel.close()
                 raise ValueError("transport='native' has no TLS: use transport='grpcio' with tls")
         if transport == "native":
-            from ._native import NativeStub
-
             self._stub = NativeStub(self.address, self._stub, self.connect_timeout)
         token = os.environ.get("UAVSIM_TOKEN") if token is None else token
         self._metadata = (("authorization", f"Bearer {token}"),) if token else None
@@ -1036,8 +1035,6 @@ class StepStream:
         """The next native reply as a ``StreamResponse``, a :class:`UavsimError`
         or ``_SENTINEL`` (like the grpcio reader's queue); raises
         :class:`queue.Empty` when ``timeout`` passes."""
-        from ._native import rpc_error
-
         try:
             data = self._native.recv(timeout)
         except TimeoutError:  # our wait ran out; the stream is fine
@@ -1082,8 +1079,6 @@ class StepStream:
                 # The stream has ended; not marked broken here, so that recv
                 # still gives the replies that arrived and then the stream's
                 # own final status.
-                from ._native import rpc_error
-
                 raise self.agent.client._convert(rpc_error(exc), "StepStream") from None
         else:
             self._requests.put(req)
