@@ -1,17 +1,21 @@
 //! How beatable is the scripted interceptor of scenario 2? Flies seeded
-//! evade episodes with two hand-written evaders and prints their outcome
-//! rates for the default interceptor and for slower, less agile ones:
+//! evade episodes with three hand-written evaders and prints their outcome
+//! rates for the default interceptor and for faster ones:
 //!
 //! * `pilot`: `uavsim::Pilot`, straight to the target at its cruise speed.
+//! * `fast`: the same at `--fast-cruise` m/s (default 32).
 //! * `sidestep`: the pilot, plus a break turn at full acceleration across the
 //!   interceptor's velocity whenever the time to go falls under `--break-s`.
 //!
 //! `cargo run --release -p uavsim --example evade_feasibility -- --episodes 300`
 //!
-//! Why it exists: the default interceptor (36-45 m/s, 20-30 m/s^2) is faster
-//! than the UAV's cruise and out-accelerates its ~13.6 m/s^2 of lateral
-//! thrust, so once it has closed in, no turn shakes it off; an evader wins
-//! only by arriving first. This measures how often that is possible.
+//! Why it exists: the interceptor's ranges are ours to choose (the paper gives
+//! none). This shows which ones leave the task winnable. Against an
+//! interceptor faster than the UAV (36-45 m/s, the first default) no
+//! hand-written evader reaches its target in more than 7% of episodes: once it
+//! has closed in, no turn shakes it off, and an evader wins only by arriving
+//! first. Against the default (15-20 m/s, still far more agile) the pilot
+//! reaches 72%.
 
 use std::collections::BTreeMap;
 
@@ -22,6 +26,7 @@ struct Args {
     episodes: u64,
     seed: u64,
     break_s: f64,
+    fast_cruise: f64,
     speeds: Vec<(f64, f64, f64, f64)>,
 }
 
@@ -30,12 +35,13 @@ fn parse() -> Args {
         episodes: 300,
         seed: 1000,
         break_s: 3.0,
+        fast_cruise: 32.0,
         speeds: vec![
-            (36.0, 45.0, 20.0, 30.0),
+            (15.0, 20.0, 20.0, 30.0),
+            (20.0, 25.0, 20.0, 30.0),
+            (25.0, 30.0, 20.0, 30.0),
             (30.0, 36.0, 15.0, 20.0),
-            (25.0, 30.0, 15.0, 20.0),
-            (20.0, 25.0, 15.0, 20.0),
-            (15.0, 20.0, 15.0, 20.0),
+            (36.0, 45.0, 20.0, 30.0),
         ],
     };
     let mut it = std::env::args().skip(1);
@@ -44,6 +50,7 @@ fn parse() -> Args {
         match flag.as_str() {
             "--episodes" => a.episodes = value().parse().expect("--episodes N"),
             "--seed" => a.seed = value().parse().expect("--seed N"),
+            "--fast-cruise" => a.fast_cruise = value().parse().expect("--fast-cruise M/S"),
             "--break-s" => a.break_s = value().parse().expect("--break-s SECONDS"),
             "--interceptor" => {
                 // VMIN,VMAX,AMIN,AMAX (replaces the default sweep; repeatable).
@@ -59,7 +66,7 @@ fn parse() -> Args {
             }
             _ => {
                 println!(
-                    "usage: evade_feasibility [--episodes N] [--seed N] [--break-s S] \
+                    "usage: evade_feasibility [--episodes N] [--seed N] [--break-s S] [--fast-cruise V] \
                      [--interceptor VMIN,VMAX,AMIN,AMAX]..."
                 );
                 std::process::exit(if flag == "--help" { 0 } else { 2 });
@@ -109,10 +116,12 @@ fn main() {
         cfg.evade.lateral_accel = Range::new(amin, amax);
         let ctx = WorldContext::new(cfg.clone(), Scenario::Evade);
         let pilot = Pilot::new(&cfg);
+        let mut fast = pilot.clone();
+        fast.cruise_speed = args.fast_cruise;
         let mut breaker = pilot.clone();
         breaker.max_accel = 12.0;
         breaker.velocity_gain = 3.0;
-        for evader in ["pilot", "sidestep"] {
+        for evader in ["pilot", "fast", "sidestep"] {
             let mut counts: BTreeMap<&str, u64> = BTreeMap::new();
             let mut obs = [0.0; OBS_SIZE];
             for ep in 0..args.episodes {
@@ -124,7 +133,10 @@ fn main() {
                         "sidestep" => sidestep(&breaker, &obs, args.break_s),
                         _ => None,
                     }
-                    .unwrap_or_else(|| pilot.act(&obs));
+                    .unwrap_or_else(|| match evader {
+                        "fast" => fast.act(&obs),
+                        _ => pilot.act(&obs),
+                    });
                     let rep = w.step(&ctx, [a, [0.0, 0.0]]);
                     if rep.outcome.is_done() {
                         break rep.outcome;

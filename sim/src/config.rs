@@ -259,8 +259,18 @@ pub enum Guidance {
     ProportionalNavigation,
 }
 
-/// The scripted interceptor of scenario 2. The ranges make it faster and
-/// more manoeuvrable than the UAV (35 m/s, 16.8 m/s^2).
+/// The scripted interceptor of scenario 2.
+///
+/// The default ranges make it more manoeuvrable than the UAV, as the paper
+/// asks, without making it faster: its lateral acceleration (20-30 m/s^2)
+/// exceeds the UAV's bound a_max = 16.8 m/s^2, and at 15-20 m/s it turns at
+/// 1-2 rad/s with a radius of 11-27 m, where the UAV cruising at 25 m/s turns
+/// at under 0.7 rad/s. Spawning within 0.9 dt_min(s0) |v_M| of the UAV, it can
+/// reach the UAV's path before the UAV reaches its target: it catches the
+/// baseline pilot in 28% of episodes (`sim/examples/evade_feasibility.rs`).
+/// The earlier default, 36-45 m/s, was faster than the UAV can fly and
+/// caught the pilot in 93%; no hand-written evader did better, so the task
+/// could hardly be learned. It stays available through the settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct EvadeParams {
@@ -285,7 +295,7 @@ pub struct EvadeParams {
 impl Default for EvadeParams {
     fn default() -> Self {
         Self {
-            speed: Range::new(36.0, 45.0),
+            speed: Range::new(15.0, 20.0),
             lateral_accel: Range::new(20.0, 30.0),
             lead: Range::new(0.0, 1.0),
             dead_zone_deg: Range::new(1.0, 4.0),

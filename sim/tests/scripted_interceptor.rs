@@ -128,7 +128,14 @@ fn spawns_within_the_papers_radius() {
             m.lateral_accel >= cfg.evade.lateral_accel.min
                 && m.lateral_accel <= cfg.evade.lateral_accel.max
         );
-        // Faster and more manoeuvrable than the UAV.
-        assert!(m.speed > cfg.dt_min.v_max && m.lateral_accel > cfg.dt_min.a_max);
+        // More manoeuvrable than the UAV: more lateral acceleration than the
+        // UAV's bound, and a turn rate of at least 1 rad/s, which the UAV
+        // (a_max / |v|) cannot match above a_max / (1 rad/s) = 16.8 m/s.
+        assert!(m.lateral_accel > cfg.dt_min.a_max);
+        assert!(
+            m.lateral_accel / m.speed >= 1.0,
+            "turn rate {}",
+            m.lateral_accel / m.speed
+        );
     }
 }
