@@ -83,6 +83,46 @@ def test_train_writes_log_and_checkpoints(runs, algo):
     assert (out / "policy_evader.pt").stat().st_size < 1_000_000
 
 
+def test_resume_continues_the_run(tmp_path, uavsim_server):  # noqa: F811
+    """--resume: the learner comes back as saved, counters carry on, the CSV grows without a gap."""
+    import torch
+
+    from uavsim import _rl
+
+    first_args = ["--algo", "td3", "--scenario", "fly_to_point"]
+    out, first = _train(tmp_path, uavsim_server.address, *first_args)
+    ck = torch.load(out / "checkpoint_evader.pt", weights_only=False)
+    restored = _rl.Learner("td3", _rl.AlgoConfig(**ck["config"]))
+    restored.load_state_dict(ck["train_state"])
+    saved = ck["actor"]
+    for k, v in restored.actor.state_dict().items():
+        assert torch.equal(v, saved[k]), k
+    assert restored.num_updates == first["updates"]["evader"] > 0
+
+    args = train.build_parser().parse_args(
+        ["--address", uavsim_server.address, "--resume", str(out), "--max-frames", "4000", "--seed", "7",
+         *SMALL, *SHORT, *first_args])
+    second = train.train(args)
+    assert second["segment"] == 1 and second["losses_finite"]
+    assert second["frames"] >= 4000 and second["frames"] > first["frames"]
+    # The resumed learner trains from the saved count: no warm-up, no restart.
+    assert second["updates"]["evader"] > first["updates"]["evader"]
+    assert second["episodes"]["evader"] > first["episodes"]["evader"]
+    with open(out / "episodes.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["episode"]) for r in rows] == list(range(1, second["episodes"]["evader"] + 1))
+    walls = [float(r["wall_time_s"]) for r in rows]
+    assert walls == sorted(walls)
+    assert (out / "config.json").is_file() and (out / "config-resume-1.json").is_file()
+
+    # A checkpoint resumed with other arguments is refused, not silently mixed.
+    wrong = train.build_parser().parse_args(
+        ["--address", uavsim_server.address, "--resume", str(out), "--seed", "7", *SMALL, *SHORT,
+         "--algo", "sac", "--scenario", "fly_to_point"])
+    with pytest.raises(SystemExit, match="resume it with the same arguments"):
+        train.train(wrong)
+
+
 def test_evaluate_and_plot_on_smoke_output(runs, uavsim_server, tmp_path):
     out, _ = runs["sac"]
     npz = tmp_path / "traj.npz"

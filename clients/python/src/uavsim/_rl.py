@@ -203,6 +203,17 @@ class Learner:
             d["opt_alpha"] = self.opt_alpha.state_dict()
         return d
 
+    def load_state_dict(self, d: dict) -> None:
+        """Restore what :meth:`state_dict` saved (the replay buffer is not part of it)."""
+        if ("opt_alpha" in d) != (self.opt_alpha is not None):
+            raise ValueError(f"the training state is not one of a {self.algo} learner")
+        self.loss.load_state_dict(d["loss"])
+        self.opt_actor.load_state_dict(d["opt_actor"])
+        self.opt_critic.load_state_dict(d["opt_critic"])
+        if self.opt_alpha is not None:
+            self.opt_alpha.load_state_dict(d["opt_alpha"])
+        self.num_updates = int(d["num_updates"])
+
 
 def transitions(td: TensorDictBase) -> TensorDict:
     """The keys the losses need, from a collector batch of a single-role env (any batch shape)."""
@@ -295,19 +306,32 @@ def outcome_flags(role: Role, outcome: int) -> dict:
 class EpisodeLog:
     """Accumulates per-world returns over collector batches and writes one CSV row per finished episode."""
 
-    def __init__(self, path: Path, num_worlds: int, *, algo: str, scenario: str, role: Role, seed: int, t0: float):
+    def __init__(self, path: Path, num_worlds: int, *, algo: str, scenario: str, role: Role, seed: int, t0: float,
+                 start_episode: int = 0):
+        """``start_episode > 0`` continues an existing log (a resumed run): rows
+        are appended and numbered from ``start_episode + 1``; rows beyond it
+        (written after the checkpoint being resumed) are dropped first."""
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        kept: List[dict] = []
+        if start_episode:
+            with open(self.path, newline="") as f:
+                kept = [r for r in csv.DictReader(f) if int(r["episode"]) <= start_episode]
+            if len(kept) != start_episode:
+                raise ValueError(f"{self.path} has {len(kept)} episodes, the checkpoint {start_episode}")
         self._f = open(self.path, "w", newline="")
         self._w = csv.DictWriter(self._f, fieldnames=CSV_FIELDS)
         self._w.writeheader()
+        self._w.writerows(kept)
         self.ret = np.zeros(num_worlds)
         self.len = np.zeros(num_worlds, dtype=np.int64)
         self.meta = {"algo": algo, "scenario": scenario, "role": role.short_name, "seed": seed}
         self.role = role
         self.t0 = t0
-        self.episodes = 0
-        self.recent: List[dict] = []
+        self.episodes = start_episode
+        self.recent: List[dict] = [
+            {**r, **{k: float(r[k]) for k in ("success", "intercepted", "crashed", "timeout")}} for r in kept[-200:]
+        ]
 
     def add(self, reward: np.ndarray, done: np.ndarray, outcome: np.ndarray, frames: int) -> None:
         """``reward``, ``done``, ``outcome`` of shape [N, T] (time last)."""

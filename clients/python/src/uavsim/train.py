@@ -31,6 +31,16 @@ state_dict, small; what :mod:`uavsim.evaluate` loads), ``checkpoint_<role>.pt``
 (actor, critics, targets, optimizers) every ``--checkpoint-minutes`` and at
 the end, and ``config.json``.
 
+``--resume DIR`` continues a run from its ``checkpoint_<role>.pt`` files:
+networks, targets, optimizers and the update, episode, frame and wall-time
+counters carry on, and ``episodes.csv`` grows (rows written after that
+checkpoint are dropped). The replay buffer is not saved, so it refills from
+the resumed policy, without random-action warm-up. Resumed segment k draws
+its episodes from session seed ``seed + k * 1000003`` (and seeds torch with
+``seed + k``), so it does not replay the first segment's spawns and the whole
+run stays reproducible from ``--seed``. Its arguments go to
+``config-resume-<k>.json``.
+
 Reproducible from ``--seed``: it seeds torch, numpy and the server session
 (worlds' episodes derive from (seed, world, episode)); torch runs with
 ``--threads`` threads (1 by default, deterministic on CPU).
@@ -103,6 +113,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-wall-minutes", type=float, default=0.0, help="stop after this wall time (0: no limit)")
     p.add_argument("--checkpoint-minutes", type=float, default=5.0)
     p.add_argument("--out", type=Path, help="output folder")
+    p.add_argument("--resume", type=Path, metavar="DIR",
+                   help="continue the run in DIR from its checkpoint_<role>.pt files (writes into DIR; "
+                        "the replay buffer starts empty; --max-episodes/--max-frames count the whole run, "
+                        "--max-wall-minutes this process)")
     p.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
     p.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE",
                    help="server setting override (changes the task: label such results)")
@@ -135,10 +149,45 @@ def _environment(name: str, value: str):
             os.environ[name] = old
 
 
+# Session-seed offset of resumed segment k (a prime, far from any seed a user would pick next).
+_RESUME_SEED_STRIDE = 1_000_003
+
+
+def _load_resume(args) -> Optional[dict]:
+    """The checkpoints of ``--resume DIR`` by role, and the counters they agree on."""
+    if not args.resume:
+        return None
+    d = Path(args.resume)
+    cks = {}
+    for role in ("evader", "interceptor"):
+        path = d / f"checkpoint_{role}.pt"
+        if path.exists():
+            ck = torch.load(path, map_location="cpu", weights_only=False)
+            if ck.get("format") != _rl.CHECKPOINT_FORMAT or "train_state" not in ck:
+                raise SystemExit(f"{path} is not a uavsim training checkpoint")
+            cks[role] = ck
+    if not cks:
+        raise SystemExit(f"--resume {d}: no checkpoint_<role>.pt there")
+    first = next(iter(cks.values()))
+    cfg = d / "config.json"
+    if cfg.exists():
+        before = json.loads(cfg.read_text()).get("settings") or []
+        if sorted(before) != sorted(args.settings or []):
+            raise SystemExit(f"--resume {d}: the run was made with --set {before}; pass the same settings")
+    return {
+        "roles": cks,
+        "segment": int(first.get("segment", 0)) + 1,
+        "frames": int(first["frames"]),
+        "wall_time_s": float(first["wall_time_s"]),
+    }
+
+
 def train(args) -> dict:
     """Run one training job; returns a summary dict (also written to ``summary.json``)."""
-    torch.manual_seed(args.seed)
-    np.random.seed(args.seed)
+    resumed = _load_resume(args)
+    segment = resumed["segment"] if resumed else 0
+    torch.manual_seed(args.seed + segment)
+    np.random.seed(args.seed + segment)
     torch.set_num_threads(max(1, args.threads))
     try:  # torchrl < 0.15 name; 0.15 calls the single-process collector Collector
         from torchrl.collectors import SyncDataCollector
@@ -156,6 +205,18 @@ def train(args) -> dict:
     role = Role.parse(args.role)
     roles = [Role.EVADER, Role.INTERCEPTOR] if single else [role]
     tag = "selfplay" if single else role.short_name
+    if resumed:
+        if args.out and args.out.resolve() != args.resume.resolve():
+            raise SystemExit("--resume writes into the resumed run's folder; leave --out out or give the same folder")
+        args.out = args.resume
+        for r in roles:
+            if r.short_name not in resumed["roles"]:
+                raise SystemExit(f"{args.resume} has no checkpoint_{r.short_name}.pt for this run")
+            ck = resumed["roles"][r.short_name]
+            if ck["algo"] != args.algo or ck.get("scenario") != scenario.short_name or ck.get("seed") != args.seed:
+                raise SystemExit(
+                    f"{args.resume}: the checkpoint is of --algo {ck['algo']} --scenario {ck.get('scenario')} "
+                    f"--seed {ck.get('seed')}; resume it with the same arguments")
     out = args.out or Path("runs") / f"{scenario.short_name}-{args.algo}-{tag}-s{args.seed}"
     out.mkdir(parents=True, exist_ok=True)
     settings = _parse_settings(args.settings)
@@ -189,23 +250,30 @@ def train(args) -> dict:
             policy = _rl.GroupPolicy({r.short_name: learners[r].explore for r in roles})
         else:
             policy = learners[role].explore
-        env.set_seed(args.seed)
+        for r in roles:
+            if resumed:
+                learners[r].load_state_dict(resumed["roles"][r.short_name]["train_state"])
+        env.set_seed(args.seed + segment * _RESUME_SEED_STRIDE)
         fpb = n * args.steps_per_batch
         collector = SyncDataCollector(
             env, policy, frames_per_batch=fpb, total_frames=-1,
-            init_random_frames=args.init_random_frames, device="cpu",
+            init_random_frames=0 if resumed else args.init_random_frames, device="cpu",
         )
         stack.callback(collector.shutdown)
-        t0 = time.monotonic()
+        t_start = time.monotonic()
+        # Wall time and frames count the whole run, across resumed segments.
+        t0 = t_start - (resumed["wall_time_s"] if resumed else 0.0)
         logs = {r: _rl.EpisodeLog(out / "episodes.csv" if len(roles) == 1 else out / f"episodes_{r.short_name}.csv",
-                                  n, algo=args.algo, scenario=scenario.short_name, role=r, seed=args.seed, t0=t0)
+                                  n, algo=args.algo, scenario=scenario.short_name, role=r, seed=args.seed, t0=t0,
+                                  start_episode=resumed["roles"][r.short_name]["episodes"] if resumed else 0)
                 for r in roles}
         for lg in logs.values():
             stack.callback(lg.close)
-        meta = {"scenario": scenario.short_name, "seed": args.seed, "config": asdict(cfg)}
+        meta = {"scenario": scenario.short_name, "seed": args.seed, "config": asdict(cfg), "segment": segment}
         config = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()}
         config.update(session_id=env.session_id, num_worlds=n, argv=sys.argv, torch=torch.__version__)
-        (out / "config.json").write_text(json.dumps(config, indent=1))
+        name = f"config-resume-{segment}.json" if segment else "config.json"
+        (out / name).write_text(json.dumps(config, indent=1))
 
         lead = roles[0]
         bar = None
@@ -213,8 +281,8 @@ def train(args) -> dict:
             from tqdm import tqdm
 
             bar = tqdm(total=args.max_episodes, unit="ep", dynamic_ncols=True, desc=f"{args.algo} {scenario.short_name} {tag}")
-        frames = 0
-        last_ck = t0
+        frames = resumed["frames"] if resumed else 0
+        last_ck = t_start
         all_finite = True
         losses_seen: Dict[str, Dict[str, float]] = {}
         stop_reason = "max_episodes"
@@ -285,7 +353,7 @@ def train(args) -> dict:
             if args.max_frames and frames >= args.max_frames:
                 stop_reason = "max_frames"
                 break
-            if args.max_wall_minutes and el >= args.max_wall_minutes * 60:
+            if args.max_wall_minutes and time.monotonic() - t_start >= args.max_wall_minutes * 60:
                 stop_reason = "max_wall_minutes"
                 break
         if bar is not None:
@@ -293,6 +361,7 @@ def train(args) -> dict:
         checkpoint(final=True)
         summary = {
             "stop_reason": stop_reason, "frames": frames, "wall_time_s": round(time.monotonic() - t0, 1),
+            "segment": segment,
             "episodes": {r.short_name: logs[r].episodes for r in roles},
             "updates": {r.short_name: learners[r].num_updates for r in roles},
             "success_last200": {r.short_name: logs[r].rate("success") for r in roles},
