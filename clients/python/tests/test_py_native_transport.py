@@ -322,3 +322,52 @@ def test_an_idle_client_keeps_its_connection_and_role(address):
         r = a.step(np.array([HOVER]))
         assert r.episode_steps.tolist() == [2]
         assert s.info().joined_roles == (uavsim.Role.EVADER,)
+
+
+def _interrupt_after(seconds):
+    """SIGINT this process after `seconds` (Ctrl-C as a terminal sends it)."""
+    import os
+    import signal
+    import threading
+
+    timer = threading.Timer(seconds, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    return timer
+
+
+def test_ctrl_c_interrupts_a_blocked_call(address):
+    """A native call waiting on the server (a two-agent reset whose partner
+    never comes, deadline 20 s) gives way to Ctrl-C at once: KeyboardInterrupt
+    within a second, and the client goes on working."""
+    with uavsim.Client(address, transport="native") as c, c.create_session("intercept", num_worlds=1, seed=3) as s:
+        ev = s.join("evader")
+        timer = _interrupt_after(0.3)
+        t0 = time.monotonic()
+        with pytest.raises(KeyboardInterrupt):
+            ev.reset(timeout=20.0)
+        waited = time.monotonic() - t0
+        timer.join()
+        # Without the signal checks the call would hold on until its 20 s
+        # deadline and the interrupt would surface only then.
+        assert waited < 2.0, waited
+        assert c.server_info().protocol_version == "uavsim.v1"
+
+
+def test_ctrl_c_interrupts_a_stream_wait_and_loses_nothing(address):
+    """Ctrl-C during a stream recv raises KeyboardInterrupt; the stream stays
+    usable and the reply that was pending still arrives."""
+    with uavsim.Client(address, transport="native") as c, c.create_session("intercept", num_worlds=1, seed=4) as s:
+        ev, ic = s.join("evader"), s.join("interceptor")
+        with ev.stream() as st:
+            assert st._native is not None
+            st.send_reset(seed=5)  # waits for the interceptor
+            timer = _interrupt_after(0.3)
+            t0 = time.monotonic()
+            with pytest.raises(KeyboardInterrupt):
+                st.recv(timeout=20.0)
+            waited = time.monotonic() - t0
+            timer.join()
+            assert waited < 2.0, waited
+            ic.reset(seed=5)  # completes the tick
+            obs, dt = st.recv(timeout=10)
+            assert obs.shape == (1, 13) and np.isfinite(dt).all()

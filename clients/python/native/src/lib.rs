@@ -172,7 +172,8 @@ impl Channel {
     ///
     /// `timeout` is the deadline in seconds (sent as `grpc-timeout`),
     /// `metadata` a list of `(key, value)` ASCII pairs. The GIL is released
-    /// while the call is in flight.
+    /// while the call is in flight; Ctrl-C (KeyboardInterrupt, or whatever a
+    /// signal handler raises) cancels the call within 0.1 s and propagates.
     ///
     /// Raises:
     ///     RpcFailure: ``(code, message)`` when the call fails.
@@ -195,13 +196,13 @@ impl Channel {
         let channel = self.live_channel()?;
         let runtime = &self.runtime;
         let reply = py.detach(move || {
-            runtime.block_on(async move {
+            block_interruptibly(runtime, async move {
                 let mut grpc = ready(channel).await?;
                 grpc.unary(req, path, PassThrough)
                     .await
                     .map(tonic::Response::into_inner)
             })
-        });
+        })?;
         match reply {
             Ok(bytes) => Ok(PyBytes::new(py, &bytes)),
             Err(status) => Err(failure(status, timeout)),
@@ -230,7 +231,7 @@ impl Channel {
         let channel = self.live_channel()?;
         let runtime = &self.runtime;
         let opened = py.detach(move || {
-            runtime.block_on(async move {
+            block_interruptibly(runtime, async move {
                 let mut grpc = ready(channel).await?;
                 let open = grpc.streaming(req, path, PassThrough);
                 let opened = match wait {
@@ -244,7 +245,7 @@ impl Channel {
                 };
                 opened.map(tonic::Response::into_inner)
             })
-        });
+        })?;
         match opened {
             Ok(responses) => Ok(Stream {
                 runtime: Arc::clone(&self.runtime),
@@ -284,6 +285,30 @@ impl Channel {
     }
 }
 
+/// How long a blocking wait runs with the GIL released before it looks for
+/// a pending signal (Ctrl-C): short enough to feel immediate, long enough
+/// that a fast call never sees the check.
+const SIGNAL_CHECK: Duration = Duration::from_millis(100);
+
+/// Drive `fut` to completion on `runtime`, with the GIL released, stopping
+/// every [`SIGNAL_CHECK`] to run Python's signal handlers. A handler that
+/// raises (KeyboardInterrupt) drops the future, which cancels the call, and
+/// the exception propagates. Must run inside `py.detach`.
+fn block_interruptibly<F: std::future::Future>(
+    runtime: &tokio::runtime::Runtime,
+    fut: F,
+) -> PyResult<F::Output> {
+    let mut fut = std::pin::pin!(fut);
+    loop {
+        // The timer is made inside block_on: it needs the runtime's context.
+        let slice = async { tokio::time::timeout(SIGNAL_CHECK, fut.as_mut()).await };
+        if let Ok(out) = runtime.block_on(slice) {
+            return Ok(out);
+        }
+        Python::attach(|py| py.check_signals())?;
+    }
+}
+
 /// `secs` as a Duration, or ValueError for a negative, non-finite or huge
 /// value (`Duration::from_secs_f64` would panic on those).
 fn seconds(secs: f64, what: &str) -> PyResult<Duration> {
@@ -294,6 +319,16 @@ fn seconds(secs: f64, what: &str) -> PyResult<Duration> {
     }
     Duration::try_from_secs_f64(secs)
         .map_err(|e| PyValueError::new_err(format!("{what} of {secs} s: {e}")))
+}
+
+/// Why [`Stream::recv`] returned without a message.
+enum RecvStop {
+    /// Another thread holds the receiving half.
+    Busy,
+    /// The stream was closed here.
+    Closed,
+    /// A signal handler raised (KeyboardInterrupt) during the wait.
+    Signal(PyErr),
 }
 
 /// One open bidirectional stream of serialized messages.
@@ -332,7 +367,8 @@ impl Stream {
 
     /// The next serialized reply, or `None` when the server ended the
     /// stream. `timeout` (seconds, 0 to poll) bounds the wait; when it
-    /// passes, TimeoutError is raised and the stream stays usable.
+    /// passes, TimeoutError is raised and the stream stays usable. Ctrl-C
+    /// interrupts the wait within 0.1 s (the stream stays usable then too).
     ///
     /// Raises:
     ///     RpcFailure: the stream failed, with its status.
@@ -357,29 +393,32 @@ impl Stream {
         // the GIL. One receiver at a time: a second one is an error, not a
         // wait, since replies must be read in order by one reader.
         let got = py.detach(
-            move || -> Result<Option<Result<Option<Bytes>, Status>>, &'static str> {
+            move || -> Result<Option<Result<Option<Bytes>, Status>>, RecvStop> {
                 let mut guard = match responses.try_lock() {
                     Ok(g) => g,
                     Err(std::sync::TryLockError::Poisoned(p)) => p.into_inner(),
-                    Err(std::sync::TryLockError::WouldBlock) => return Err("busy"),
+                    Err(std::sync::TryLockError::WouldBlock) => return Err(RecvStop::Busy),
                 };
                 let Some(stream) = guard.as_mut() else {
-                    return Err("closed");
+                    return Err(RecvStop::Closed);
                 };
-                // Streaming::message is cancel-safe: a timed-out wait loses nothing.
-                Ok(runtime.block_on(async move {
+                // Streaming::message is cancel-safe: a timed-out or interrupted
+                // wait loses nothing, and the stream stays usable.
+                let wait_message = async move {
                     match wait {
                         Some(d) => tokio::time::timeout(d, stream.message()).await.ok(),
                         None => Some(stream.message().await),
                     }
-                }))
+                };
+                block_interruptibly(runtime, wait_message).map_err(RecvStop::Signal)
             },
         );
         match got {
-            Err("busy") => Err(PyRuntimeError::new_err(
+            Err(RecvStop::Busy) => Err(PyRuntimeError::new_err(
                 "another thread is receiving on this stream",
             )),
-            Err(_) => Err(PyValueError::new_err("this stream is closed")),
+            Err(RecvStop::Closed) => Err(PyValueError::new_err("this stream is closed")),
+            Err(RecvStop::Signal(err)) => Err(err),
             Ok(None) => Err(PyTimeoutError::new_err(format!(
                 "no stream response within {} s",
                 timeout.unwrap_or_default()
