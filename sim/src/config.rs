@@ -263,11 +263,15 @@ pub enum Guidance {
 ///
 /// The default ranges make it more manoeuvrable than the UAV, as the paper
 /// asks, without making it faster: its lateral acceleration (20-30 m/s^2)
-/// exceeds the UAV's bound a_max = 16.8 m/s^2, and at 15-20 m/s it turns at
-/// 1-2 rad/s with a radius of 11-27 m, where the UAV cruising at 25 m/s turns
-/// at under 0.7 rad/s. Spawning within 0.9 dt_min(s0) |v_M| of the UAV, it can
-/// reach the UAV's path before the UAV reaches its target: it catches the
-/// baseline pilot in 28% of episodes (`sim/examples/evade_feasibility.rs`).
+/// exceeds the UAV's whole thrust acceleration 2 Fmax / m = 16.8 m/s^2, and at
+/// 15-20 m/s it turns at 1-2 rad/s on a radius of 7.5-20 m. The UAV at its
+/// 25 m/s cruise turns at 0.28-1.06 rad/s: its normal acceleration is the
+/// thrust's 16.8 m/s^2 with gravity's 9.81 added or taken away, so the rate
+/// depends on its heading and on which way it turns (0.28 pulling up out of
+/// level flight, 1.06 pushing over into a dive).
+/// Spawning within 0.9 dt_min(s0) |v_M| of the UAV, it can reach the UAV's
+/// path before the UAV reaches its target: it catches the baseline pilot in
+/// 28% of episodes (`sim/examples/evade_feasibility.rs`).
 /// The earlier default, 36-45 m/s, was faster than the UAV can fly and
 /// caught the pilot in 93%; no hand-written evader did better, so the task
 /// could hardly be learned. It stays available through the settings.

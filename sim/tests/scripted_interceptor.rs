@@ -129,8 +129,9 @@ fn spawns_within_the_papers_radius() {
                 && m.lateral_accel <= cfg.evade.lateral_accel.max
         );
         // More manoeuvrable than the UAV: more lateral acceleration than the
-        // UAV's bound, and a turn rate of at least 1 rad/s, which the UAV
-        // (a_max / |v|) cannot match above a_max / (1 rad/s) = 16.8 m/s.
+        // UAV's whole thrust gives, and a turn rate of at least 1 rad/s in
+        // every direction, where the UAV at its 25 m/s cruise gets
+        // 0.28-1.06 rad/s depending on how gravity helps its thrust.
         assert!(m.lateral_accel > cfg.dt_min.a_max);
         assert!(
             m.lateral_accel / m.speed >= 1.0,

@@ -324,50 +324,99 @@ def test_an_idle_client_keeps_its_connection_and_role(address):
         assert s.info().joined_roles == (uavsim.Role.EVADER,)
 
 
-def _interrupt_after(seconds):
-    """SIGINT this process after `seconds` (Ctrl-C as a terminal sends it)."""
+
+class _Interrupted(Exception):
+    """What the test's SIGINT handler raises (KeyboardInterrupt stands for it)."""
+
+
+@pytest.fixture
+def sigint_after():
+    """sigint_after(t): SIGINT this process after t seconds (as Ctrl-C does),
+    with a handler that raises _Interrupted for the duration of the test, so
+    a late signal fails the test instead of aborting the pytest session."""
     import os
     import signal
     import threading
 
-    timer = threading.Timer(seconds, os.kill, (os.getpid(), signal.SIGINT))
-    timer.start()
-    return timer
+    timers = []
+    previous = signal.signal(signal.SIGINT, lambda *_: (_ for _ in ()).throw(_Interrupted()))
+
+    def arm(seconds):
+        t = threading.Timer(seconds, os.kill, (os.getpid(), signal.SIGINT))
+        timers.append(t)
+        t.start()
+
+    yield arm
+    for t in timers:
+        t.join()
+    signal.signal(signal.SIGINT, previous)
 
 
-def test_ctrl_c_interrupts_a_blocked_call(address):
+def test_ctrl_c_interrupts_a_blocked_call(address, sigint_after):
     """A native call waiting on the server (a two-agent reset whose partner
-    never comes, deadline 20 s) gives way to Ctrl-C at once: KeyboardInterrupt
-    within a second, and the client goes on working."""
+    never comes, deadline 20 s) gives way to Ctrl-C at once: the signal
+    handler's exception within a second, the waiting reset withdrawn (the
+    session's next tick works), and the client goes on working."""
     with uavsim.Client(address, transport="native") as c, c.create_session("intercept", num_worlds=1, seed=3) as s:
         ev = s.join("evader")
-        timer = _interrupt_after(0.3)
+        sigint_after(0.3)
         t0 = time.monotonic()
-        with pytest.raises(KeyboardInterrupt):
+        with pytest.raises(_Interrupted):
             ev.reset(timeout=20.0)
         waited = time.monotonic() - t0
-        timer.join()
         # Without the signal checks the call would hold on until its 20 s
-        # deadline and the interrupt would surface only then.
+        # deadline and the handler would run only then.
         assert waited < 2.0, waited
         assert c.server_info().protocol_version == "uavsim.v1"
+        with uavsim.Client(address) as other:
+            ic = other.join(s.session_id, "interceptor")
+            done = ic.reset_async(seed=9)
+            obs, _ = ev.reset(seed=9, timeout=10)
+            assert obs.shape == (1, 13) and done.result(timeout=10).observations.shape == (1, 13)
 
 
-def test_ctrl_c_interrupts_a_stream_wait_and_loses_nothing(address):
-    """Ctrl-C during a stream recv raises KeyboardInterrupt; the stream stays
-    usable and the reply that was pending still arrives."""
+def test_ctrl_c_interrupts_a_stream_wait_and_loses_nothing(address, sigint_after):
+    """Ctrl-C during a stream recv raises the handler's exception; the stream
+    stays usable and the reply that was pending still arrives."""
     with uavsim.Client(address, transport="native") as c, c.create_session("intercept", num_worlds=1, seed=4) as s:
         ev, ic = s.join("evader"), s.join("interceptor")
         with ev.stream() as st:
             assert st._native is not None
             st.send_reset(seed=5)  # waits for the interceptor
-            timer = _interrupt_after(0.3)
+            sigint_after(0.3)
             t0 = time.monotonic()
-            with pytest.raises(KeyboardInterrupt):
+            with pytest.raises(_Interrupted):
                 st.recv(timeout=20.0)
             waited = time.monotonic() - t0
-            timer.join()
             assert waited < 2.0, waited
             ic.reset(seed=5)  # completes the tick
             obs, dt = st.recv(timeout=10)
             assert obs.shape == (1, 13) and np.isfinite(dt).all()
+
+
+def test_a_signal_handler_may_close_the_stream(address):
+    """A SIGINT handler that closes the stream being received on (as an env's
+    cleanup does) runs without deadlocking; the receive then reports the
+    closed stream."""
+    import os
+    import signal
+    import threading
+
+    with uavsim.Client(address, transport="native") as c, c.create_session("intercept", num_worlds=1, seed=6) as s:
+        ev, _ = s.join("evader"), s.join("interceptor")
+        raw = c._stub.open_stream(c._metadata, 10.0)
+        closed = []
+
+        def handler(*_):
+            raw.close(0.1)
+            closed.append(True)
+
+        previous = signal.signal(signal.SIGINT, handler)
+        try:
+            threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT)).start()
+            t0 = time.monotonic()
+            with pytest.raises(ValueError, match="closed"):
+                raw.recv(20.0)
+            assert closed and time.monotonic() - t0 < 2.0
+        finally:
+            signal.signal(signal.SIGINT, previous)

@@ -84,7 +84,8 @@ def test_train_writes_log_and_checkpoints(runs, algo):
 
 
 def test_resume_continues_the_run(tmp_path, uavsim_server):  # noqa: F811
-    """--resume: the learner comes back as saved, counters carry on, the CSV grows without a gap."""
+    """--resume: the learner comes back as saved, counters carry on, the CSV
+    keeps its rows up to the checkpoint and grows from there."""
     import torch
 
     from uavsim import _rl
@@ -98,29 +99,42 @@ def test_resume_continues_the_run(tmp_path, uavsim_server):  # noqa: F811
     for k, v in restored.actor.state_dict().items():
         assert torch.equal(v, saved[k]), k
     assert restored.num_updates == first["updates"]["evader"] > 0
+    with open(out / "episodes.csv", newline="") as f:
+        before = list(csv.DictReader(f))
+    # A row written after the checkpoint (a run killed between the two) is dropped.
+    with open(out / "episodes.csv", "a", newline="") as f:
+        csv.DictWriter(f, fieldnames=_rl.CSV_FIELDS).writerow({**before[-1], "episode": len(before) + 1,
+                                                               "frames": 10**9})
 
     args = train.build_parser().parse_args(
         ["--address", uavsim_server.address, "--resume", str(out), "--max-frames", "4000", "--seed", "7",
          *SMALL, *SHORT, *first_args])
     second = train.train(args)
     assert second["segment"] == 1 and second["losses_finite"]
-    assert second["frames"] >= 4000 and second["frames"] > first["frames"]
-    # The resumed learner trains from the saved count: no warm-up, no restart.
-    assert second["updates"]["evader"] > first["updates"]["evader"]
-    assert second["episodes"]["evader"] > first["episodes"]["evader"]
+    batch = 16 * 8  # --num-worlds x --steps-per-batch
+    new_batches = (second["frames"] - first["frames"]) // batch
+    assert second["frames"] == first["frames"] + new_batches * batch and new_batches >= 10
+    # Every new batch trained from the saved count on, with no random
+    # warm-up: a fresh run would restart at 0 and skip its first 512 frames.
+    per_batch = round(batch * 0.03)
+    assert second["updates"]["evader"] == first["updates"]["evader"] + new_batches * per_batch
     with open(out / "episodes.csv", newline="") as f:
         rows = list(csv.DictReader(f))
+    assert rows[:len(before)] == before
     assert [int(r["episode"]) for r in rows] == list(range(1, second["episodes"]["evader"] + 1))
+    assert len(rows) > len(before)
+    assert all(first["frames"] < int(r["frames"]) <= second["frames"] for r in rows[len(before):])
     walls = [float(r["wall_time_s"]) for r in rows]
     assert walls == sorted(walls)
     assert (out / "config.json").is_file() and (out / "config-resume-1.json").is_file()
 
     # A checkpoint resumed with other arguments is refused, not silently mixed.
-    wrong = train.build_parser().parse_args(
-        ["--address", uavsim_server.address, "--resume", str(out), "--seed", "7", *SMALL, *SHORT,
-         "--algo", "sac", "--scenario", "fly_to_point"])
-    with pytest.raises(SystemExit, match="resume it with the same arguments"):
-        train.train(wrong)
+    for other in (["--algo", "sac", "--scenario", "fly_to_point"], [*first_args, "--lr-actor", "0.001"],
+                  [*first_args, "--num-worlds", "8"]):
+        wrong = train.build_parser().parse_args(
+            ["--address", uavsim_server.address, "--resume", str(out), "--seed", "7", *SMALL, *SHORT, *other])
+        with pytest.raises(SystemExit, match="resume it with the same arguments"):
+            train.train(wrong)
 
 
 def test_evaluate_and_plot_on_smoke_output(runs, uavsim_server, tmp_path):

@@ -18,7 +18,7 @@
 
 use std::str::FromStr;
 use std::sync::{Arc, Mutex};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use bytes::{Buf, BufMut, Bytes};
 use pyo3::create_exception;
@@ -394,23 +394,38 @@ impl Stream {
         // wait, since replies must be read in order by one reader.
         let got = py.detach(
             move || -> Result<Option<Result<Option<Bytes>, Status>>, RecvStop> {
-                let mut guard = match responses.try_lock() {
-                    Ok(g) => g,
-                    Err(std::sync::TryLockError::Poisoned(p)) => p.into_inner(),
-                    Err(std::sync::TryLockError::WouldBlock) => return Err(RecvStop::Busy),
-                };
-                let Some(stream) = guard.as_mut() else {
-                    return Err(RecvStop::Closed);
-                };
-                // Streaming::message is cancel-safe: a timed-out or interrupted
-                // wait loses nothing, and the stream stays usable.
-                let wait_message = async move {
-                    match wait {
-                        Some(d) => tokio::time::timeout(d, stream.message()).await.ok(),
-                        None => Some(stream.message().await),
+                let deadline = wait.map(|d| Instant::now() + d);
+                loop {
+                    let slice = deadline.map_or(SIGNAL_CHECK, |end| {
+                        end.saturating_duration_since(Instant::now())
+                            .min(SIGNAL_CHECK)
+                    });
+                    {
+                        let mut guard = match responses.try_lock() {
+                            Ok(g) => g,
+                            Err(std::sync::TryLockError::Poisoned(p)) => p.into_inner(),
+                            Err(std::sync::TryLockError::WouldBlock) => return Err(RecvStop::Busy),
+                        };
+                        let Some(stream) = guard.as_mut() else {
+                            return Err(RecvStop::Closed);
+                        };
+                        // Streaming::message is cancel-safe: a wait cut at the
+                        // end of a slice loses nothing. (A zero slice still
+                        // polls once: timeout polls the message first.)
+                        let waited = runtime.block_on(async {
+                            tokio::time::timeout(slice, stream.message()).await
+                        });
+                        if let Ok(message) = waited {
+                            return Ok(Some(message));
+                        }
                     }
-                };
-                block_interruptibly(runtime, wait_message).map_err(RecvStop::Signal)
+                    // The lock is free while signal handlers run, so a
+                    // handler may close this stream without deadlocking.
+                    if deadline.is_some_and(|end| Instant::now() >= end) {
+                        return Ok(None);
+                    }
+                    Python::attach(|py| py.check_signals()).map_err(RecvStop::Signal)?;
+                }
             },
         );
         match got {

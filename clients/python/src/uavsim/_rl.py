@@ -319,10 +319,20 @@ class EpisodeLog:
                 kept = [r for r in csv.DictReader(f) if int(r["episode"]) <= start_episode]
             if len(kept) != start_episode:
                 raise ValueError(f"{self.path} has {len(kept)} episodes, the checkpoint {start_episode}")
-        self._f = open(self.path, "w", newline="")
-        self._w = csv.DictWriter(self._f, fieldnames=CSV_FIELDS)
-        self._w.writeheader()
-        self._w.writerows(kept)
+            # Rewritten through a temporary file: the history survives a
+            # failure here.
+            tmp = self.path.with_suffix(".csv.tmp")
+            with open(tmp, "w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=CSV_FIELDS)
+                w.writeheader()
+                w.writerows(kept)
+            os.replace(tmp, self.path)
+            self._f = open(self.path, "a", newline="")
+            self._w = csv.DictWriter(self._f, fieldnames=CSV_FIELDS)
+        else:
+            self._f = open(self.path, "w", newline="")
+            self._w = csv.DictWriter(self._f, fieldnames=CSV_FIELDS)
+            self._w.writeheader()
         self.ret = np.zeros(num_worlds)
         self.len = np.zeros(num_worlds, dtype=np.int64)
         self.meta = {"algo": algo, "scenario": scenario, "role": role.short_name, "seed": seed}

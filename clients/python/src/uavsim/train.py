@@ -39,7 +39,11 @@ the resumed policy, without random-action warm-up. Resumed segment k draws
 its episodes from session seed ``seed + k * 1000003`` (and seeds torch with
 ``seed + k``), so it does not replay the first segment's spawns and the whole
 run stays reproducible from ``--seed``. Its arguments go to
-``config-resume-<k>.json``.
+``config-resume-<k>.json``; those that shape the run (algorithm, scenario,
+seed, role, worlds, batch, update ratio, hyper-parameters, ``--set``) must
+be the run's own. Self-play across processes resumes both processes, each
+from its own folder; their checkpoints must be of the same segment (the
+final ones are), or the session refuses their resets as seeded differently.
 
 Reproducible from ``--seed``: it seeds torch, numpy and the server session
 (worlds' episodes derive from (seed, world, episode)); torch runs with
@@ -169,11 +173,31 @@ def _load_resume(args) -> Optional[dict]:
     if not cks:
         raise SystemExit(f"--resume {d}: no checkpoint_<role>.pt there")
     first = next(iter(cks.values()))
-    cfg = d / "config.json"
-    if cfg.exists():
-        before = json.loads(cfg.read_text()).get("settings") or []
-        if sorted(before) != sorted(args.settings or []):
-            raise SystemExit(f"--resume {d}: the run was made with --set {before}; pass the same settings")
+    if len({(int(ck.get("segment", 0)), int(ck["frames"])) for ck in cks.values()}) != 1:
+        raise SystemExit(f"--resume {d}: the checkpoints of the two roles were written at different times")
+    cfg_path = d / "config.json"
+    if not cfg_path.exists():
+        raise SystemExit(f"--resume {d}: no config.json there")
+    before = json.loads(cfg_path.read_text())
+    # Everything that shapes the run must match; only limits, output and
+    # transport may change. (Adam would silently restore the old learning
+    # rates, for one.)
+    now = vars(args)
+    fixed = ["algo", "scenario", "seed", "role", "self_play", "create_session", "num_worlds", "steps_per_batch",
+             "updates_per_frame", *asdict(_rl.AlgoConfig())]
+    differ = [k for k in fixed if k in before and before[k] != now.get(k)]
+    if sorted(before.get("settings") or []) != sorted(args.settings or []):
+        differ.append("set")
+    if differ:
+        was = " ".join(f"--{k.replace('_', '-')} {before.get(k, before.get('settings'))}" for k in differ)
+        raise SystemExit(f"--resume {d}: the run was made with {was}; resume it with the same arguments")
+    if args.max_episodes and int(first["episodes"]) >= args.max_episodes:
+        raise SystemExit(f"--resume {d}: the run already has {first['episodes']} episodes (--max-episodes "
+                         f"{args.max_episodes}); raise the limit to go on")
+    for role, ck in cks.items():
+        log = d / ("episodes.csv" if len(cks) == 1 else f"episodes_{role}.csv")
+        if not log.exists():
+            raise SystemExit(f"--resume {d}: {log.name} is missing")
     return {
         "roles": cks,
         "segment": int(first.get("segment", 0)) + 1,
@@ -217,6 +241,9 @@ def train(args) -> dict:
                 raise SystemExit(
                     f"{args.resume}: the checkpoint is of --algo {ck['algo']} --scenario {ck.get('scenario')} "
                     f"--seed {ck.get('seed')}; resume it with the same arguments")
+        if set(resumed["roles"]) != {r.short_name for r in roles}:
+            raise SystemExit(f"{args.resume} holds checkpoints for {sorted(resumed['roles'])}; this run trains "
+                             f"{sorted(r.short_name for r in roles)}")
     out = args.out or Path("runs") / f"{scenario.short_name}-{args.algo}-{tag}-s{args.seed}"
     out.mkdir(parents=True, exist_ok=True)
     settings = _parse_settings(args.settings)
