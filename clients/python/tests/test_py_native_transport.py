@@ -352,6 +352,19 @@ def sigint_after():
     signal.signal(signal.SIGINT, previous)
 
 
+def _assert_interrupted(sigint_after, wait):
+    """`wait` (a call that would block for 20 s) gives way to a SIGINT sent
+    0.3 s in: the handler's exception comes out of it within 2 s. Without the
+    signal checks the call would hold on until its deadline, and the handler
+    would run only then."""
+    sigint_after(0.3)
+    t0 = time.monotonic()
+    with pytest.raises(_Interrupted):
+        wait()
+    waited = time.monotonic() - t0
+    assert waited < 2.0, waited
+
+
 def test_ctrl_c_interrupts_a_blocked_call(address, sigint_after):
     """A native call waiting on the server (a two-agent reset whose partner
     never comes, deadline 20 s) gives way to Ctrl-C at once: the signal
@@ -359,14 +372,7 @@ def test_ctrl_c_interrupts_a_blocked_call(address, sigint_after):
     session's next tick works), and the client goes on working."""
     with uavsim.Client(address, transport="native") as c, c.create_session("intercept", num_worlds=1, seed=3) as s:
         ev = s.join("evader")
-        sigint_after(0.3)
-        t0 = time.monotonic()
-        with pytest.raises(_Interrupted):
-            ev.reset(timeout=20.0)
-        waited = time.monotonic() - t0
-        # Without the signal checks the call would hold on until its 20 s
-        # deadline and the handler would run only then.
-        assert waited < 2.0, waited
+        _assert_interrupted(sigint_after, lambda: ev.reset(timeout=20.0))
         assert c.server_info().protocol_version == "uavsim.v1"
         with uavsim.Client(address) as other:
             ic = other.join(s.session_id, "interceptor")
@@ -383,12 +389,7 @@ def test_ctrl_c_interrupts_a_stream_wait_and_loses_nothing(address, sigint_after
         with ev.stream() as st:
             assert st._native is not None
             st.send_reset(seed=5)  # waits for the interceptor
-            sigint_after(0.3)
-            t0 = time.monotonic()
-            with pytest.raises(_Interrupted):
-                st.recv(timeout=20.0)
-            waited = time.monotonic() - t0
-            assert waited < 2.0, waited
+            _assert_interrupted(sigint_after, lambda: st.recv(timeout=20.0))
             ic.reset(seed=5)  # completes the tick
             obs, dt = st.recv(timeout=10)
             assert obs.shape == (1, 13) and np.isfinite(dt).all()
