@@ -233,14 +233,7 @@ def train(args) -> dict:
         if args.out and args.out.resolve() != args.resume.resolve():
             raise SystemExit("--resume writes into the resumed run's folder; leave --out out or give the same folder")
         args.out = args.resume
-        for r in roles:
-            if r.short_name not in resumed["roles"]:
-                raise SystemExit(f"{args.resume} has no checkpoint_{r.short_name}.pt for this run")
-            ck = resumed["roles"][r.short_name]
-            if ck["algo"] != args.algo or ck.get("scenario") != scenario.short_name or ck.get("seed") != args.seed:
-                raise SystemExit(
-                    f"{args.resume}: the checkpoint is of --algo {ck['algo']} --scenario {ck.get('scenario')} "
-                    f"--seed {ck.get('seed')}; resume it with the same arguments")
+        # (algo, scenario and seed were compared with the run's config.json.)
         if set(resumed["roles"]) != {r.short_name for r in roles}:
             raise SystemExit(f"{args.resume} holds checkpoints for {sorted(resumed['roles'])}; this run trains "
                              f"{sorted(r.short_name for r in roles)}")
@@ -277,8 +270,8 @@ def train(args) -> dict:
             policy = _rl.GroupPolicy({r.short_name: learners[r].explore for r in roles})
         else:
             policy = learners[role].explore
-        for r in roles:
-            if resumed:
+        if resumed:
+            for r in roles:
                 learners[r].load_state_dict(resumed["roles"][r.short_name]["train_state"])
         env.set_seed(args.seed + segment * _RESUME_SEED_STRIDE)
         fpb = n * args.steps_per_batch
