@@ -83,6 +83,59 @@ def test_train_writes_log_and_checkpoints(runs, algo):
     assert (out / "policy_evader.pt").stat().st_size < 1_000_000
 
 
+def _rows(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_periodic_evaluation_keeps_the_best_policy(runs, tmp_path, uavsim_server):  # noqa: F811
+    """--eval-every-episodes: a row per evaluation point crossed, the best flag
+    on each new maximum, a best policy that scores what its row says, and a
+    training run that is the same as without the evaluations."""
+    every, k, seed = 10, 12, 5
+    out, summary = _train(tmp_path, uavsim_server.address, "--algo", "td3", "--scenario", "fly_to_point",
+                          "--eval-every-episodes", str(every), "--eval-episodes", str(k), "--eval-seed", str(seed),
+                          "--max-frames", "6000")
+    rows = _rows(out / "eval.csv")
+    eps = [int(r["episodes"]) for r in rows]
+    assert len(rows) >= 3 and eps[0] >= every
+    # One evaluation per multiple of `every` crossed, and a last one at the end of the run.
+    assert all(b // every > a // every for a, b in zip(eps, eps[1:-1] + [eps[-1] + every]))
+    assert eps[-1] == summary["episodes"]["evader"]
+    updates = [int(r["updates"]) for r in rows]
+    assert updates == sorted(updates) and updates[-1] == summary["updates"]["evader"]
+    best_key, best_row = None, None
+    for r in rows:
+        assert r["role"] == "evader" and 0.0 <= float(r["success_rate"]) <= 1.0
+        rates = sum(float(r[c]) for c in ("reached_rate", "crash_rate", "timeout_rate"))
+        assert rates == pytest.approx(1.0, abs=1e-5)  # fly_to_point: every episode ends one of three ways
+        key = (float(r["success_rate"]), float(r["mean_final_reward"]))
+        improved = best_key is None or key > best_key
+        assert int(r["best"]) == int(improved), r
+        if improved:
+            best_key, best_row = key, r
+    assert summary["best_eval"]["evader"]["episodes"] == int(best_row["episodes"])
+
+    # The kept policy is the one that scored the best row: evaluated again, on
+    # the same episodes, through uavsim.evaluate's own loading path.
+    again = evaluate.evaluate(uavsim_server.address, "fly_to_point", k, seed, str(out / "policy_evader_best.pt"),
+                              pilot=False, settings={"time_limit.cap": 4})["policy"]
+    assert again["success_rate"] == pytest.approx(float(best_row["success_rate"]), abs=1e-9)
+    assert again["mean_final_reward"] == pytest.approx(float(best_row["mean_final_reward"]), abs=1e-5)
+
+    # Evaluating does not touch the training run: its first episodes are those
+    # of the fixture's shorter run with the same arguments and no evaluations
+    # (wall times aside).
+    plain = _rows(runs["td3"][0] / "episodes.csv")
+    with_eval = _rows(out / "episodes.csv")
+    assert len(with_eval) > len(plain) > 0
+
+    def strip(rs):
+        return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rs]
+
+    assert strip(with_eval[:len(plain)]) == strip(plain)
+
+
 def test_resume_continues_the_run(tmp_path, uavsim_server):  # noqa: F811
     """--resume: the learner comes back as saved, counters carry on, the CSV
     keeps its rows up to the checkpoint and grows from there."""
@@ -91,7 +144,8 @@ def test_resume_continues_the_run(tmp_path, uavsim_server):  # noqa: F811
     from uavsim import _rl
 
     first_args = ["--algo", "td3", "--scenario", "fly_to_point"]
-    out, first = _train(tmp_path, uavsim_server.address, *first_args)
+    evals = ["--eval-every-episodes", "10", "--eval-episodes", "8"]
+    out, first = _train(tmp_path, uavsim_server.address, *first_args, *evals)
     ck = torch.load(out / "checkpoint_evader.pt", weights_only=False)
     restored = _rl.Learner("td3", _rl.AlgoConfig(**ck["config"]))
     restored.load_state_dict(ck["train_state"])
@@ -105,10 +159,15 @@ def test_resume_continues_the_run(tmp_path, uavsim_server):  # noqa: F811
     with open(out / "episodes.csv", "a", newline="") as f:
         csv.DictWriter(f, fieldnames=_rl.CSV_FIELDS).writerow({**before[-1], "episode": len(before) + 1,
                                                                "frames": 10**9})
+    evals_before = _rows(out / "eval.csv")
+    assert evals_before and int(evals_before[-1]["episodes"]) == len(before)
+    with open(out / "eval.csv", "a", newline="") as f:
+        csv.DictWriter(f, fieldnames=train.EVAL_FIELDS).writerow({**evals_before[-1], "episodes": 10**6,
+                                                                  "success_rate": 1.0, "best": 1})
 
     args = train.build_parser().parse_args(
         ["--address", uavsim_server.address, "--resume", str(out), "--max-frames", "4000", "--seed", "7",
-         *SMALL, *SHORT, *first_args])
+         *SMALL, *SHORT, *first_args, *evals])
     second = train.train(args)
     assert second["segment"] == 1 and second["losses_finite"]
     batch = 16 * 8  # --num-worlds x --steps-per-batch
@@ -127,6 +186,14 @@ def test_resume_continues_the_run(tmp_path, uavsim_server):  # noqa: F811
     walls = [float(r["wall_time_s"]) for r in rows]
     assert walls == sorted(walls)
     assert (out / "config.json").is_file() and (out / "config-resume-1.json").is_file()
+    # eval.csv likewise: rows up to the checkpoint kept (the one after it
+    # dropped, with its claim to be the best), new ones after them.
+    evals_after = _rows(out / "eval.csv")
+    assert evals_after[:len(evals_before)] == evals_before
+    assert len(evals_after) > len(evals_before)
+    assert all(len(before) < int(r["episodes"]) <= second["episodes"]["evader"]
+               for r in evals_after[len(evals_before):])
+    assert second["best_eval"]["evader"]["episodes"] <= second["episodes"]["evader"]
 
     # A checkpoint resumed with other arguments is refused, not silently mixed.
     for other in (["--algo", "sac", "--scenario", "fly_to_point"], [*first_args, "--lr-actor", "0.001"],
@@ -135,6 +202,40 @@ def test_resume_continues_the_run(tmp_path, uavsim_server):  # noqa: F811
             ["--address", uavsim_server.address, "--resume", str(out), "--seed", "7", *SMALL, *SHORT, *other])
         with pytest.raises(SystemExit, match="resume it with the same arguments"):
             train.train(wrong)
+
+
+def test_resume_restores_a_saved_replay_buffer(tmp_path, uavsim_server, capfd):  # noqa: F811
+    """--save-buffer: every transition collected so far is in the buffer a
+    resumed run starts from; a buffer of another checkpoint is not used."""
+    import json as _json
+
+    from uavsim import _rl
+
+    algo = ["--algo", "sac", "--scenario", "fly_to_point", "--save-buffer"]
+    out, first = _train(tmp_path, uavsim_server.address, *algo, "--max-frames", "1500")
+    probe = _rl.Learner("sac", _rl.AlgoConfig(batch_size=64))
+    # One transition per world-step collected: the buffer holds every frame.
+    assert _rl.load_buffer(out / "buffer_evader", probe) == first["frames"] > 0
+    assert _rl.buffer_stamp(out / "buffer_evader") == {"segment": 0, "frames": first["frames"]}
+
+    def resume(max_frames):
+        args = train.build_parser().parse_args(
+            ["--address", uavsim_server.address, "--resume", str(out), "--max-frames", str(max_frames),
+             "--seed", "7", *SMALL, *SHORT, *algo])
+        return train.train(args)
+
+    second = resume(3000)
+    assert second["restored_buffer"] == {"evader": first["frames"]}
+    probe = _rl.Learner("sac", _rl.AlgoConfig(batch_size=64))
+    assert _rl.load_buffer(out / "buffer_evader", probe) == second["frames"]  # old and new transitions
+
+    # A buffer whose stamp is not the checkpoint's (a run killed between the
+    # two writes) is left out, with a warning.
+    stamp = out / "buffer_evader" / _rl.BUFFER_STAMP
+    stamp.write_text(_json.dumps({"segment": 0, "frames": 1}))
+    third = resume(4000)
+    assert third["restored_buffer"] == {} and third["segment"] == 2
+    assert "the replay buffer starts empty" in capfd.readouterr().err
 
 
 def test_evaluate_and_plot_on_smoke_output(runs, uavsim_server, tmp_path):

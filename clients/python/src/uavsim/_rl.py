@@ -13,7 +13,9 @@ server never sees an action outside [0, 1] and nothing is clipped silently.
 from __future__ import annotations
 
 import csv
+import json
 import os
+import shutil
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -391,6 +393,44 @@ def save_full(path: Path, learner: Learner, meta: dict) -> None:
     torch.save({"format": CHECKPOINT_FORMAT, "algo": learner.algo, "observation_scaling": OBS_SCALING,
                 "actor": learner.actor.state_dict(), "train_state": learner.state_dict(), **meta}, tmp)
     os.replace(tmp, path)
+
+
+BUFFER_STAMP = "uavsim.json"
+
+
+def save_buffer(path: Path, learner: Learner, stamp: dict) -> bool:
+    """The replay buffer into the folder ``path`` (torchrl's ``dumps``),
+    stamped with ``stamp`` (the checkpoint it goes with).
+
+    Written beside and then swapped in, so a failure leaves the previous
+    buffer whole. An empty buffer writes nothing (returns False).
+    """
+    if len(learner.buffer) == 0:
+        return False
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    old = path.with_name(path.name + ".old")
+    shutil.rmtree(tmp, ignore_errors=True)
+    learner.buffer.dumps(tmp)
+    (tmp / BUFFER_STAMP).write_text(json.dumps(stamp))
+    shutil.rmtree(old, ignore_errors=True)
+    if path.exists():
+        os.replace(path, old)
+    os.replace(tmp, path)
+    shutil.rmtree(old, ignore_errors=True)
+    return True
+
+
+def buffer_stamp(path: Path) -> Optional[dict]:
+    """The stamp of a buffer folder written by :func:`save_buffer`, or None."""
+    f = Path(path) / BUFFER_STAMP
+    return json.loads(f.read_text()) if f.is_file() else None
+
+
+def load_buffer(path: Path, learner: Learner) -> int:
+    """Refill ``learner``'s replay buffer from :func:`save_buffer`'s folder; returns its length."""
+    learner.buffer.loads(Path(path))
+    return len(learner.buffer)
 
 
 def load_policy(path: Path):

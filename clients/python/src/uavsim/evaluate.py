@@ -103,15 +103,11 @@ class Pilot:
 
 # ------------------------------------------------------------------ policies
 
-def checkpoint_policy(path) -> Callable[[np.ndarray], np.ndarray]:
-    """A deterministic numpy policy (normalized observations -> actions in [0, 1]) from a checkpoint."""
+def actor_policy(actor) -> Callable[[np.ndarray], np.ndarray]:
+    """A deterministic numpy policy (normalized observations -> actions in [0, 1]) from a torchrl actor."""
     import torch
     from tensordict import TensorDict
     from torchrl.envs.utils import ExplorationType, set_exploration_type
-
-    from . import _rl
-
-    actor, _ = _rl.load_policy(path)
 
     def act(obs_normalized: np.ndarray) -> np.ndarray:
         with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
@@ -120,6 +116,14 @@ def checkpoint_policy(path) -> Callable[[np.ndarray], np.ndarray]:
         return np.clip(a, 0.0, 1.0)  # float32 rounding only; the squashing keeps it in [0, 1]
 
     return act
+
+
+def checkpoint_policy(path) -> Callable[[np.ndarray], np.ndarray]:
+    """A deterministic numpy policy (normalized observations -> actions in [0, 1]) from a checkpoint."""
+    from . import _rl
+
+    actor, _ = _rl.load_policy(path)
+    return actor_policy(actor)
 
 
 def run_episodes(address: str, scenario: Scenario, episodes: int, seed: int,
@@ -203,12 +207,13 @@ def _normalized(policy, scale):
     return lambda raw: policy(raw / scale)
 
 
-def _obs_scale(address: str, scenario: Scenario, role: Role) -> np.ndarray:
+def obs_scale(address: str, scenario: Scenario, role: Role, settings=None) -> np.ndarray:
+    """The divisor that turns ``role``'s raw observations into NORMALIZED ones (the spec's ``scale``)."""
     from .client import Client
 
     roles = [Role.EVADER, Role.INTERCEPTOR] if scenario == Scenario.INTERCEPT else [Role.EVADER]
     with Client(address) as c:
-        with c.create_session(scenario, num_worlds=1, seed=0, agent_roles=roles) as s:
+        with c.create_session(scenario, num_worlds=1, seed=0, agent_roles=roles, settings=settings) as s:
             return np.asarray(s.spec.role(role).observation.scale, dtype=np.float64)
 
 
@@ -219,7 +224,7 @@ def evaluate(address: str, scenario, episodes: int, seed: int, checkpoint: Optio
     scenario = Scenario.parse(scenario)
     role = Role.parse(role)
     other = Role.INTERCEPTOR if role == Role.EVADER else Role.EVADER
-    scale = {r: _obs_scale(address, scenario, r) for r in ([role, other] if scenario == Scenario.INTERCEPT else [role])}
+    scale = {r: obs_scale(address, scenario, r, settings) for r in ([role, other] if scenario == Scenario.INTERCEPT else [role])}
     report: dict = {"scenario": scenario.short_name, "role": role.short_name, "episodes": episodes, "seed": seed}
     trajs = {}
     cases = []

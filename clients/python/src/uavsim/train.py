@@ -34,8 +34,10 @@ the end, and ``config.json``.
 ``--resume DIR`` continues a run from its ``checkpoint_<role>.pt`` files:
 networks, targets, optimizers and the update, episode, frame and wall-time
 counters carry on, and ``episodes.csv`` grows (rows written after that
-checkpoint are dropped). The replay buffer is not saved, so it refills from
-the resumed policy, without random-action warm-up. Resumed segment k draws
+checkpoint are dropped). The replay buffer comes back too when the run
+saved it (``--save-buffer``: ``buffer_<role>/`` beside each checkpoint, about
+120 MB per million transitions); otherwise it refills from the resumed
+policy, without random-action warm-up. Resumed segment k draws
 its episodes from session seed ``seed + k * 1000003`` (and seeds torch with
 ``seed + k``), so it does not replay the first segment's spawns and the whole
 run stays reproducible from ``--seed``. Its arguments go to
@@ -44,6 +46,17 @@ seed, role, worlds, batch, update ratio, hyper-parameters, ``--set``) must
 be the run's own. Self-play across processes resumes both processes, each
 from its own folder; their checkpoints must be of the same segment (the
 final ones are), or the session refuses their resets as seeded differently.
+
+``--eval-every-episodes E`` evaluates the deterministic policy (SAC: the
+mode; TD3/DDPG: no noise) every E training episodes on a fixed set of
+``--eval-episodes`` episodes (one session seeded ``--eval-seed``; in intercept
+the other role is flown by the server's pilot, also in self-play, so every
+evaluation has the same yardstick). Each evaluation is a row of ``eval.csv``;
+the best one so far (success rate, then mean final reward) is kept as
+``policy_<role>_best.pt``. Learning curves of off-policy RL are noisy, and the
+last policy is often not the best; keep the evaluation seed apart from the
+seeds of your final test (``results/`` selects on 3000 and tests on 1000 and
+2000), since the selection makes the best row's own rate an optimistic one.
 
 Reproducible from ``--seed``: it seeds torch, numpy and the server session
 (worlds' episodes derive from (seed, world, episode)); torch runs with
@@ -54,6 +67,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import csv
 import json
 import math
 import os
@@ -119,8 +133,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, help="output folder")
     p.add_argument("--resume", type=Path, metavar="DIR",
                    help="continue the run in DIR from its checkpoint_<role>.pt files (writes into DIR; "
-                        "the replay buffer starts empty; --max-episodes/--max-frames count the whole run, "
-                        "--max-wall-minutes this process)")
+                        "the replay buffer comes back if the run saved it with --save-buffer, else it starts "
+                        "empty; --max-episodes/--max-frames count the whole run, --max-wall-minutes this process)")
+    p.add_argument("--save-buffer", action="store_true",
+                   help="save the replay buffer with every checkpoint (buffer_<role>/) so that --resume restores it")
+    p.add_argument("--eval-every-episodes", type=int, default=0,
+                   help="evaluate the deterministic policy every this many training episodes, log eval.csv and keep "
+                        "the best as policy_<role>_best.pt (0: off)")
+    p.add_argument("--eval-episodes", type=int, default=100, help="episodes (worlds) of each evaluation")
+    p.add_argument("--eval-seed", type=int, default=3000, help="session seed of the evaluation episodes")
     p.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
     p.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE",
                    help="server setting override (changes the task: label such results)")
@@ -206,6 +227,91 @@ def _load_resume(args) -> Optional[dict]:
     }
 
 
+EVAL_FIELDS = ["episodes", "frames", "updates", "wall_time_s", "role", "success_rate", "reached_rate",
+               "interception_rate", "crash_rate", "timeout_rate", "mean_final_reward", "mean_time_to_target_s",
+               "eval_wall_s", "best"]
+
+
+class PeriodicEval:
+    """Evaluates each role's deterministic policy every ``every`` training episodes and keeps the best.
+
+    One row per role and evaluation in ``out/eval.csv``; the best evaluation
+    so far (success rate, then mean final reward) is saved as
+    ``policy_<role>_best.pt``. A resumed run keeps the rows up to its
+    checkpoint and the best among them.
+    """
+
+    def __init__(self, out: Path, address: str, scenario: Scenario, roles: List[Role], *, every: int, episodes: int,
+                 seed: int, settings, start_episode: int = 0):
+        from .evaluate import obs_scale
+
+        if every <= 0 or episodes <= 0:
+            raise ValueError("PeriodicEval needs every > 0 and episodes > 0")
+        self.out, self.address, self.scenario, self.roles = out, address, scenario, roles
+        self.every, self.episodes, self.seed, self.settings = every, episodes, seed, settings
+        self.path = out / "eval.csv"
+        kept: List[dict] = []
+        if start_episode and self.path.exists():
+            with open(self.path, newline="") as f:
+                kept = [r for r in csv.DictReader(f) if int(r["episodes"]) <= start_episode]
+        tmp = self.path.with_suffix(".csv.tmp")
+        with open(tmp, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=EVAL_FIELDS)
+            w.writeheader()
+            w.writerows(kept)
+        os.replace(tmp, self.path)
+        self.best: Dict[str, dict] = {}
+        for row in kept:
+            if int(row["best"]):
+                self.best[row["role"]] = {k: (v if k == "role" else int(v) if k in self._INTS else float(v))
+                                          for k, v in row.items()}
+        self.next = (start_episode // every + 1) * every
+        self.last = start_episode if kept else -1
+        self.scale = {r: obs_scale(address, scenario, r, settings) for r in roles}
+
+    _INTS = ("episodes", "frames", "updates", "best")
+
+    @staticmethod
+    def _key(row: dict):
+        final = float(row["mean_final_reward"])
+        return (float(row["success_rate"]), final if math.isfinite(final) else -math.inf)
+
+    def due(self, episodes: int) -> bool:
+        """Whether the run has passed the next evaluation point."""
+        return episodes >= self.next
+
+    def run(self, learners: Dict[Role, "_rl.Learner"], episodes: int, frames: int, wall_time_s: float,
+            meta: dict) -> Dict[str, dict]:
+        """Evaluate every role now; returns the rows written, by role name."""
+        from .evaluate import _normalized, actor_policy, run_episodes, summarize
+
+        rows = {}
+        for r in self.roles:
+            t = time.monotonic()
+            policy = _normalized(actor_policy(learners[r].actor), self.scale[r])
+            res = run_episodes(self.address, self.scenario, self.episodes, self.seed, {r: policy},
+                               settings=self.settings)
+            s = summarize(res, r)
+            row = {"episodes": episodes, "frames": frames, "updates": learners[r].num_updates,
+                   "wall_time_s": round(wall_time_s, 2), "role": r.short_name,
+                   **{k: round(s[k], 6) for k in EVAL_FIELDS[5:12]},
+                   "eval_wall_s": round(time.monotonic() - t, 2), "best": 0}
+            prev = self.best.get(r.short_name)
+            if prev is None or self._key(row) > self._key(prev):
+                row["best"] = 1
+                self.best[r.short_name] = row
+                _rl.save_policy(self.out / f"policy_{r.short_name}_best.pt", learners[r],
+                                {**meta, "role": r.short_name, "episodes": episodes, "frames": frames,
+                                 "updates": learners[r].num_updates,
+                                 "eval": {"seed": self.seed, "episodes": self.episodes, **s}})
+            with open(self.path, "a", newline="") as f:
+                csv.DictWriter(f, fieldnames=EVAL_FIELDS).writerow(row)
+            rows[r.short_name] = row
+        self.next = (episodes // self.every + 1) * self.every
+        self.last = episodes
+        return rows
+
+
 def train(args) -> dict:
     """Run one training job; returns a summary dict (also written to ``summary.json``)."""
     resumed = _load_resume(args)
@@ -270,9 +376,18 @@ def train(args) -> dict:
             policy = _rl.GroupPolicy({r.short_name: learners[r].explore for r in roles})
         else:
             policy = learners[role].explore
+        restored_buffers: Dict[str, int] = {}
         if resumed:
             for r in roles:
                 learners[r].load_state_dict(resumed["roles"][r.short_name]["train_state"])
+                folder = out / f"buffer_{r.short_name}"
+                stamp = _rl.buffer_stamp(folder)
+                want = {"segment": segment - 1, "frames": resumed["frames"]}
+                if stamp is not None and {k: stamp.get(k) for k in want} == want:
+                    restored_buffers[r.short_name] = _rl.load_buffer(folder, learners[r])
+                elif stamp is not None:
+                    print(f"warning: {folder} was saved with another checkpoint ({stamp}); the replay buffer "
+                          "starts empty", file=sys.stderr, flush=True)
         env.set_seed(args.seed + segment * _RESUME_SEED_STRIDE)
         fpb = n * args.steps_per_batch
         collector = SyncDataCollector(
@@ -289,6 +404,14 @@ def train(args) -> dict:
                 for r in roles}
         for lg in logs.values():
             stack.callback(lg.close)
+        evaluator = None
+        if args.eval_every_episodes:
+            from .envs import resolve_address
+
+            where = resolve_address(address)  # (a list of replicas: the first serves the evaluations)
+            evaluator = PeriodicEval(out, where if isinstance(where, str) else where[0], scenario, roles, every=args.eval_every_episodes,
+                                     episodes=args.eval_episodes, seed=args.eval_seed, settings=settings or None,
+                                     start_episode=logs[roles[0]].episodes)
         meta = {"scenario": scenario.short_name, "seed": args.seed, "config": asdict(cfg), "segment": segment}
         config = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()}
         config.update(session_id=env.session_id, num_worlds=n, argv=sys.argv, torch=torch.__version__)
@@ -313,6 +436,9 @@ def train(args) -> dict:
                      "updates": learners[r].num_updates, "wall_time_s": time.monotonic() - t0}
                 _rl.save_policy(out / f"policy_{r.short_name}.pt", learners[r], m)
                 _rl.save_full(out / f"checkpoint_{r.short_name}.pt", learners[r], m)
+                if args.save_buffer:
+                    _rl.save_buffer(out / f"buffer_{r.short_name}", learners[r],
+                                    {"segment": segment, "frames": frames})
 
         from .errors import UavsimError
 
@@ -362,6 +488,11 @@ def train(args) -> dict:
                         post[k.replace("loss_", "L")] = f"{ls[k]:.3g}"
                 bar.set_postfix(post, refresh=False)
                 bar.refresh()
+            if evaluator is not None and evaluator.due(eps):
+                ev = evaluator.run(learners, eps, frames, time.monotonic() - t0, meta)
+                if bar is None:
+                    print(f"[{el / 60:.1f} min] eval at {eps} episodes: "
+                          + " ".join(f"{k} success={v['success_rate']:.2f}" for k, v in ev.items()), flush=True)
             if time.monotonic() - last_ck > args.checkpoint_minutes * 60:
                 checkpoint()
                 last_ck = time.monotonic()
@@ -378,14 +509,17 @@ def train(args) -> dict:
                 break
         if bar is not None:
             bar.close()
+        if evaluator is not None and evaluator.last != logs[lead].episodes:
+            evaluator.run(learners, logs[lead].episodes, frames, time.monotonic() - t0, meta)
         checkpoint(final=True)
         summary = {
             "stop_reason": stop_reason, "frames": frames, "wall_time_s": round(time.monotonic() - t0, 1),
-            "segment": segment,
+            "segment": segment, "restored_buffer": restored_buffers,
             "episodes": {r.short_name: logs[r].episodes for r in roles},
             "updates": {r.short_name: learners[r].num_updates for r in roles},
             "success_last200": {r.short_name: logs[r].rate("success") for r in roles},
             "losses": losses_seen, "losses_finite": bool(all_finite),
+            "best_eval": dict(evaluator.best) if evaluator is not None else None,
             "out": str(out),
         }
         (out / "summary.json").write_text(json.dumps(summary, indent=1))
