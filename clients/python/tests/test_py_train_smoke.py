@@ -88,6 +88,20 @@ def _rows(path):
         return list(csv.DictReader(f))
 
 
+def _check_best_flags(rows):
+    """``best`` is set exactly on each new maximum of (success rate, mean final
+    reward), per role; returns the best row of each role."""
+    best = {}
+    for r in rows:
+        key = (float(r["success_rate"]), float(r["mean_final_reward"]))
+        prev = best.get(r["role"])
+        improved = prev is None or key > (float(prev["success_rate"]), float(prev["mean_final_reward"]))
+        assert int(r["best"]) == int(improved), r
+        if improved:
+            best[r["role"]] = r
+    return best
+
+
 def test_periodic_evaluation_keeps_the_best_policy(runs, tmp_path, uavsim_server):  # noqa: F811
     """--eval-every-episodes: a row per evaluation point crossed, the best flag
     on each new maximum, a best policy that scores what its row says, and a
@@ -104,16 +118,13 @@ def test_periodic_evaluation_keeps_the_best_policy(runs, tmp_path, uavsim_server
     assert eps[-1] == summary["episodes"]["evader"]
     updates = [int(r["updates"]) for r in rows]
     assert updates == sorted(updates) and updates[-1] == summary["updates"]["evader"]
-    best_key, best_row = None, None
     for r in rows:
         assert r["role"] == "evader" and 0.0 <= float(r["success_rate"]) <= 1.0
+        assert (int(r["eval_seed"]), int(r["eval_episodes"])) == (seed, k)
         rates = sum(float(r[c]) for c in ("reached_rate", "crash_rate", "timeout_rate"))
         assert rates == pytest.approx(1.0, abs=1e-5)  # fly_to_point: every episode ends one of three ways
-        key = (float(r["success_rate"]), float(r["mean_final_reward"]))
-        improved = best_key is None or key > best_key
-        assert int(r["best"]) == int(improved), r
-        if improved:
-            best_key, best_row = key, r
+    best_row = _check_best_flags(rows)["evader"]
+    assert 0 < sum(int(r["best"]) for r in rows) < len(rows)  # (so that the flag check above checks something)
     assert summary["best_eval"]["evader"]["episodes"] == int(best_row["episodes"])
 
     # The kept policy is the one that scored the best row: evaluated again, on
@@ -134,6 +145,40 @@ def test_periodic_evaluation_keeps_the_best_policy(runs, tmp_path, uavsim_server
         return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rs]
 
     assert strip(with_eval[:len(plain)]) == strip(plain)
+
+
+def test_a_failed_evaluation_costs_only_its_row(tmp_path, uavsim_server, monkeypatch, capfd):  # noqa: F811
+    """An evaluation that fails (its server gone) is logged and skipped; the
+    run and its final checkpoint are not lost."""
+    import grpc
+
+    from uavsim import errors
+
+    def gone(*a, **k):
+        raise errors.Unavailable(grpc.StatusCode.UNAVAILABLE, "connection refused", "CreateSession")
+
+    monkeypatch.setattr(evaluate, "run_episodes", gone)
+    out, summary = _train(tmp_path, uavsim_server.address, "--algo", "ddpg", "--scenario", "fly_to_point",
+                          "--eval-every-episodes", "10", "--max-frames", "1500")
+    assert summary["losses_finite"] and summary["best_eval"] == {}
+    assert (out / "checkpoint_evader.pt").is_file() and not (out / "policy_evader_best.pt").exists()
+    assert _rows(out / "eval.csv") == []
+    assert "evaluation at" in capfd.readouterr().err
+
+
+def test_evaluations_refuse_another_task(tmp_path, uavsim_server):  # noqa: F811
+    """The evaluation sessions must run the training session's task (a
+    --session joiner's --set must be the creator's)."""
+    from uavsim.client import Client
+
+    with Client(uavsim_server.address) as c:
+        with c.create_session(Scenario.FLY_TO_POINT, num_worlds=1, seed=0, settings={"time_limit.cap": 4}) as sess:
+            config = sess.spec.config
+    kw = dict(every=10, episodes=4, seed=0, training_config=config)
+    train.PeriodicEval(tmp_path, uavsim_server.address, Scenario.FLY_TO_POINT, [Role.EVADER],
+                       settings={"time_limit.cap": 4}, **kw)
+    with pytest.raises(SystemExit, match="same --set"):
+        train.PeriodicEval(tmp_path, uavsim_server.address, Scenario.FLY_TO_POINT, [Role.EVADER], settings=None, **kw)
 
 
 def test_resume_continues_the_run(tmp_path, uavsim_server):  # noqa: F811
@@ -161,6 +206,12 @@ def test_resume_continues_the_run(tmp_path, uavsim_server):  # noqa: F811
                                                                "frames": 10**9})
     evals_before = _rows(out / "eval.csv")
     assert evals_before and int(evals_before[-1]["episodes"]) == len(before)
+    best_before = _check_best_flags(evals_before)["evader"]
+    # The checkpoint carries the best evaluation; make it unbeatable, so that
+    # a resume that forgot it would flag (and save) a new best.
+    assert ck["best_eval"]["row"]["episodes"] == int(best_before["episodes"])
+    ck["best_eval"]["row"]["success_rate"] = 2.0
+    torch.save(ck, out / "checkpoint_evader.pt")
     with open(out / "eval.csv", "a", newline="") as f:
         csv.DictWriter(f, fieldnames=train.EVAL_FIELDS).writerow({**evals_before[-1], "episodes": 10**6,
                                                                   "success_rate": 1.0, "best": 1})
@@ -193,7 +244,14 @@ def test_resume_continues_the_run(tmp_path, uavsim_server):  # noqa: F811
     assert len(evals_after) > len(evals_before)
     assert all(len(before) < int(r["episodes"]) <= second["episodes"]["evader"]
                for r in evals_after[len(evals_before):])
-    assert second["best_eval"]["evader"]["episodes"] <= second["episodes"]["evader"]
+    # The best carries on from the checkpoint: nothing new beats it, and the
+    # best file is rewritten from it.
+    assert all(r["best"] == "0" for r in evals_after[len(evals_before):])
+    assert second["best_eval"]["evader"]["success_rate"] == 2.0
+    kept = torch.load(out / "policy_evader_best.pt", weights_only=False)
+    assert kept["episodes"] == int(best_before["episodes"])
+    for k, v in ck["best_eval"]["actor"].items():
+        assert torch.equal(kept["actor"][k], v), k
 
     # A checkpoint resumed with other arguments is refused, not silently mixed.
     for other in (["--algo", "sac", "--scenario", "fly_to_point"], [*first_args, "--lr-actor", "0.001"],
@@ -211,12 +269,20 @@ def test_resume_restores_a_saved_replay_buffer(tmp_path, uavsim_server, capfd): 
 
     from uavsim import _rl
 
-    algo = ["--algo", "sac", "--scenario", "fly_to_point", "--save-buffer"]
+    import torch
+
+    algo = ["--algo", "sac", "--scenario", "fly_to_point", "--save-buffer", "--buffer-size", "8192"]
+    cfg = _rl.AlgoConfig(batch_size=64, buffer_size=8192)
     out, first = _train(tmp_path, uavsim_server.address, *algo, "--max-frames", "1500")
-    probe = _rl.Learner("sac", _rl.AlgoConfig(batch_size=64))
+    probe = _rl.Learner("sac", cfg)
     # One transition per world-step collected: the buffer holds every frame.
     assert _rl.load_buffer(out / "buffer_evader", probe) == first["frames"] > 0
-    assert _rl.buffer_stamp(out / "buffer_evader") == {"segment": 0, "frames": first["frames"]}
+    saved = probe.buffer[:first["frames"]]
+    stamp = _rl.buffer_stamp(out / "buffer_evader")
+    assert {k: stamp[k] for k in ("segment", "frames")} == {"segment": 0, "frames": first["frames"]}
+    # The transitions are the episodes logged: the done flags count them.
+    done = saved.get(("next", "done")).sum().item()
+    assert done == first["episodes"]["evader"]
 
     def resume(max_frames):
         args = train.build_parser().parse_args(
@@ -226,13 +292,16 @@ def test_resume_restores_a_saved_replay_buffer(tmp_path, uavsim_server, capfd): 
 
     second = resume(3000)
     assert second["restored_buffer"] == {"evader": first["frames"]}
-    probe = _rl.Learner("sac", _rl.AlgoConfig(batch_size=64))
+    probe = _rl.Learner("sac", cfg)
     assert _rl.load_buffer(out / "buffer_evader", probe) == second["frames"]  # old and new transitions
+    kept = probe.buffer[:first["frames"]]
+    for key in (("observation",), ("action",), ("next", "reward"), ("next", "observation")):
+        assert torch.equal(kept.get(key), saved.get(key)), key
 
     # A buffer whose stamp is not the checkpoint's (a run killed between the
     # two writes) is left out, with a warning.
     stamp = out / "buffer_evader" / _rl.BUFFER_STAMP
-    stamp.write_text(_json.dumps({"segment": 0, "frames": 1}))
+    stamp.write_text(_json.dumps({**_json.loads(stamp.read_text()), "frames": 1}))
     third = resume(4000)
     assert third["restored_buffer"] == {} and third["segment"] == 2
     assert "the replay buffer starts empty" in capfd.readouterr().err

@@ -19,7 +19,7 @@ import shutil
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Dict, List, Optional
+from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 import torch
@@ -378,11 +378,16 @@ class EpisodeLog:
 
 def save_policy(path: Path, learner: Learner, meta: dict) -> None:
     """Small checkpoint: the actor's state_dict and what is needed to rebuild it."""
+    save_policy_state(path, learner.algo, learner.actor.state_dict(), meta)
+
+
+def save_policy_state(path: Path, algo: str, actor_state: dict, meta: dict) -> None:
+    """:func:`save_policy` from an actor ``state_dict`` (a kept copy, say)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")
-    torch.save({"format": CHECKPOINT_FORMAT, "algo": learner.algo, "observation_scaling": OBS_SCALING,
-                "actor": learner.actor.state_dict(), **meta}, tmp)
+    torch.save({"format": CHECKPOINT_FORMAT, "algo": algo, "observation_scaling": OBS_SCALING,
+                "actor": actor_state, **meta}, tmp)
     os.replace(tmp, path)
 
 
@@ -398,37 +403,60 @@ def save_full(path: Path, learner: Learner, meta: dict) -> None:
 BUFFER_STAMP = "uavsim.json"
 
 
-def save_buffer(path: Path, learner: Learner, stamp: dict) -> bool:
-    """The replay buffer into the folder ``path`` (torchrl's ``dumps``),
-    stamped with ``stamp`` (the checkpoint it goes with).
+def dump_buffer(path: Path, learner: Learner, stamp: dict) -> Optional[Path]:
+    """Write the replay buffer (torchrl's ``dumps``) into ``<path>.tmp``,
+    stamped with ``stamp`` (the checkpoint it goes with) once complete;
+    :func:`commit_buffer` then swaps it in. Returns the folder, or None for an
+    empty buffer (nothing written).
 
-    Written beside and then swapped in, so a failure leaves the previous
-    buffer whole. An empty buffer writes nothing (returns False).
+    The two steps go either side of the checkpoint they belong to, so that
+    a run killed at any moment leaves, in ``path`` or ``<path>.tmp``, a
+    complete buffer with its checkpoint's stamp (see :func:`find_buffer`).
     """
     if len(learner.buffer) == 0:
-        return False
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    old = path.with_name(path.name + ".old")
+        return None
+    tmp = Path(path).with_name(Path(path).name + ".tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     learner.buffer.dumps(tmp)
     (tmp / BUFFER_STAMP).write_text(json.dumps(stamp))
+    return tmp
+
+
+def commit_buffer(path: Path) -> None:
+    """Swap ``<path>.tmp`` (from :func:`dump_buffer`) in as ``path``."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    old = path.with_name(path.name + ".old")
     shutil.rmtree(old, ignore_errors=True)
     if path.exists():
         os.replace(path, old)
     os.replace(tmp, path)
     shutil.rmtree(old, ignore_errors=True)
-    return True
 
 
 def buffer_stamp(path: Path) -> Optional[dict]:
-    """The stamp of a buffer folder written by :func:`save_buffer`, or None."""
+    """The stamp of a buffer folder written by :func:`dump_buffer`, or None."""
     f = Path(path) / BUFFER_STAMP
     return json.loads(f.read_text()) if f.is_file() else None
 
 
+def find_buffer(path: Path, stamp: dict) -> Tuple[Optional[Path], List[dict]]:
+    """The folder among ``path``, ``<path>.tmp`` and ``<path>.old`` whose stamp is ``stamp``
+    (None if none), and the stamps found."""
+    path = Path(path)
+    seen = []
+    for cand in (path, path.with_name(path.name + ".tmp"), path.with_name(path.name + ".old")):
+        st = buffer_stamp(cand)
+        if st is None:
+            continue
+        if st == stamp:
+            return cand, seen
+        seen.append(st)
+    return None, seen
+
+
 def load_buffer(path: Path, learner: Learner) -> int:
-    """Refill ``learner``'s replay buffer from :func:`save_buffer`'s folder; returns its length."""
+    """Refill ``learner``'s replay buffer from a :func:`dump_buffer` folder; returns its length."""
     learner.buffer.loads(Path(path))
     return len(learner.buffer)
 

@@ -207,14 +207,16 @@ def _normalized(policy, scale):
     return lambda raw: policy(raw / scale)
 
 
-def obs_scale(address: str, scenario: Scenario, role: Role, settings=None) -> np.ndarray:
-    """The divisor that turns ``role``'s raw observations into NORMALIZED ones (the spec's ``scale``)."""
+def obs_scale(address: str, scenario: Scenario, role: Role, settings=None, *, with_config: bool = False):
+    """The divisor that turns ``role``'s raw observations into NORMALIZED ones (the spec's ``scale``);
+    with ``with_config``, also the effective settings of a session made with ``settings``."""
     from .client import Client
 
     roles = [Role.EVADER, Role.INTERCEPTOR] if scenario == Scenario.INTERCEPT else [Role.EVADER]
     with Client(address) as c:
         with c.create_session(scenario, num_worlds=1, seed=0, agent_roles=roles, settings=settings) as s:
-            return np.asarray(s.spec.role(role).observation.scale, dtype=np.float64)
+            scale = np.asarray(s.spec.role(role).observation.scale, dtype=np.float64)
+            return (scale, s.spec.config) if with_config else scale
 
 
 def evaluate(address: str, scenario, episodes: int, seed: int, checkpoint: Optional[str] = None, *,

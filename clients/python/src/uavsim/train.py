@@ -34,10 +34,12 @@ the end, and ``config.json``.
 ``--resume DIR`` continues a run from its ``checkpoint_<role>.pt`` files:
 networks, targets, optimizers and the update, episode, frame and wall-time
 counters carry on, and ``episodes.csv`` grows (rows written after that
-checkpoint are dropped). The replay buffer comes back too when the run
-saved it (``--save-buffer``: ``buffer_<role>/`` beside each checkpoint, about
-120 MB per million transitions); otherwise it refills from the resumed
-policy, without random-action warm-up. Resumed segment k draws
+checkpoint are dropped, in ``eval.csv`` too). The replay buffer comes back
+too when the run saved it (``--save-buffer``, to pass again on each resume:
+``buffer_<role>/`` beside each checkpoint, torchrl's ``dumps`` of the whole
+``--buffer-size`` storage, about 126 MB at the default 1M, rewritten at every
+checkpoint); otherwise it refills from the resumed policy, without
+random-action warm-up. Resumed segment k draws
 its episodes from session seed ``seed + k * 1000003`` (and seeds torch with
 ``seed + k``), so it does not replay the first segment's spawns and the whole
 run stays reproducible from ``--seed``. Its arguments go to
@@ -53,10 +55,14 @@ mode; TD3/DDPG: no noise) every E training episodes on a fixed set of
 the other role is flown by the server's pilot, also in self-play, so every
 evaluation has the same yardstick). Each evaluation is a row of ``eval.csv``;
 the best one so far (success rate, then mean final reward) is kept as
-``policy_<role>_best.pt``. Learning curves of off-policy RL are noisy, and the
-last policy is often not the best; keep the evaluation seed apart from the
-seeds of your final test (``results/`` selects on 3000 and tests on 1000 and
-2000), since the selection makes the best row's own rate an optimistic one.
+``policy_<role>_best.pt`` and in the training checkpoints, so that a resumed
+run carries it on. Learning curves of off-policy RL are noisy, and the last
+policy is often not the best; keep the evaluation seed apart from the seeds
+of your final test (``results/`` selects on 3000 and tests on 1000 and 2000),
+since the selection makes the best row's own rate an optimistic one. The
+evaluations change no training episode, but their wall time counts towards
+``--max-wall-minutes`` (about 20-40 s for 100 evade episodes on 2 cores). A
+failed evaluation is logged and skipped.
 
 Reproducible from ``--seed``: it seeds torch, numpy and the server session
 (worlds' episodes derive from (seed, world, episode)); torch runs with
@@ -71,8 +77,10 @@ import csv
 import json
 import math
 import os
+import shutil
 import sys
 import time
+import uuid
 from dataclasses import asdict
 from pathlib import Path
 from typing import Dict, List, Optional
@@ -136,7 +144,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "the replay buffer comes back if the run saved it with --save-buffer, else it starts "
                         "empty; --max-episodes/--max-frames count the whole run, --max-wall-minutes this process)")
     p.add_argument("--save-buffer", action="store_true",
-                   help="save the replay buffer with every checkpoint (buffer_<role>/) so that --resume restores it")
+                   help="save the replay buffer with every checkpoint (buffer_<role>/, the whole --buffer-size "
+                        "storage: ~126 MB at 1M) so that --resume restores it; pass it again on each resume")
     p.add_argument("--eval-every-episodes", type=int, default=0,
                    help="evaluate the deterministic policy every this many training episodes, log eval.csv and keep "
                         "the best as policy_<role>_best.pt (0: off)")
@@ -227,9 +236,30 @@ def _load_resume(args) -> Optional[dict]:
     }
 
 
-EVAL_FIELDS = ["episodes", "frames", "updates", "wall_time_s", "role", "success_rate", "reached_rate",
-               "interception_rate", "crash_rate", "timeout_rate", "mean_final_reward", "mean_time_to_target_s",
-               "eval_wall_s", "best"]
+EVAL_FIELDS = ["episodes", "frames", "updates", "wall_time_s", "role", "eval_seed", "eval_episodes", "success_rate",
+               "reached_rate", "interception_rate", "crash_rate", "timeout_rate", "mean_final_reward",
+               "mean_time_to_target_s", "mean_time_to_intercept_s", "eval_wall_s", "best"]
+_EVAL_RATES = EVAL_FIELDS[7:15]
+_EVAL_INTS = ("episodes", "frames", "updates", "eval_seed", "eval_episodes", "best")
+
+
+def _typed_eval_row(row: dict) -> dict:
+    return {k: (v if k == "role" else int(v) if k in _EVAL_INTS else float(v)) for k, v in row.items()}
+
+
+def trim_eval_log(path: Path, episodes: int) -> List[dict]:
+    """Keep the rows of ``eval.csv`` up to ``episodes`` (a resumed checkpoint's count); returns them typed."""
+    if not path.exists():
+        return []
+    with open(path, newline="") as f:
+        kept = [r for r in csv.DictReader(f) if int(r["episodes"]) <= episodes]
+    tmp = path.with_suffix(".csv.tmp")
+    with open(tmp, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=EVAL_FIELDS)
+        w.writeheader()
+        w.writerows(kept)
+    os.replace(tmp, path)
+    return [_typed_eval_row(r) for r in kept]
 
 
 class PeriodicEval:
@@ -237,12 +267,16 @@ class PeriodicEval:
 
     One row per role and evaluation in ``out/eval.csv``; the best evaluation
     so far (success rate, then mean final reward) is saved as
-    ``policy_<role>_best.pt``. A resumed run keeps the rows up to its
-    checkpoint and the best among them.
+    ``policy_<role>_best.pt``. The best row and its actor also travel in the
+    training checkpoints (:meth:`state`), so that a resumed run restores
+    them as of its checkpoint (``restore``) and rewrites the best file from
+    them: ``eval.csv``, the best file and the checkpoint then agree even
+    after a kill between two checkpoints.
     """
 
     def __init__(self, out: Path, address: str, scenario: Scenario, roles: List[Role], *, every: int, episodes: int,
-                 seed: int, settings, start_episode: int = 0):
+                 seed: int, settings, training_config: Optional[dict] = None,
+                 restore: Optional[Dict[str, dict]] = None, start_episode: int = 0):
         from .evaluate import obs_scale
 
         if every <= 0 or episodes <= 0:
@@ -250,26 +284,36 @@ class PeriodicEval:
         self.out, self.address, self.scenario, self.roles = out, address, scenario, roles
         self.every, self.episodes, self.seed, self.settings = every, episodes, seed, settings
         self.path = out / "eval.csv"
-        kept: List[dict] = []
-        if start_episode and self.path.exists():
-            with open(self.path, newline="") as f:
-                kept = [r for r in csv.DictReader(f) if int(r["episodes"]) <= start_episode]
-        tmp = self.path.with_suffix(".csv.tmp")
-        with open(tmp, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=EVAL_FIELDS)
-            w.writeheader()
-            w.writerows(kept)
-        os.replace(tmp, self.path)
+        if not start_episode or not self.path.exists():
+            with open(self.path, "w", newline="") as f:
+                csv.DictWriter(f, fieldnames=EVAL_FIELDS).writeheader()
+        # (a resumed run trimmed eval.csv to its checkpoint already)
         self.best: Dict[str, dict] = {}
-        for row in kept:
-            if int(row["best"]):
-                self.best[row["role"]] = {k: (v if k == "role" else int(v) if k in self._INTS else float(v))
-                                          for k, v in row.items()}
+        self._best_actor: Dict[str, dict] = {}
+        self._algo: Dict[str, str] = {}
+        self._meta: Dict[str, dict] = {}
+        for name, st in (restore or {}).items():
+            row = st["row"]
+            if (row["eval_seed"], row["eval_episodes"]) != (seed, episodes):
+                raise SystemExit(f"the run's best {name} policy was evaluated with --eval-seed {row['eval_seed']} "
+                                 f"--eval-episodes {row['eval_episodes']}; resume it with the same")
+            self.best[name] = row
+            self._best_actor[name] = st["actor"]
+            self._algo[name] = st["algo"]
+            self._meta[name] = st["meta"]
+            _rl.save_policy_state(out / f"policy_{name}_best.pt", st["algo"], st["actor"], st["meta"])
         self.next = (start_episode // every + 1) * every
-        self.last = start_episode if kept else -1
-        self.scale = {r: obs_scale(address, scenario, r, settings) for r in roles}
-
-    _INTS = ("episodes", "frames", "updates", "best")
+        self.last = -1
+        if self.path.exists():
+            with open(self.path, newline="") as f:
+                done = [int(r["episodes"]) for r in csv.DictReader(f)]
+            self.last = max(done, default=-1)
+        self.scale = {}
+        for r in roles:
+            self.scale[r], config = obs_scale(address, scenario, r, settings, with_config=True)
+            if training_config is not None and config != training_config:
+                raise SystemExit("the evaluation sessions would not run the training session's task: pass "
+                                 "the same --set as the process that created the session")
 
     @staticmethod
     def _key(row: dict):
@@ -279,6 +323,14 @@ class PeriodicEval:
     def due(self, episodes: int) -> bool:
         """Whether the run has passed the next evaluation point."""
         return episodes >= self.next
+
+    def state(self, role: Role) -> Optional[dict]:
+        """The best row and actor of ``role`` so far, for a training checkpoint (None: none yet)."""
+        name = role.short_name
+        if name not in self.best:
+            return None
+        return {"row": self.best[name], "actor": self._best_actor[name], "algo": self._algo[name],
+                "meta": self._meta[name]}
 
     def run(self, learners: Dict[Role, "_rl.Learner"], episodes: int, frames: int, wall_time_s: float,
             meta: dict) -> Dict[str, dict]:
@@ -293,20 +345,24 @@ class PeriodicEval:
                                settings=self.settings)
             s = summarize(res, r)
             row = {"episodes": episodes, "frames": frames, "updates": learners[r].num_updates,
-                   "wall_time_s": round(wall_time_s, 2), "role": r.short_name,
-                   **{k: round(s[k], 6) for k in EVAL_FIELDS[5:12]},
+                   "wall_time_s": round(wall_time_s, 2), "role": r.short_name, "eval_seed": self.seed,
+                   "eval_episodes": self.episodes, **{k: round(s[k], 6) for k in _EVAL_RATES},
                    "eval_wall_s": round(time.monotonic() - t, 2), "best": 0}
-            prev = self.best.get(r.short_name)
+            name = r.short_name
+            prev = self.best.get(name)
             if prev is None or self._key(row) > self._key(prev):
                 row["best"] = 1
-                self.best[r.short_name] = row
-                _rl.save_policy(self.out / f"policy_{r.short_name}_best.pt", learners[r],
-                                {**meta, "role": r.short_name, "episodes": episodes, "frames": frames,
-                                 "updates": learners[r].num_updates,
-                                 "eval": {"seed": self.seed, "episodes": self.episodes, **s}})
+                self.best[name] = row
+                self._best_actor[name] = {k: v.detach().clone() for k, v in learners[r].actor.state_dict().items()}
+                self._algo[name] = learners[r].algo
+                self._meta[name] = {**meta, "role": name, "episodes": episodes, "frames": frames,
+                                    "updates": learners[r].num_updates,
+                                    "eval": {"seed": self.seed, "episodes": self.episodes, **s}}
+                _rl.save_policy_state(self.out / f"policy_{name}_best.pt", learners[r].algo,
+                                      self._best_actor[name], self._meta[name])
             with open(self.path, "a", newline="") as f:
                 csv.DictWriter(f, fieldnames=EVAL_FIELDS).writerow(row)
-            rows[r.short_name] = row
+            rows[name] = row
         self.next = (episodes // self.every + 1) * self.every
         self.last = episodes
         return rows
@@ -343,9 +399,24 @@ def train(args) -> dict:
         if set(resumed["roles"]) != {r.short_name for r in roles}:
             raise SystemExit(f"{args.resume} holds checkpoints for {sorted(resumed['roles'])}; this run trains "
                              f"{sorted(r.short_name for r in roles)}")
+    if args.eval_every_episodes < 0 or args.eval_episodes <= 0:
+        raise SystemExit("--eval-every-episodes must be >= 0 and --eval-episodes > 0")
     out = args.out or Path("runs") / f"{scenario.short_name}-{args.algo}-{tag}-s{args.seed}"
     out.mkdir(parents=True, exist_ok=True)
     settings = _parse_settings(args.settings)
+    first_ck = next(iter(resumed["roles"].values())) if resumed else {}
+    # Identifies the run across its segments (the buffer stamps carry it).
+    run_id = first_ck.get("run_id") or uuid.uuid4().hex
+    if resumed:
+        # Evaluations after the checkpoint belong to a branch the resume drops.
+        trim_eval_log(out / "eval.csv", int(first_ck["episodes"]))
+    else:
+        # A new run in an old folder: nothing of the old run's may pass for this one's.
+        for old in [out / "eval.csv", *out.glob("policy_*_best.pt"), *out.glob("buffer_*")]:
+            if old.is_dir():
+                shutil.rmtree(old)
+            elif old.exists():
+                old.unlink()
 
     with contextlib.ExitStack() as stack:
         if getattr(args, "transport", None):
@@ -381,13 +452,13 @@ def train(args) -> dict:
             for r in roles:
                 learners[r].load_state_dict(resumed["roles"][r.short_name]["train_state"])
                 folder = out / f"buffer_{r.short_name}"
-                stamp = _rl.buffer_stamp(folder)
-                want = {"segment": segment - 1, "frames": resumed["frames"]}
-                if stamp is not None and {k: stamp.get(k) for k in want} == want:
-                    restored_buffers[r.short_name] = _rl.load_buffer(folder, learners[r])
-                elif stamp is not None:
-                    print(f"warning: {folder} was saved with another checkpoint ({stamp}); the replay buffer "
-                          "starts empty", file=sys.stderr, flush=True)
+                want = {"run_id": run_id, "segment": segment - 1, "frames": resumed["frames"]}
+                found, others = _rl.find_buffer(folder, want)
+                if found is not None:
+                    restored_buffers[r.short_name] = _rl.load_buffer(found, learners[r])
+                elif others:
+                    print(f"warning: {folder} was saved with another checkpoint ({others[0]}, this one is {want}); "
+                          "the replay buffer starts empty", file=sys.stderr, flush=True)
         env.set_seed(args.seed + segment * _RESUME_SEED_STRIDE)
         fpb = n * args.steps_per_batch
         collector = SyncDataCollector(
@@ -409,10 +480,17 @@ def train(args) -> dict:
             from .envs import resolve_address
 
             where = resolve_address(address)  # (a list of replicas: the first serves the evaluations)
-            evaluator = PeriodicEval(out, where if isinstance(where, str) else where[0], scenario, roles, every=args.eval_every_episodes,
-                                     episodes=args.eval_episodes, seed=args.eval_seed, settings=settings or None,
-                                     start_episode=logs[roles[0]].episodes)
-        meta = {"scenario": scenario.short_name, "seed": args.seed, "config": asdict(cfg), "segment": segment}
+            restore = {}
+            for r in roles:
+                st = resumed["roles"][r.short_name].get("best_eval") if resumed else None
+                if st is not None:
+                    restore[r.short_name] = st
+            evaluator = PeriodicEval(out, where if isinstance(where, str) else where[0], scenario, roles,
+                                     every=args.eval_every_episodes, episodes=args.eval_episodes, seed=args.eval_seed,
+                                     settings=settings or None, training_config=env.spec_info.config,
+                                     restore=restore, start_episode=logs[roles[0]].episodes)
+        meta = {"scenario": scenario.short_name, "seed": args.seed, "config": asdict(cfg), "segment": segment,
+                "run_id": run_id}
         config = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()}
         config.update(session_id=env.session_id, num_worlds=n, argv=sys.argv, torch=torch.__version__)
         name = f"config-resume-{segment}.json" if segment else "config.json"
@@ -435,10 +513,30 @@ def train(args) -> dict:
                 m = {**meta, "role": r.short_name, "frames": frames, "episodes": logs[r].episodes,
                      "updates": learners[r].num_updates, "wall_time_s": time.monotonic() - t0}
                 _rl.save_policy(out / f"policy_{r.short_name}.pt", learners[r], m)
-                _rl.save_full(out / f"checkpoint_{r.short_name}.pt", learners[r], m)
-                if args.save_buffer:
-                    _rl.save_buffer(out / f"buffer_{r.short_name}", learners[r],
-                                    {"segment": segment, "frames": frames})
+                # The best evaluation so far travels with the training state
+                # (and passes through a segment that does not evaluate).
+                best = evaluator.state(r) if evaluator is not None else None
+                if best is None and resumed:
+                    best = resumed["roles"][r.short_name].get("best_eval")
+                buf = out / f"buffer_{r.short_name}"
+                dumped = args.save_buffer and _rl.dump_buffer(
+                    buf, learners[r], {"run_id": run_id, "segment": segment, "frames": frames})
+                _rl.save_full(out / f"checkpoint_{r.short_name}.pt", learners[r], {**m, "best_eval": best})
+                if dumped:
+                    _rl.commit_buffer(buf)
+
+        def evaluate_now() -> None:
+            # An evaluation that fails (the server gone, say) costs its row,
+            # never the run or its final checkpoint.
+            try:
+                ev = evaluator.run(learners, logs[lead].episodes, frames, time.monotonic() - t0, meta)
+            except UavsimError as exc:
+                print(f"warning: evaluation at {logs[lead].episodes} episodes failed: {exc}", file=sys.stderr,
+                      flush=True)
+                return
+            if bar is None:
+                print(f"[{(time.monotonic() - t0) / 60:.1f} min] eval at {logs[lead].episodes} episodes: "
+                      + " ".join(f"{k} success={v['success_rate']:.2f}" for k, v in ev.items()), flush=True)
 
         from .errors import UavsimError
 
@@ -489,10 +587,7 @@ def train(args) -> dict:
                 bar.set_postfix(post, refresh=False)
                 bar.refresh()
             if evaluator is not None and evaluator.due(eps):
-                ev = evaluator.run(learners, eps, frames, time.monotonic() - t0, meta)
-                if bar is None:
-                    print(f"[{el / 60:.1f} min] eval at {eps} episodes: "
-                          + " ".join(f"{k} success={v['success_rate']:.2f}" for k, v in ev.items()), flush=True)
+                evaluate_now()
             if time.monotonic() - last_ck > args.checkpoint_minutes * 60:
                 checkpoint()
                 last_ck = time.monotonic()
@@ -510,7 +605,7 @@ def train(args) -> dict:
         if bar is not None:
             bar.close()
         if evaluator is not None and evaluator.last != logs[lead].episodes:
-            evaluator.run(learners, logs[lead].episodes, frames, time.monotonic() - t0, meta)
+            evaluate_now()
         checkpoint(final=True)
         summary = {
             "stop_reason": stop_reason, "frames": frames, "wall_time_s": round(time.monotonic() - t0, 1),
