@@ -126,6 +126,8 @@ def test_periodic_evaluation_keeps_the_best_policy(runs, tmp_path, uavsim_server
     best_row = _check_best_flags(rows)["evader"]
     assert 0 < sum(int(r["best"]) for r in rows) < len(rows)  # (so that the flag check above checks something)
     assert summary["best_eval"]["evader"]["episodes"] == int(best_row["episodes"])
+    figs = plot.evaluation_curves(plot.read_evals([str(out / "eval.csv")]), tmp_path / "fig")
+    assert [f.name for f in figs] == ["eval_fly_to_point.png"] and figs[0].stat().st_size > 10_000
 
     # The kept policy is the one that scored the best row: evaluated again, on
     # the same episodes, through uavsim.evaluate's own loading path.

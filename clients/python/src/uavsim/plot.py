@@ -11,6 +11,13 @@ last 200 episodes, with the band between the 2.5 and 97.5 percentiles of those
 the success rate over the same window. Files:
 ``fig3_fly_to_point.png``, ``fig4_evade.png``, ``fig5_intercept.png``.
 
+Evaluation curves (``--evals 'runs/*/eval.csv'``, from ``uavsim.train
+--eval-every-episodes``): the deterministic policy's success rate (solid) and
+the interception rate (dashed) on the fixed evaluation episodes against
+training episodes, one curve per run, the best evaluation starred; the run's
+algorithm, scenario and seed come from the ``config.json`` beside each file.
+Files: ``eval_<scenario>.png``.
+
 Trajectory plots: the path flown (x, H), the target D, the required velocity
 v_D at D, the opponent's path where there is one, and the Bezier estimate
 curve (the cubic from A with v_A to D with v_D over T = dt_min) at a few
@@ -108,6 +115,66 @@ def learning_curves(groups: Dict[tuple, List[dict]], out: Path, window: int = WI
     return written
 
 
+def read_evals(patterns: List[str]) -> Dict[tuple, List[dict]]:
+    """``eval.csv`` rows grouped by (scenario, role, algo, seed, file); the labels come from the
+    ``config.json`` beside each file."""
+    import json
+
+    groups: Dict[tuple, List[dict]] = defaultdict(list)
+    files = sorted({f for p in patterns for f in (glob.glob(p) or ([p] if Path(p).is_file() else []))})
+    for f in files:
+        cfg_path = Path(f).with_name("config.json")
+        if not cfg_path.is_file():
+            raise FileNotFoundError(f"{f}: no config.json beside it (needed for the run's algorithm and scenario)")
+        cfg = json.loads(cfg_path.read_text())
+        with open(f, newline="") as fh:
+            for row in csv.DictReader(fh):
+                # (files of the first version lack the evaluation's own arguments)
+                row.setdefault("eval_episodes", cfg.get("eval_episodes", "?"))
+                groups[(cfg["scenario"], row["role"], cfg["algo"], str(cfg["seed"]), f)].append(row)
+    return groups
+
+
+def evaluation_curves(groups: Dict[tuple, List[dict]], out: Path) -> List[Path]:
+    """Success and interception rates of the periodic evaluations; returns the written PNG paths."""
+    plt = _plt()
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    by_scen: Dict[str, Dict[str, list]] = defaultdict(lambda: defaultdict(list))
+    for (scen, role, algo, seed, f), rows in groups.items():
+        by_scen[scen][role].append((algo, seed, f, rows))
+    for scen, roles in by_scen.items():
+        names = sorted(roles, key=lambda r: (r != "evader", r))
+        fig, axes = plt.subplots(1, len(names), figsize=(6.5 * len(names), 4.2), squeeze=False)
+        for j, role in enumerate(names):
+            ax = axes[0, j]
+            for algo, seed, f, rows in sorted(roles[role], key=lambda t: t[:2]):
+                ep = np.array([int(r["episodes"]) for r in rows])
+                succ = np.array([float(r["success_rate"]) for r in rows])
+                icpt = np.array([float(r["interception_rate"]) for r in rows])
+                c = COLORS.get(algo)
+                k = rows[0].get("eval_episodes", "?")
+                ax.plot(ep, succ, color=c, marker=".", label=f"{algo.upper()} (seed {seed}) success")
+                if role == "evader" and scen != "fly_to_point":
+                    ax.plot(ep, icpt, color=c, ls="--", alpha=0.7, label=f"{algo.upper()} intercepted")
+                flagged = [i for i, r in enumerate(rows) if r["best"] == "1"]
+                if flagged:  # the last new best is the run's best
+                    ax.plot(ep[flagged[-1]], succ[flagged[-1]], marker="*", ms=14, color=c, ls="none")
+            what = "reached" if role == "evader" else "intercepted"
+            ax.set_title(f"{scen} - {role}: deterministic evaluations ({k} episodes each)")
+            ax.set_xlabel("training episode")
+            ax.set_ylabel(f"rate ({what}: solid)")
+            ax.set_ylim(-0.02, 1.02)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+        fig.tight_layout()
+        p = out / f"eval_{scen}.png"
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        written.append(p)
+    return written
+
+
 # ------------------------------------------------------------------ trajectories
 
 def _wrap(a):
@@ -194,6 +261,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     p = argparse.ArgumentParser(prog="python -m uavsim.plot", description=__doc__.split("\n\n")[0])
     p.add_argument("--csv", nargs="*", default=[], help="episode CSVs (globs allowed) from uavsim.train")
     p.add_argument("--trajectories", nargs="*", default=[], help=".npz files from uavsim.evaluate --trajectories")
+    p.add_argument("--evals", nargs="*", default=[], help="eval.csv files (globs allowed) from uavsim.train "
+                                                          "--eval-every-episodes")
     p.add_argument("--window", type=int, default=WINDOW)
     p.add_argument("--out", type=Path, default=Path("figures"))
     args = p.parse_args(argv)
@@ -204,6 +273,12 @@ def main(argv: Optional[List[str]] = None) -> int:
             print("no CSV rows found", file=sys.stderr)
             return 1
         written += learning_curves(groups, args.out, args.window)
+    if args.evals:
+        groups = read_evals(args.evals)
+        if not groups:
+            print("no eval.csv rows found", file=sys.stderr)
+            return 1
+        written += evaluation_curves(groups, args.out)
     for t in args.trajectories:
         written += trajectory_plots(Path(t), args.out)
     for w in written:
