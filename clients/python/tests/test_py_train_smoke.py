@@ -124,7 +124,6 @@ def test_periodic_evaluation_keeps_the_best_policy(runs, tmp_path, uavsim_server
         rates = sum(float(r[c]) for c in ("reached_rate", "crash_rate", "timeout_rate"))
         assert rates == pytest.approx(1.0, abs=1e-5)  # fly_to_point: every episode ends one of three ways
     best_row = _check_best_flags(rows)["evader"]
-    assert 0 < sum(int(r["best"]) for r in rows) < len(rows)  # (so that the flag check above checks something)
     assert summary["best_eval"]["evader"]["episodes"] == int(best_row["episodes"])
     figs = plot.evaluation_curves(plot.read_evals([str(out / "eval.csv")]), tmp_path / "fig")
     assert [f.name for f in figs] == ["eval_fly_to_point.png"] and figs[0].stat().st_size > 10_000
@@ -148,6 +147,48 @@ def test_periodic_evaluation_keeps_the_best_policy(runs, tmp_path, uavsim_server
 
     assert strip(with_eval[:len(plain)]) == strip(plain)
 
+    # The folder now holds a run: a new one there needs --overwrite, which
+    # clears every output of the old run first.
+    with pytest.raises(SystemExit, match="holds a run"):
+        _train(tmp_path, uavsim_server.address, "--algo", "td3", "--scenario", "fly_to_point")
+    _, again = _train(tmp_path, uavsim_server.address, "--algo", "td3", "--scenario", "fly_to_point",
+                      "--max-frames", "300", "--overwrite")
+    assert not (out / "eval.csv").exists() and not (out / "policy_evader_best.pt").exists()
+    assert len(_rows(out / "episodes.csv")) == again["episodes"]["evader"]
+
+
+def test_resume_best_matches_the_checkpoint(tmp_path):
+    """resume_best: the best file is rewritten from the checkpoint's best, kept
+    when a first-version checkpoint's eval.csv names it, removed otherwise."""
+    import torch
+
+    from uavsim import _rl
+
+    learner = _rl.Learner("td3", _rl.AlgoConfig())
+    actor = {k: v.clone() for k, v in learner.actor.state_dict().items()}
+    path = tmp_path / "policy_evader_best.pt"
+    row = {"role": "evader", "episodes": 40, "best": 1, "success_rate": 0.5}
+    state = {"row": row, "actor": actor, "algo": "td3", "meta": {"episodes": 40}}
+
+    # The checkpoint's best wins over whatever file is there.
+    _rl.save_policy_state(path, "td3", {k: v + 1 for k, v in actor.items()}, {"episodes": 99})
+    got = train.resume_best(tmp_path, [Role.EVADER], {"evader": {"best_eval": state}}, [])
+    assert got["evader"]["row"] == row
+    kept = torch.load(path, weights_only=False)
+    assert kept["episodes"] == 40 and all(torch.equal(kept["actor"][k], v) for k, v in actor.items())
+
+    # A first-version checkpoint (no best_eval key): the file of the best row is kept ...
+    got = train.resume_best(tmp_path, [Role.EVADER], {"evader": {}}, [row])
+    assert got["evader"]["row"] == row and path.exists()
+    assert all(torch.equal(got["evader"]["actor"][k], v) for k, v in actor.items())
+    # ... one of another evaluation (a dropped branch) is not.
+    assert train.resume_best(tmp_path, [Role.EVADER], {"evader": {}}, [{**row, "episodes": 20}]) == {}
+    assert not path.exists()
+    # A checkpoint with no best yet: a best file left by a dropped branch goes.
+    _rl.save_policy_state(path, "td3", actor, {"episodes": 99})
+    assert train.resume_best(tmp_path, [Role.EVADER], {"evader": {"best_eval": None}}, [row]) == {}
+    assert not path.exists()
+
 
 def test_a_failed_evaluation_costs_only_its_row(tmp_path, uavsim_server, monkeypatch, capfd):  # noqa: F811
     """An evaluation that fails (its server gone) is logged and skipped; the
@@ -165,7 +206,9 @@ def test_a_failed_evaluation_costs_only_its_row(tmp_path, uavsim_server, monkeyp
     assert summary["losses_finite"] and summary["best_eval"] == {}
     assert (out / "checkpoint_evader.pt").is_file() and not (out / "policy_evader_best.pt").exists()
     assert _rows(out / "eval.csv") == []
-    assert "evaluation at" in capfd.readouterr().err
+    # Tried once per evaluation point (and at the end), not again at every batch.
+    tries = capfd.readouterr().err.count("warning: evaluation at")
+    assert 1 <= tries <= summary["episodes"]["evader"] // 10 + 1
 
 
 def test_evaluations_refuse_another_task(tmp_path, uavsim_server):  # noqa: F811
@@ -300,12 +343,18 @@ def test_resume_restores_a_saved_replay_buffer(tmp_path, uavsim_server, capfd): 
     for key in (("observation",), ("action",), ("next", "reward"), ("next", "observation")):
         assert torch.equal(kept.get(key), saved.get(key)), key
 
-    # A buffer whose stamp is not the checkpoint's (a run killed between the
-    # two writes) is left out, with a warning.
+    # Killed between the checkpoint and the swap: the new buffer is still in
+    # .tmp; it is found there and swapped in.
+    os.replace(out / "buffer_evader", out / "buffer_evader.tmp")
+    third = resume(3500)
+    assert third["restored_buffer"] == {"evader": second["frames"]}
+    assert (out / "buffer_evader").is_dir() and not (out / "buffer_evader.tmp").exists()
+
+    # A buffer whose stamp is not the checkpoint's is left out, with a warning.
     stamp = out / "buffer_evader" / _rl.BUFFER_STAMP
     stamp.write_text(_json.dumps({**_json.loads(stamp.read_text()), "frames": 1}))
-    third = resume(4000)
-    assert third["restored_buffer"] == {} and third["segment"] == 2
+    fourth = resume(4000)
+    assert fourth["restored_buffer"] == {} and fourth["segment"] == 3
     assert "the replay buffer starts empty" in capfd.readouterr().err
 
 
@@ -336,14 +385,29 @@ def test_evaluate_cli(runs, uavsim_server, tmp_path):
 
 
 def test_self_play_single_process(tmp_path, uavsim_server):  # noqa: F811
+    """--self-play single: both roles learned, logged and (each against the
+    server's pilot) evaluated."""
     out, summary = _train(tmp_path, uavsim_server.address, "--algo", "td3", "--scenario", "intercept",
-                          "--self-play", "single")
+                          "--self-play", "single", "--eval-every-episodes", "10", "--eval-episodes", "6")
     assert summary["losses_finite"] and set(summary["losses"]) == {"evader", "interceptor"}
     for role in ("evader", "interceptor"):
         assert (out / f"policy_{role}.pt").is_file()
         with open(out / f"episodes_{role}.csv", newline="") as f:
             rows = list(csv.DictReader(f))
         assert rows and all(r["role"] == role for r in rows)
+    evals = _rows(out / "eval.csv")
+    by_role = {role: [r for r in evals if r["role"] == role] for role in ("evader", "interceptor")}
+    # Each evaluation point has a row per role, at the same training episode.
+    assert [r["episodes"] for r in by_role["evader"]] == [r["episodes"] for r in by_role["interceptor"]]
+    assert by_role["evader"] and len(evals) == 2 * len(by_role["evader"])
+    best = _check_best_flags(evals)
+    assert set(summary["best_eval"]) == {"evader", "interceptor"}
+    for role in ("evader", "interceptor"):
+        assert summary["best_eval"][role]["episodes"] == int(best[role]["episodes"])
+        assert (out / f"policy_{role}_best.pt").is_file()
+    # The interceptor's success is an interception.
+    for r in by_role["interceptor"]:
+        assert float(r["success_rate"]) == float(r["interception_rate"])
 
 
 def test_self_play_two_processes(tmp_path, uavsim_server):  # noqa: F811

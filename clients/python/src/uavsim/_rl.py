@@ -441,11 +441,13 @@ def buffer_stamp(path: Path) -> Optional[dict]:
 
 
 def find_buffer(path: Path, stamp: dict) -> Tuple[Optional[Path], List[dict]]:
-    """The folder among ``path``, ``<path>.tmp`` and ``<path>.old`` whose stamp is ``stamp``
-    (None if none), and the stamps found."""
+    """The folder among ``path`` and ``<path>.tmp`` whose stamp is ``stamp`` (None if none), and the
+    other stamps found."""
     path = Path(path)
     seen = []
-    for cand in (path, path.with_name(path.name + ".tmp"), path.with_name(path.name + ".old")):
+    # (.old never holds the newest checkpoint's buffer: commit_buffer moves the
+    # previous one there, after the new one is complete in .tmp)
+    for cand in (path, path.with_name(path.name + ".tmp")):
         st = buffer_stamp(cand)
         if st is None:
             continue

@@ -38,6 +38,8 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
+from .enums import Scenario
+
 WINDOW = 200
 FIGURES = {"fly_to_point": "fig3_fly_to_point.png", "evade": "fig4_evade.png", "intercept": "fig5_intercept.png"}
 COLORS = {"sac": "tab:blue", "td3": "tab:orange", "ddpg": "tab:green"}
@@ -128,10 +130,11 @@ def read_evals(patterns: List[str]) -> Dict[tuple, List[dict]]:
             raise FileNotFoundError(f"{f}: no config.json beside it (needed for the run's algorithm and scenario)")
         cfg = json.loads(cfg_path.read_text())
         with open(f, newline="") as fh:
+            scen = Scenario.parse(cfg["scenario"]).short_name
             for row in csv.DictReader(fh):
                 # (files of the first version lack the evaluation's own arguments)
-                row.setdefault("eval_episodes", cfg.get("eval_episodes", "?"))
-                groups[(cfg["scenario"], row["role"], cfg["algo"], str(cfg["seed"]), f)].append(row)
+                row["eval_episodes"] = row.get("eval_episodes") or cfg.get("eval_episodes") or "?"
+                groups[(scen, row["role"], cfg["algo"], str(cfg["seed"]), f)].append(row)
     return groups
 
 
@@ -153,15 +156,15 @@ def evaluation_curves(groups: Dict[tuple, List[dict]], out: Path) -> List[Path]:
                 succ = np.array([float(r["success_rate"]) for r in rows])
                 icpt = np.array([float(r["interception_rate"]) for r in rows])
                 c = COLORS.get(algo)
-                k = rows[0].get("eval_episodes", "?")
-                ax.plot(ep, succ, color=c, marker=".", label=f"{algo.upper()} (seed {seed}) success")
+                k = rows[0]["eval_episodes"]
+                ax.plot(ep, succ, color=c, marker=".", label=f"{algo.upper()} (seed {seed}, {k} episodes) success")
                 if role == "evader" and scen != "fly_to_point":
                     ax.plot(ep, icpt, color=c, ls="--", alpha=0.7, label=f"{algo.upper()} intercepted")
                 flagged = [i for i, r in enumerate(rows) if r["best"] == "1"]
                 if flagged:  # the last new best is the run's best
                     ax.plot(ep[flagged[-1]], succ[flagged[-1]], marker="*", ms=14, color=c, ls="none")
             what = "reached" if role == "evader" else "intercepted"
-            ax.set_title(f"{scen} - {role}: deterministic evaluations ({k} episodes each)")
+            ax.set_title(f"{scen} - {role}: deterministic evaluations")
             ax.set_xlabel("training episode")
             ax.set_ylabel(f"rate ({what}: solid)")
             ax.set_ylim(-0.02, 1.02)

@@ -143,6 +143,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="continue the run in DIR from its checkpoint_<role>.pt files (writes into DIR; "
                         "the replay buffer comes back if the run saved it with --save-buffer, else it starts "
                         "empty; --max-episodes/--max-frames count the whole run, --max-wall-minutes this process)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="start a new run in --out although it holds one (its outputs are removed)")
     p.add_argument("--save-buffer", action="store_true",
                    help="save the replay buffer with every checkpoint (buffer_<role>/, the whole --buffer-size "
                         "storage: ~126 MB at 1M) so that --resume restores it; pass it again on each resume")
@@ -182,6 +184,10 @@ def _environment(name: str, value: str):
         else:
             os.environ[name] = old
 
+
+# What a run writes into its folder (removed when --overwrite starts a new one there).
+_RUN_OUTPUTS = ("checkpoint_*.pt", "policy_*.pt", "episodes*.csv", "eval.csv", "config.json", "config-resume-*.json",
+                "summary.json", "buffer_*")
 
 # Session-seed offset of resumed segment k (a prime, far from any seed a user would pick next).
 _RESUME_SEED_STRIDE = 1_000_003
@@ -244,7 +250,9 @@ _EVAL_INTS = ("episodes", "frames", "updates", "eval_seed", "eval_episodes", "be
 
 
 def _typed_eval_row(row: dict) -> dict:
-    return {k: (v if k == "role" else int(v) if k in _EVAL_INTS else float(v)) for k, v in row.items()}
+    # (empty: a column the first version of the file did not have)
+    return {k: (v if k == "role" or v in ("", None) else int(v) if k in _EVAL_INTS else float(v))
+            for k, v in row.items()}
 
 
 def trim_eval_log(path: Path, episodes: int) -> List[dict]:
@@ -262,6 +270,38 @@ def trim_eval_log(path: Path, episodes: int) -> List[dict]:
     return [_typed_eval_row(r) for r in kept]
 
 
+def resume_best(out: Path, roles: List[Role], checkpoints: Dict[str, dict], rows: List[dict]) -> Dict[str, dict]:
+    """The best evaluation of each role as of the resumed checkpoints, and
+    ``policy_<role>_best.pt`` rewritten (or removed) to match them.
+
+    The state comes from the checkpoint (``best_eval``); for checkpoints
+    written before it travelled there, from the last row flagged best in the
+    trimmed ``eval.csv`` (``rows``) together with the best file, when that
+    file is the row's policy. A best file of a dropped branch is removed.
+    """
+    states = {}
+    for r in roles:
+        name = r.short_name
+        path = out / f"policy_{name}_best.pt"
+        st = checkpoints[name].get("best_eval")
+        if st is None and "best_eval" not in checkpoints[name]:
+            flagged = [row for row in rows if row["role"] == name and row["best"] == 1]
+            if flagged and path.exists():
+                ck = torch.load(path, map_location="cpu", weights_only=False)
+                if int(ck.get("episodes", -1)) == flagged[-1]["episodes"]:
+                    meta = {k: v for k, v in ck.items() if k not in ("format", "algo", "observation_scaling", "actor")}
+                    st = {"row": flagged[-1], "actor": ck["actor"], "algo": ck["algo"], "meta": meta}
+        if st is None:
+            if path.exists():
+                print(f"warning: {path.name} is not the resumed checkpoint's best; removed", file=sys.stderr,
+                      flush=True)
+                path.unlink()
+            continue
+        _rl.save_policy_state(path, st["algo"], st["actor"], st["meta"])
+        states[name] = st
+    return states
+
+
 class PeriodicEval:
     """Evaluates each role's deterministic policy every ``every`` training episodes and keeps the best.
 
@@ -269,9 +309,9 @@ class PeriodicEval:
     so far (success rate, then mean final reward) is saved as
     ``policy_<role>_best.pt``. The best row and its actor also travel in the
     training checkpoints (:meth:`state`), so that a resumed run restores
-    them as of its checkpoint (``restore``) and rewrites the best file from
-    them: ``eval.csv``, the best file and the checkpoint then agree even
-    after a kill between two checkpoints.
+    them as of its checkpoint (``restore``, from :func:`resume_best`, which
+    also rewrites the best file): ``eval.csv``, the best file and the
+    checkpoint then agree even after a kill between two checkpoints.
     """
 
     def __init__(self, out: Path, address: str, scenario: Scenario, roles: List[Role], *, every: int, episodes: int,
@@ -294,14 +334,15 @@ class PeriodicEval:
         self._meta: Dict[str, dict] = {}
         for name, st in (restore or {}).items():
             row = st["row"]
-            if (row["eval_seed"], row["eval_episodes"]) != (seed, episodes):
-                raise SystemExit(f"the run's best {name} policy was evaluated with --eval-seed {row['eval_seed']} "
-                                 f"--eval-episodes {row['eval_episodes']}; resume it with the same")
+            was = (row.get("eval_seed"), row.get("eval_episodes"))
+            if was[0] is not None and was != (seed, episodes):
+                raise SystemExit(f"the run's best {name} policy was evaluated with --eval-seed {was[0]} "
+                                 f"--eval-episodes {was[1]}; its evaluations can only go on with the same "
+                                 "(or start a new run)")
             self.best[name] = row
             self._best_actor[name] = st["actor"]
             self._algo[name] = st["algo"]
             self._meta[name] = st["meta"]
-            _rl.save_policy_state(out / f"policy_{name}_best.pt", st["algo"], st["actor"], st["meta"])
         self.next = (start_episode // every + 1) * every
         self.last = -1
         if self.path.exists():
@@ -323,6 +364,10 @@ class PeriodicEval:
     def due(self, episodes: int) -> bool:
         """Whether the run has passed the next evaluation point."""
         return episodes >= self.next
+
+    def skip(self, episodes: int) -> None:
+        """Give up the evaluation due at ``episodes`` (it failed): the next one is at the next point."""
+        self.next = (episodes // self.every + 1) * self.every
 
     def state(self, role: Role) -> Optional[dict]:
         """The best row and actor of ``role`` so far, for a training checkpoint (None: none yet)."""
@@ -405,18 +450,16 @@ def train(args) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     settings = _parse_settings(args.settings)
     first_ck = next(iter(resumed["roles"].values())) if resumed else {}
-    # Identifies the run across its segments (the buffer stamps carry it).
+    # Identifies the run across its segments (the buffer stamps carry it;
+    # checkpoints of the first version have none).
     run_id = first_ck.get("run_id") or uuid.uuid4().hex
+    best_states: Dict[str, dict] = {}
     if resumed:
         # Evaluations after the checkpoint belong to a branch the resume drops.
-        trim_eval_log(out / "eval.csv", int(first_ck["episodes"]))
-    else:
-        # A new run in an old folder: nothing of the old run's may pass for this one's.
-        for old in [out / "eval.csv", *out.glob("policy_*_best.pt"), *out.glob("buffer_*")]:
-            if old.is_dir():
-                shutil.rmtree(old)
-            elif old.exists():
-                old.unlink()
+        kept_evals = trim_eval_log(out / "eval.csv", int(first_ck["episodes"]))
+        best_states = resume_best(out, roles, resumed["roles"], kept_evals)
+    elif list(out.glob("checkpoint_*.pt")) and not args.overwrite:
+        raise SystemExit(f"{out} holds a run: --resume {out} continues it, --overwrite starts a new one there")
 
     with contextlib.ExitStack() as stack:
         if getattr(args, "transport", None):
@@ -438,6 +481,15 @@ def train(args) -> dict:
             env = UavEnv(scenario=scenario, num_envs=args.num_worlds, role=role, opponent=opponent,
                          partner_wait=600.0, **common)
         stack.callback(env.close)
+        if not resumed:
+            # A new run in an old folder (--overwrite): nothing of the old
+            # run's may pass for this one's. Only now that the run has started.
+            for old in _RUN_OUTPUTS:
+                for f in out.glob(old):
+                    if f.is_dir():
+                        shutil.rmtree(f)
+                    else:
+                        f.unlink()
         if args.create_session:
             print(f"session: {env.session_id}", flush=True)
         n = env.num_envs
@@ -453,9 +505,13 @@ def train(args) -> dict:
                 learners[r].load_state_dict(resumed["roles"][r.short_name]["train_state"])
                 folder = out / f"buffer_{r.short_name}"
                 want = {"run_id": run_id, "segment": segment - 1, "frames": resumed["frames"]}
+                if "run_id" not in first_ck:  # (first-version checkpoint and stamp: no run id in either)
+                    want = {k: v for k, v in want.items() if k != "run_id"}
                 found, others = _rl.find_buffer(folder, want)
                 if found is not None:
                     restored_buffers[r.short_name] = _rl.load_buffer(found, learners[r])
+                    if found != folder:  # (killed between checkpoint and swap) the swap now
+                        _rl.commit_buffer(folder)
                 elif others:
                     print(f"warning: {folder} was saved with another checkpoint ({others[0]}, this one is {want}); "
                           "the replay buffer starts empty", file=sys.stderr, flush=True)
@@ -480,15 +536,10 @@ def train(args) -> dict:
             from .envs import resolve_address
 
             where = resolve_address(address)  # (a list of replicas: the first serves the evaluations)
-            restore = {}
-            for r in roles:
-                st = resumed["roles"][r.short_name].get("best_eval") if resumed else None
-                if st is not None:
-                    restore[r.short_name] = st
             evaluator = PeriodicEval(out, where if isinstance(where, str) else where[0], scenario, roles,
                                      every=args.eval_every_episodes, episodes=args.eval_episodes, seed=args.eval_seed,
                                      settings=settings or None, training_config=env.spec_info.config,
-                                     restore=restore, start_episode=logs[roles[0]].episodes)
+                                     restore=best_states, start_episode=logs[roles[0]].episodes)
         meta = {"scenario": scenario.short_name, "seed": args.seed, "config": asdict(cfg), "segment": segment,
                 "run_id": run_id}
         config = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()}
@@ -516,11 +567,16 @@ def train(args) -> dict:
                 # The best evaluation so far travels with the training state
                 # (and passes through a segment that does not evaluate).
                 best = evaluator.state(r) if evaluator is not None else None
-                if best is None and resumed:
-                    best = resumed["roles"][r.short_name].get("best_eval")
+                if best is None:
+                    best = best_states.get(r.short_name)
                 buf = out / f"buffer_{r.short_name}"
-                dumped = args.save_buffer and _rl.dump_buffer(
-                    buf, learners[r], {"run_id": run_id, "segment": segment, "frames": frames})
+                dumped = None
+                if args.save_buffer:
+                    try:
+                        dumped = _rl.dump_buffer(buf, learners[r], {"run_id": run_id, "segment": segment,
+                                                                    "frames": frames})
+                    except (OSError, RuntimeError) as exc:  # (disk full, say): the checkpoint still goes
+                        print(f"warning: the replay buffer could not be saved: {exc}", file=sys.stderr, flush=True)
                 _rl.save_full(out / f"checkpoint_{r.short_name}.pt", learners[r], {**m, "best_eval": best})
                 if dumped:
                     _rl.commit_buffer(buf)
@@ -533,6 +589,7 @@ def train(args) -> dict:
             except UavsimError as exc:
                 print(f"warning: evaluation at {logs[lead].episodes} episodes failed: {exc}", file=sys.stderr,
                       flush=True)
+                evaluator.skip(logs[lead].episodes)
                 return
             if bar is None:
                 print(f"[{(time.monotonic() - t0) / 60:.1f} min] eval at {logs[lead].episodes} episodes: "
