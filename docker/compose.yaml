@@ -17,6 +17,10 @@
 # (as uavsim.train asks) and step in lockstep
 # through the server's tick barrier.
 #
+# Each `up` starts a new run: the trainers pass --overwrite, so the previous
+# run's files in the `results` volume are replaced (copy them out first to
+# keep them: `docker compose cp evader:/results ./results`).
+#
 # Settings (environment or an .env file next to this file):
 #   ALGO=sac|td3|ddpg  NUM_WORLDS=64  SEED=1  MAX_EPISODES=2000  UAVSIM_PORT=50051
 
@@ -72,7 +76,7 @@ services:
         python -m uavsim.train
         --algo "$$ALGO" --scenario intercept --role evader --create-session
         --num-worlds "$$NUM_WORLDS" --seed "$$SEED" --max-episodes "$$MAX_EPISODES"
-        --address "$$UAVSIM_ADDRESS" --out /results/evader --no-progress
+        --address "$$UAVSIM_ADDRESS" --out /results/evader --no-progress --overwrite
 
   interceptor:
     <<: *trainer
@@ -90,7 +94,7 @@ services:
         exec python -m uavsim.train
         --algo "$$ALGO" --scenario intercept --role interceptor --session "$$id"
         --num-worlds "$$NUM_WORLDS" --seed "$$SEED" --max-episodes "$$MAX_EPISODES"
-        --address "$$UAVSIM_ADDRESS" --out /results/interceptor --no-progress
+        --address "$$UAVSIM_ADDRESS" --out /results/interceptor --no-progress --overwrite
 
 volumes:
   selfplay:
