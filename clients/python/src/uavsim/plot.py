@@ -76,6 +76,15 @@ def rolling(values: np.ndarray, window: int = WINDOW):
     return mean, lo, hi
 
 
+def _seed_style(seed) -> str:
+    """A line style per seed (the colour is the algorithm's)."""
+    styles = ["-", "--", ":", "-."]
+    try:
+        return styles[int(seed) % len(styles)]
+    except ValueError:
+        return "-"
+
+
 def learning_curves(groups: Dict[tuple, List[dict]], out: Path, window: int = WINDOW) -> List[Path]:
     """The paper's figures 3-5 from the CSV rows; returns the written PNG paths."""
     plt = _plt()
@@ -96,10 +105,11 @@ def learning_curves(groups: Dict[tuple, List[dict]], out: Path, window: int = WI
                 ep = np.arange(1, len(final) + 1)
                 m, lo, hi = rolling(final, window)
                 c = COLORS.get(algo)
+                ls = _seed_style(seed)
                 label = f"{algo.upper()} (seed {seed})"
-                ax.plot(ep, m, color=c, label=label)
+                ax.plot(ep, m, color=c, ls=ls, label=label)
                 ax.fill_between(ep, lo, hi, color=c, alpha=0.15)
-                ax2.plot(ep, rolling(succ, window)[0], color=c, label=label)
+                ax2.plot(ep, rolling(succ, window)[0], color=c, ls=ls, label=label)
             ax.set_title(f"{scen} - {role}")
             ax.set_ylabel(f"final episode reward\n(mean, 2.5-97.5 pct, last {window})")
             ax.grid(alpha=0.3)
