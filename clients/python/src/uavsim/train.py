@@ -61,7 +61,7 @@ policy is often not the best; keep the evaluation seed apart from the seeds
 of your final test (``results/`` selects on 3000 and tests on 1000 and 2000),
 since the selection makes the best row's own rate an optimistic one. The
 evaluations change no training episode, but their wall time counts towards
-``--max-wall-minutes`` (about 20-40 s for 100 evade episodes on 2 cores). A
+``--max-wall-minutes`` (20-70 s for 100 evade episodes on 2 shared cores). A
 failed evaluation is logged and skipped.
 
 Reproducible from ``--seed``: it seeds torch, numpy and the server session
