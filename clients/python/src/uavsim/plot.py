@@ -54,10 +54,23 @@ def _plt():
     return plt
 
 
+def _files(patterns: List[str]) -> List[str]:
+    """The files the patterns (globs or plain paths) name, sorted, each once."""
+    return sorted({f for p in patterns for f in (glob.glob(p) or ([p] if Path(p).is_file() else []))})
+
+
+def _by_scenario(groups: Dict[tuple, List[dict]]):
+    """(scenario, {role: [(algo, seed, file, rows)]}, roles in panel order: the evader first) per scenario."""
+    by_scen: Dict[str, Dict[str, list]] = defaultdict(lambda: defaultdict(list))
+    for (scen, role, algo, seed, f), rows in groups.items():
+        by_scen[scen][role].append((algo, seed, f, rows))
+    return [(scen, roles, sorted(roles, key=lambda r: (r != "evader", r))) for scen, roles in by_scen.items()]
+
+
 def read_csvs(patterns: List[str]) -> Dict[tuple, List[dict]]:
     """Rows grouped by (scenario, role, algo, seed, file), in episode order."""
     groups: Dict[tuple, List[dict]] = defaultdict(list)
-    files = sorted({f for p in patterns for f in (glob.glob(p) or ([p] if Path(p).is_file() else []))})
+    files = _files(patterns)
     for f in files:
         with open(f, newline="") as fh:
             for row in csv.DictReader(fh):
@@ -90,11 +103,7 @@ def learning_curves(groups: Dict[tuple, List[dict]], out: Path, window: int = WI
     plt = _plt()
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    by_scen: Dict[str, Dict[str, list]] = defaultdict(lambda: defaultdict(list))
-    for (scen, role, algo, seed, f), rows in groups.items():
-        by_scen[scen][role].append((algo, seed, f, rows))
-    for scen, roles in by_scen.items():
-        names = sorted(roles, key=lambda r: (r != "evader", r))
+    for scen, roles, names in _by_scenario(groups):
         fig, axes = plt.subplots(2, len(names), figsize=(6.5 * len(names), 7), squeeze=False,
                                  gridspec_kw={"height_ratios": [2, 1]}, sharex="col")
         for j, role in enumerate(names):
@@ -133,7 +142,7 @@ def read_evals(patterns: List[str]) -> Dict[tuple, List[dict]]:
     import json
 
     groups: Dict[tuple, List[dict]] = defaultdict(list)
-    files = sorted({f for p in patterns for f in (glob.glob(p) or ([p] if Path(p).is_file() else []))})
+    files = _files(patterns)
     for f in files:
         cfg_path = Path(f).with_name("config.json")
         if not cfg_path.is_file():
@@ -153,11 +162,7 @@ def evaluation_curves(groups: Dict[tuple, List[dict]], out: Path) -> List[Path]:
     plt = _plt()
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    by_scen: Dict[str, Dict[str, list]] = defaultdict(lambda: defaultdict(list))
-    for (scen, role, algo, seed, f), rows in groups.items():
-        by_scen[scen][role].append((algo, seed, f, rows))
-    for scen, roles in by_scen.items():
-        names = sorted(roles, key=lambda r: (r != "evader", r))
+    for scen, roles, names in _by_scenario(groups):
         fig, axes = plt.subplots(1, len(names), figsize=(6.5 * len(names), 4.2), squeeze=False)
         for j, role in enumerate(names):
             ax = axes[0, j]
