@@ -54,6 +54,14 @@ def _plt():
     return plt
 
 
+def _save(plt, fig, path: Path, dpi: int) -> Path:
+    """Lay out, write and close ``fig``; returns ``path``."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
 def _files(patterns: List[str]) -> List[str]:
     """The files the patterns (globs or plain paths) name, sorted, each once."""
     return sorted({f for p in patterns for f in (glob.glob(p) or ([p] if Path(p).is_file() else []))})
@@ -128,11 +136,7 @@ def learning_curves(groups: Dict[tuple, List[dict]], out: Path, window: int = WI
             ax2.set_xlabel("episode")
             ax2.set_ylim(-0.02, 1.02)
             ax2.grid(alpha=0.3)
-        fig.tight_layout()
-        p = out / FIGURES.get(scen, f"curves_{scen}.png")
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        written.append(p)
+        written.append(_save(plt, fig, out / FIGURES.get(scen, f"curves_{scen}.png"), 110))
     return written
 
 
@@ -185,11 +189,7 @@ def evaluation_curves(groups: Dict[tuple, List[dict]], out: Path) -> List[Path]:
             ax.set_ylim(-0.02, 1.02)
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
-        fig.tight_layout()
-        p = out / f"eval_{scen}.png"
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        written.append(p)
+        written.append(_save(plt, fig, out / f"eval_{scen}.png", 110))
     return written
 
 
@@ -267,11 +267,7 @@ def trajectory_plots(npz_path: Path, out: Path, prefix: Optional[str] = None) ->
             ax.set_aspect("equal", adjustable="datalim")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7, loc="best")
-            fig.tight_layout()
-            p = out / f"traj_{prefix}_{case}_{w}.png"
-            fig.savefig(p, dpi=100)
-            plt.close(fig)
-            written.append(p)
+            written.append(_save(plt, fig, out / f"traj_{prefix}_{case}_{w}.png", 100))
     return written
 
 
