@@ -319,6 +319,13 @@ pub struct InterceptParams {
     pub spawn_radius: f64,
     /// Its required speed at its target is this times the evader's speed.
     pub speed_ratio: f64,
+    /// What the interceptor's target terms (L_D, |v_D|, phi_D, gamma_D) describe.
+    /// `false` (the paper's observation): its own moving target, the evader
+    /// with the required velocity above, which repeats what its opponent terms
+    /// already say. `true`: the evader's target point D and required velocity
+    /// v_D, which the paper's interceptor cannot see and a guarding interceptor
+    /// needs. Its reward is computed towards the evader either way.
+    pub observe_evader_target: bool,
 }
 
 impl Default for InterceptParams {
@@ -326,6 +333,7 @@ impl Default for InterceptParams {
         Self {
             spawn_radius: 500.0,
             speed_ratio: 1.2,
+            observe_evader_target: false,
         }
     }
 }

@@ -296,9 +296,16 @@ impl World {
         }
     }
 
-    /// Writes a role's 13 raw observations.
+    /// Writes a role's 13 raw observations. The target terms are the role's
+    /// [`World::role_target`], except for the interceptor under
+    /// `intercept.observe_evader_target`, which sees the evader's target.
     pub fn observe_role(&self, ctx: &WorldContext, role: Role, out: &mut [f64]) {
-        let target = self.role_target(ctx, role);
+        let seen = if role == Role::Interceptor && ctx.cfg.intercept.observe_evader_target {
+            Role::Evader
+        } else {
+            role
+        };
+        let target = self.role_target(ctx, seen);
         let opponent = match ctx.scenario {
             Scenario::FlyToPoint => None,
             Scenario::Evade => self.scripted.as_ref().map(|m| Mover {
