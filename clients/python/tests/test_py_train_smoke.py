@@ -261,10 +261,12 @@ def test_resume_continues_the_run(tmp_path, uavsim_server):  # noqa: F811
         csv.DictWriter(f, fieldnames=train.EVAL_FIELDS).writerow({**evals_before[-1], "episodes": 10**6,
                                                                   "success_rate": 1.0, "best": 1})
 
+    # The --eval-* options are left out: the resume keeps the run's.
     args = train.build_parser().parse_args(
         ["--address", uavsim_server.address, "--resume", str(out), "--max-frames", "4000", "--seed", "7",
-         *SMALL, *SHORT, *first_args, *evals])
+         *SMALL, *SHORT, *first_args])
     second = train.train(args)
+    assert (args.eval_every_episodes, args.eval_episodes, args.eval_seed) == (10, 8, 3000)
     assert second["segment"] == 1 and second["losses_finite"]
     batch = 16 * 8  # --num-worlds x --steps-per-batch
     new_batches = (second["frames"] - first["frames"]) // batch
@@ -316,9 +318,9 @@ def test_resume_restores_a_saved_replay_buffer(tmp_path, uavsim_server, capfd): 
 
     import torch
 
-    algo = ["--algo", "sac", "--scenario", "fly_to_point", "--save-buffer", "--buffer-size", "8192"]
+    algo = ["--algo", "sac", "--scenario", "fly_to_point", "--buffer-size", "8192"]
     cfg = _rl.AlgoConfig(batch_size=64, buffer_size=8192)
-    out, first = _train(tmp_path, uavsim_server.address, *algo, "--max-frames", "1500")
+    out, first = _train(tmp_path, uavsim_server.address, *algo, "--save-buffer", "--max-frames", "1500")
     probe = _rl.Learner("sac", cfg)
     # One transition per world-step collected: the buffer holds every frame.
     assert _rl.load_buffer(out / "buffer_evader", probe) == first["frames"] > 0
@@ -329,13 +331,17 @@ def test_resume_restores_a_saved_replay_buffer(tmp_path, uavsim_server, capfd): 
     done = saved.get(("next", "done")).sum().item()
     assert done == first["episodes"]["evader"]
 
-    def resume(max_frames):
+    def resume(max_frames, *more):
         args = train.build_parser().parse_args(
             ["--address", uavsim_server.address, "--resume", str(out), "--max-frames", str(max_frames),
-             "--seed", "7", *SMALL, *SHORT, *algo])
+             "--seed", "7", *SMALL, *SHORT, *algo, *more])
         return train.train(args)
 
+    # The resumes leave --save-buffer out: they keep the run's choice, so
+    # they save the buffer too.
+    capfd.readouterr()
     second = resume(3000)
+    assert "resume keeps the run's --save-buffer True" in capfd.readouterr().out
     assert second["restored_buffer"] == {"evader": first["frames"]}
     probe = _rl.Learner("sac", cfg)
     assert _rl.load_buffer(out / "buffer_evader", probe) == second["frames"]  # old and new transitions
@@ -356,6 +362,15 @@ def test_resume_restores_a_saved_replay_buffer(tmp_path, uavsim_server, capfd): 
     fourth = resume(4000)
     assert fourth["restored_buffer"] == {} and fourth["segment"] == 3
     assert "the replay buffer starts empty" in capfd.readouterr().err
+
+    # --no-save-buffer turns it off; the next resume keeps that (the latest
+    # segment's choice) and finds no buffer of its checkpoint.
+    resume(4500, "--no-save-buffer")
+    assert _rl.buffer_stamp(out / "buffer_evader")["segment"] == 3  # not rewritten
+    assert _json.loads((out / "config-resume-4.json").read_text())["save_buffer"] is False
+    sixth = resume(5000)
+    assert sixth["restored_buffer"] == {} and sixth["segment"] == 5
+    assert _json.loads((out / "config-resume-5.json").read_text())["save_buffer"] is False
 
 
 def test_evaluate_and_plot_on_smoke_output(runs, uavsim_server, tmp_path):

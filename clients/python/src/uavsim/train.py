@@ -35,11 +35,12 @@ the end, and ``config.json``.
 networks, targets, optimizers and the update, episode, frame and wall-time
 counters carry on, and ``episodes.csv`` grows (rows written after that
 checkpoint are dropped, in ``eval.csv`` too). The replay buffer comes back
-too when the run saved it (``--save-buffer``, to pass again on each resume:
-``buffer_<role>/`` beside each checkpoint, torchrl's ``dumps`` of the whole
+too when the run saved it (``--save-buffer``: ``buffer_<role>/`` beside each checkpoint, torchrl's ``dumps`` of the whole
 ``--buffer-size`` storage, about 126 MB at the default 1M, rewritten at every
 checkpoint); otherwise it refills from the resumed policy, without
-random-action warm-up. Resumed segment k draws
+random-action warm-up. ``--save-buffer`` and the ``--eval-*`` options left
+out of a resume keep the values of the run's latest segment (``--no-save-buffer``
+and ``--eval-every-episodes 0`` turn them off). Resumed segment k draws
 its episodes from session seed ``seed + k * 1000003`` (and seeds torch with
 ``seed + k``), so it does not replay the first segment's spawns and the whole
 run stays reproducible from ``--seed``. Its arguments go to
@@ -145,14 +146,20 @@ def build_parser() -> argparse.ArgumentParser:
                         "empty; --max-episodes/--max-frames count the whole run, --max-wall-minutes this process)")
     p.add_argument("--overwrite", action="store_true",
                    help="start a new run in --out although it holds one (its outputs are removed)")
-    p.add_argument("--save-buffer", action="store_true",
+    # These four default to None so that a resume can tell "not given" (keep
+    # the run's value) from a given value; _carry_run_options fills them in.
+    p.add_argument("--save-buffer", action=argparse.BooleanOptionalAction, default=None,
                    help="save the replay buffer with every checkpoint (buffer_<role>/, the whole --buffer-size "
-                        "storage: ~126 MB at 1M) so that --resume restores it; pass it again on each resume")
-    p.add_argument("--eval-every-episodes", type=int, default=0,
+                        "storage: ~126 MB at 1M) so that --resume restores it (default: off; a resume keeps "
+                        "the run's choice unless given)")
+    p.add_argument("--eval-every-episodes", type=int, default=None,
                    help="evaluate the deterministic policy every this many training episodes, log eval.csv and keep "
-                        "the best as policy_<role>_best.pt (0: off)")
-    p.add_argument("--eval-episodes", type=int, default=100, help="episodes (worlds) of each evaluation")
-    p.add_argument("--eval-seed", type=int, default=3000, help="session seed of the evaluation episodes")
+                        "the best as policy_<role>_best.pt (default 0: off; a resume keeps the run's value "
+                        "unless given)")
+    p.add_argument("--eval-episodes", type=int, default=None,
+                   help="episodes (worlds) of each evaluation (default 100; a resume keeps the run's)")
+    p.add_argument("--eval-seed", type=int, default=None,
+                   help="session seed of the evaluation episodes (default 3000; a resume keeps the run's)")
     p.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
     p.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE",
                    help="server setting override (changes the task: label such results)")
@@ -191,6 +198,33 @@ _RUN_OUTPUTS = ("checkpoint_*.pt", "policy_*.pt", "episodes*.csv", "eval.csv", "
 
 # Session-seed offset of resumed segment k (a prime, far from any seed a user would pick next).
 _RESUME_SEED_STRIDE = 1_000_003
+
+
+# Options a resume carries over from the run unless given again, with their
+# defaults for a fresh run.
+CARRIED_OPTIONS = {"save_buffer": False, "eval_every_episodes": 0, "eval_episodes": 100, "eval_seed": 3000}
+
+
+def _latest_config(d: Path) -> dict:
+    """The arguments of the run's latest segment (``config-resume-N.json``, else ``config.json``)."""
+    resumes = sorted(d.glob("config-resume-*.json"), key=lambda p: int(p.stem.rsplit("-", 1)[1]))
+    return json.loads((resumes[-1] if resumes else d / "config.json").read_text())
+
+
+def _carry_run_options(args, latest: dict) -> Dict[str, object]:
+    """Fill the options of CARRIED_OPTIONS left out: from ``latest`` (a resumed run's
+    latest arguments) where it has them, else the defaults. Returns those taken from
+    the run."""
+    carried = {}
+    for key, default in CARRIED_OPTIONS.items():
+        if getattr(args, key, None) is not None:
+            continue
+        if latest.get(key) is not None:
+            setattr(args, key, latest[key])
+            carried[key] = latest[key]
+        else:
+            setattr(args, key, default)
+    return carried
 
 
 def _load_resume(args) -> Optional[dict]:
@@ -236,6 +270,7 @@ def _load_resume(args) -> Optional[dict]:
             raise SystemExit(f"--resume {d}: {log.name} is missing")
     return {
         "roles": cks,
+        "latest_config": _latest_config(d),
         "segment": int(first.get("segment", 0)) + 1,
         "frames": int(first["frames"]),
         "wall_time_s": float(first["wall_time_s"]),
@@ -416,6 +451,10 @@ class PeriodicEval:
 def train(args) -> dict:
     """Run one training job; returns a summary dict (also written to ``summary.json``)."""
     resumed = _load_resume(args)
+    carried = _carry_run_options(args, resumed["latest_config"] if resumed else {})
+    if carried:
+        print("resume keeps the run's " + ", ".join(f"--{k.replace('_', '-')} {v}" for k, v in carried.items()),
+              flush=True)
     segment = resumed["segment"] if resumed else 0
     torch.manual_seed(args.seed + segment)
     np.random.seed(args.seed + segment)
