@@ -125,6 +125,109 @@ impl SimulatorService {
     }
 }
 
+/// Requests in flight on one StepStream, oldest first.
+///
+/// Responses go out in request order, but the requests of different agents
+/// (the evader's and the interceptor's of one session, say) run at the same
+/// time: served one by one, a stream carrying both roles of a two-agent
+/// session would wait at the step barrier for the partner request queued
+/// behind it until the barrier deadline. Requests of the same agent, and any
+/// without one, still run one after the other, so a pipelined agent's steps
+/// apply in the order sent.
+#[derive(Default)]
+struct Pipeline {
+    slots: std::collections::VecDeque<Slot>,
+}
+
+/// One request of a [`Pipeline`]: its session and agent, and the future that
+/// answers it until it has.
+struct Slot {
+    session_id: String,
+    agent_id: String,
+    answer: Answer,
+}
+
+// At most STREAM_MAX_IN_FLIGHT of these live at once: boxing the response
+// would cost an allocation per request to save a few hundred bytes.
+#[allow(clippy::large_enum_variant)]
+enum Answer {
+    Pending(Pin<Box<dyn std::future::Future<Output = pb::StreamResponse> + Send>>),
+    Ready(pb::StreamResponse),
+}
+
+/// Requests a stream runs at once: one per role of a two-agent session, with room to spare.
+const STREAM_MAX_IN_FLIGHT: usize = 4;
+
+fn request_agent(req: &pb::StreamRequest) -> (&str, &str) {
+    match &req.kind {
+        Some(pb::stream_request::Kind::Step(s)) => (&s.session_id, &s.agent_id),
+        Some(pb::stream_request::Kind::Reset(r)) => (&r.session_id, &r.agent_id),
+        None => ("", ""),
+    }
+}
+
+impl Pipeline {
+    fn is_empty(&self) -> bool {
+        self.slots.is_empty()
+    }
+
+    /// Whether `req` may start now: there is room, and no request in flight
+    /// is of the same agent of the same session (or lacks an agent).
+    fn admits(&self, req: &pb::StreamRequest) -> bool {
+        let (session, agent) = request_agent(req);
+        self.slots.len() < STREAM_MAX_IN_FLIGHT
+            && self.slots.iter().all(|s| {
+                s.session_id != session
+                    || (!agent.is_empty() && !s.agent_id.is_empty() && s.agent_id != agent)
+            })
+    }
+
+    fn push(
+        &mut self,
+        session_id: String,
+        agent_id: String,
+        answer: Pin<Box<dyn std::future::Future<Output = pb::StreamResponse> + Send>>,
+    ) {
+        self.slots.push_back(Slot {
+            session_id,
+            agent_id,
+            answer: Answer::Pending(answer),
+        });
+    }
+
+    /// Drives every request in flight; ready with the oldest one's response
+    /// once it has one (a younger one that finishes first keeps its response
+    /// until its turn).
+    fn poll_oldest(
+        &mut self,
+        cx: &mut std::task::Context<'_>,
+    ) -> std::task::Poll<pb::StreamResponse> {
+        for slot in &mut self.slots {
+            if let Answer::Pending(fut) = &mut slot.answer {
+                if let std::task::Poll::Ready(resp) = fut.as_mut().poll(cx) {
+                    slot.answer = Answer::Ready(resp);
+                }
+            }
+        }
+        if matches!(
+            self.slots.front(),
+            Some(Slot {
+                answer: Answer::Ready(_),
+                ..
+            })
+        ) {
+            if let Some(Slot {
+                answer: Answer::Ready(resp),
+                ..
+            }) = self.slots.pop_front()
+            {
+                return std::task::Poll::Ready(resp);
+            }
+        }
+        std::task::Poll::Pending
+    }
+}
+
 /// Watches the connection an agent joined on and treats the agent as having
 /// left when it closes.
 fn watch_connection(
@@ -328,29 +431,57 @@ impl Simulator for SimulatorService {
         let span = tracing::debug_span!("StepStream");
         tokio::spawn(
             async move {
+                let mut pipeline = Pipeline::default();
+                // Read, not started yet: it waits for a conflicting request.
+                let mut held: Option<pb::StreamRequest> = None;
+                // Set once no more requests will be read: None when the client
+                // finished sending, else the status that ends the stream after
+                // the responses owed.
+                let mut input_end: Option<Option<Status>> = None;
                 loop {
-                    let next = tokio::select! {
-                        biased;
-                        _ = svc.shutting_down.cancelled() => {
-                            let _ = tx.send(Err(Status::unavailable("the server is shutting down"))).await;
+                    if let Some(req) = held.take() {
+                        if pipeline.admits(&req) {
+                            let (session, agent) = request_agent(&req);
+                            let (session, agent) = (session.to_owned(), agent.to_owned());
+                            let svc = svc.clone();
+                            pipeline.push(
+                                session,
+                                agent,
+                                Box::pin(async move { svc.stream_one(req).await }),
+                            );
+                        } else {
+                            held = Some(req);
+                        }
+                    }
+                    if held.is_none() && pipeline.is_empty() {
+                        if let Some(end) = input_end.take() {
+                            if let Some(status) = end {
+                                let _ = tx.send(Err(status)).await;
+                            }
                             break;
                         }
-                        m = inbound.message() => m,
-                    };
-                    match next {
-                        Ok(Some(req)) => {
-                            let resp = svc.stream_one(req).await;
+                    }
+                    tokio::select! {
+                        biased;
+                        _ = svc.shutting_down.cancelled(), if input_end.is_none() => {
+                            // Requests already started are answered; the rest are not begun.
+                            held = None;
+                            input_end = Some(Some(Status::unavailable("the server is shutting down")));
+                        }
+                        resp = std::future::poll_fn(|cx| pipeline.poll_oldest(cx)), if !pipeline.is_empty() => {
                             if tx.send(Ok(resp)).await.is_err() {
                                 break; // the client went away
                             }
                         }
-                        Ok(None) => break, // the client finished sending
-                        Err(status) => {
-                            // A malformed frame or a reset stream cannot be answered in order.
-                            tracing::debug!("stream ended by a transport error: {status}");
-                            let _ = tx.send(Err(status)).await;
-                            break;
-                        }
+                        m = inbound.message(), if held.is_none() && input_end.is_none() => match m {
+                            Ok(Some(req)) => held = Some(req),
+                            Ok(None) => input_end = Some(None), // the client finished sending
+                            Err(status) => {
+                                // A malformed frame or a reset stream cannot be answered in order.
+                                tracing::debug!("stream ended by a transport error: {status}");
+                                input_end = Some(Some(status));
+                            }
+                        },
                     }
                 }
             }

@@ -170,7 +170,10 @@ class SimulatorServicer:
     def StepStream(self, request_iterator, context):
         """Pipelined stepping over one bidirectional stream. Each request gets
         exactly one response in order, carrying the request's id. A rejected
-        request gets an `error` response and the stream stays open.
+        request gets an `error` response and the stream stays open. One agent's
+        requests run one after the other; requests of different agents (both
+        roles of a session, say) run at the same time, so one stream can carry
+        both halves of a tick.
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')
