@@ -293,11 +293,18 @@ async fn healthcheck(h: HealthArgs) -> std::process::ExitCode {
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    let mut runtime = tokio::runtime::Builder::new_multi_thread();
+    // The health check (run every few seconds by container runtimes) makes
+    // one call: a one-thread runtime spares it a worker thread per core.
+    let mut runtime = if matches!(cli.command, Some(Command::Healthcheck(_))) {
+        tokio::runtime::Builder::new_current_thread()
+    } else {
+        let mut rt = tokio::runtime::Builder::new_multi_thread();
+        if cli.serve.worker_threads > 0 {
+            rt.worker_threads(cli.serve.worker_threads);
+        }
+        rt
+    };
     runtime.enable_all();
-    if cli.serve.worker_threads > 0 {
-        runtime.worker_threads(cli.serve.worker_threads);
-    }
     match runtime.build() {
         Ok(rt) => rt.block_on(run(cli)),
         Err(e) => {
