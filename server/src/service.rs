@@ -108,22 +108,33 @@ impl SimulatorService {
             }
             None => Err(Error::invalid("kind", "a step or a reset is required")),
         };
-        let kind = kind.unwrap_or_else(|e| {
-            tracing::debug!(request_id = req.request_id, "stream request refused: {e}");
-            if let Some(m) = &self.metrics {
-                m.error(e.code());
-            }
-            Out::Error(pb::StreamError {
+        match kind {
+            Ok(kind) => pb::StreamResponse {
+                request_id: req.request_id,
+                kind: Some(kind),
+            },
+            Err(e) => self.refusal(req.request_id, e),
+        }
+    }
+
+    /// The in-band error reply to stream request `request_id`.
+    fn refusal(&self, request_id: u64, e: Error) -> pb::StreamResponse {
+        tracing::debug!(request_id, "stream request refused: {e}");
+        if let Some(m) = &self.metrics {
+            m.error(e.code());
+        }
+        pb::StreamResponse {
+            request_id,
+            kind: Some(pb::stream_response::Kind::Error(pb::StreamError {
                 code: e.code() as i32,
                 message: e.message(),
-            })
-        });
-        pb::StreamResponse {
-            request_id: req.request_id,
-            kind: Some(kind),
+            })),
         }
     }
 }
+
+/// Why streams end, and requests read but not begun are refused, at shutdown.
+const SHUTTING_DOWN: &str = "the server is shutting down";
 
 /// Requests in flight on one StepStream, oldest first.
 ///
@@ -155,8 +166,11 @@ enum Answer {
     Ready(pb::StreamResponse),
 }
 
-/// Requests a stream runs at once: one per role of a two-agent session, with room to spare.
-const STREAM_MAX_IN_FLIGHT: usize = 4;
+/// Requests a stream holds at once, running or answered and waiting their
+/// turn to be sent: as many as the reply queue, so a stream may lead with the
+/// evader's requests of up to this many two-agent sessions before their
+/// interceptors' (more wait at the barrier until the deadline).
+const STREAM_MAX_IN_FLIGHT: usize = STREAM_QUEUE;
 
 fn request_agent(req: &pb::StreamRequest) -> (&str, &str) {
     match &req.kind {
@@ -171,15 +185,27 @@ impl Pipeline {
         self.slots.is_empty()
     }
 
-    /// Whether `req` may start now: there is room, and no request in flight
-    /// is of the same agent of the same session (or lacks an agent).
+    /// Whether `req` may start now: there is room, and no request still
+    /// running is of the same agent of the same session (or lacks an agent).
+    /// One that has finished and waits for its turn to be sent does not count:
+    /// its effect is already in the session.
     fn admits(&self, req: &pb::StreamRequest) -> bool {
         let (session, agent) = request_agent(req);
         self.slots.len() < STREAM_MAX_IN_FLIGHT
             && self.slots.iter().all(|s| {
-                s.session_id != session
+                matches!(s.answer, Answer::Ready(_))
+                    || s.session_id != session
                     || (!agent.is_empty() && !s.agent_id.is_empty() && s.agent_id != agent)
             })
+    }
+
+    /// Queues an answer that needs no work (a request refused as it arrives).
+    fn push_ready(&mut self, resp: pb::StreamResponse) {
+        self.slots.push_back(Slot {
+            session_id: String::new(),
+            agent_id: String::new(),
+            answer: Answer::Ready(resp),
+        });
     }
 
     fn push(
@@ -464,9 +490,13 @@ impl Simulator for SimulatorService {
                     tokio::select! {
                         biased;
                         _ = svc.shutting_down.cancelled(), if input_end.is_none() => {
-                            // Requests already started are answered; the rest are not begun.
-                            held = None;
-                            input_end = Some(Some(Status::unavailable("the server is shutting down")));
+                            // Requests already started are answered; one read but not
+                            // begun is refused, so that every request read gets its reply.
+                            if let Some(req) = held.take() {
+                                let refused = svc.refusal(req.request_id, Error::Unavailable(SHUTTING_DOWN.into()));
+                                pipeline.push_ready(refused);
+                            }
+                            input_end = Some(Some(Status::unavailable(SHUTTING_DOWN)));
                         }
                         resp = std::future::poll_fn(|cx| pipeline.poll_oldest(cx)), if !pipeline.is_empty() => {
                             if tx.send(Ok(resp)).await.is_err() {

@@ -14,6 +14,7 @@ use tokio_stream::StreamExt;
 use uavsim_proto::v1 as pb;
 use uavsim_proto::v1::stream_request::Kind as In;
 use uavsim_proto::v1::stream_response::Kind as Out;
+use uavsim_server::ServerConfig;
 
 const WORLDS: u32 = 3;
 const SEED: u64 = 21;
@@ -115,8 +116,15 @@ async fn one_stream_steps_both_roles_in_order() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn one_agent_sending_twice_is_still_served_in_order() {
     // Pipelined steps of one agent do not run together: each sees the state
-    // the one before it left (a single-agent session, stepped 40 times).
-    let server = start().await;
+    // the one before it left (a single-agent session, stepped 40 times). The
+    // steps go through the tick path, not the inline one, which would finish
+    // each step in its first poll and so hide a second one started early (it
+    // would get FAILED_PRECONDITION "already took part in tick ...").
+    let server = start_with(ServerConfig {
+        inline_step_max_worlds: 0,
+        ..config()
+    })
+    .await;
     let mut c = client(&server).await;
     let (s, a, _) = ready_session(&mut c, 2, 5).await;
     let mut want = Vec::new();
@@ -139,6 +147,51 @@ async fn one_agent_sending_twice_is_still_served_in_order() {
             }
             other => panic!("{other:?}"),
         }
+    }
+    server.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_finished_request_does_not_hold_up_the_partner() {
+    // The evader's step waits at the barrier; two steps of another session's
+    // single agent come next (the first done at once, the second waiting only
+    // for it), then the interceptor's step, which must still be read.
+    let server = start().await;
+    let mut c = client(&server).await;
+    let (p, pa, _) = ready_session(&mut c, 2, 9).await;
+    let s = create(&mut c, create_req(pb::Scenario::Intercept, WORLDS, SEED)).await;
+    let e = join(&mut c, &s, pb::Role::Evader).await;
+    let i = join(&mut c, &s, pb::Role::Interceptor).await;
+    let reqs = vec![
+        reset_req(0, &s, &e),
+        reset_req(1, &s, &i),
+        step_req(2, &s, &e, actions_of(0, 1, WORLDS)),
+        step_req(3, &p, &pa, actions_of(0, 1, 2)),
+        step_req(4, &p, &pa, actions_of(0, 2, 2)),
+        step_req(5, &s, &i, actions_of(1, 1, WORLDS)),
+    ];
+    let got = tokio::time::timeout(Duration::from_secs(20), async {
+        let resp = c.step_stream(tokio_stream::iter(reqs)).await.unwrap();
+        resp.into_inner()
+            .map(|r| r.unwrap())
+            .collect::<Vec<_>>()
+            .await
+    })
+    .await
+    .expect("the stream answers every request");
+    let ids: Vec<u64> = got.iter().map(|r| r.request_id).collect();
+    assert_eq!(ids, [0, 1, 2, 3, 4, 5]);
+    for r in &got {
+        assert!(
+            matches!(r.kind, Some(Out::Reset(_)) | Some(Out::Step(_))),
+            "request {}: {:?}",
+            r.request_id,
+            r.kind
+        );
+    }
+    match (&got[2].kind, &got[5].kind) {
+        (Some(Out::Step(x)), Some(Out::Step(y))) => assert_eq!(x.tick, y.tick),
+        other => panic!("{other:?}"),
     }
     server.shutdown().await;
 }
