@@ -363,13 +363,18 @@ def test_resume_restores_a_saved_replay_buffer(tmp_path, uavsim_server, capfd): 
     assert fourth["restored_buffer"] == {} and fourth["segment"] == 3
     assert "the replay buffer starts empty" in capfd.readouterr().err
 
-    # --no-save-buffer turns it off; the next resume keeps that (the latest
-    # segment's choice) and finds no buffer of its checkpoint.
-    resume(4500, "--no-save-buffer")
-    assert _rl.buffer_stamp(out / "buffer_evader")["segment"] == 3  # not rewritten
+    # --no-save-buffer turns it off: the buffer comes back once more (it is
+    # the checkpoint's), then goes, since no later checkpoint matches it. The
+    # next resume keeps that choice (the checkpoint's segment's) and warns of
+    # nothing.
+    fifth = resume(4500, "--no-save-buffer")
+    assert fifth["restored_buffer"] == {"evader": fourth["frames"] - third["frames"]}  # (fourth began empty)
+    assert not (out / "buffer_evader").exists() and not (out / "buffer_evader.tmp").exists()
     assert _json.loads((out / "config-resume-4.json").read_text())["save_buffer"] is False
+    capfd.readouterr()
     sixth = resume(5000)
     assert sixth["restored_buffer"] == {} and sixth["segment"] == 5
+    assert "replay buffer" not in capfd.readouterr().err
     assert _json.loads((out / "config-resume-5.json").read_text())["save_buffer"] is False
 
 

@@ -440,6 +440,17 @@ def buffer_stamp(path: Path) -> Optional[dict]:
     return json.loads(f.read_text()) if f.is_file() else None
 
 
+def remove_buffer(path: Path) -> bool:
+    """Delete a saved buffer (``path`` and its ``.tmp`` and ``.old`` companions); True if there was one."""
+    path = Path(path)
+    found = False
+    for p in (path, path.with_name(path.name + ".tmp"), path.with_name(path.name + ".old")):
+        if p.exists():
+            found = True
+            shutil.rmtree(p, ignore_errors=True)
+    return found
+
+
 def find_buffer(path: Path, stamp: dict) -> Tuple[Optional[Path], List[dict]]:
     """The folder among ``path`` and ``<path>.tmp`` whose stamp is ``stamp`` (None if none), and the
     other stamps found."""

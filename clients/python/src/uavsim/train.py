@@ -205,10 +205,15 @@ _RESUME_SEED_STRIDE = 1_000_003
 CARRIED_OPTIONS = {"save_buffer": False, "eval_every_episodes": 0, "eval_episodes": 100, "eval_seed": 3000}
 
 
-def _latest_config(d: Path) -> dict:
-    """The arguments of the run's latest segment (``config-resume-N.json``, else ``config.json``)."""
-    resumes = sorted(d.glob("config-resume-*.json"), key=lambda p: int(p.stem.rsplit("-", 1)[1]))
-    return json.loads((resumes[-1] if resumes else d / "config.json").read_text())
+def _segment_config(d: Path, segment: int) -> dict:
+    """The arguments of the segment that wrote the checkpoint (``config-resume-<segment>.json``;
+    ``config.json`` for the first segment, or where that file is missing or unreadable)."""
+    for path in ([d / f"config-resume-{segment}.json"] if segment else []) + [d / "config.json"]:
+        try:
+            return json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue
+    return {}
 
 
 def _carry_run_options(args, latest: dict) -> Dict[str, object]:
@@ -270,7 +275,7 @@ def _load_resume(args) -> Optional[dict]:
             raise SystemExit(f"--resume {d}: {log.name} is missing")
     return {
         "roles": cks,
-        "latest_config": _latest_config(d),
+        "latest_config": _segment_config(d, int(first.get("segment", 0))),
         "segment": int(first.get("segment", 0)) + 1,
         "frames": int(first["frames"]),
         "wall_time_s": float(first["wall_time_s"]),
@@ -619,6 +624,10 @@ def train(args) -> dict:
                 _rl.save_full(out / f"checkpoint_{r.short_name}.pt", learners[r], {**m, "best_eval": best})
                 if dumped:
                     _rl.commit_buffer(buf)
+                elif not args.save_buffer and _rl.remove_buffer(buf):
+                    # (a segment run with --no-save-buffer) an earlier
+                    # segment's buffer matches no checkpoint from now on.
+                    print(f"removed {buf.name}: the run no longer saves its replay buffer", flush=True)
 
         def evaluate_now() -> None:
             # An evaluation that fails (the server gone, say) costs its row,
