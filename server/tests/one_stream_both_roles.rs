@@ -50,6 +50,20 @@ fn step_req(id: u64, session: &str, agent: &str, actions: Bytes) -> pb::StreamRe
     }
 }
 
+/// Sends `reqs` on one StepStream and collects every response; fails if
+/// they take longer than 20 s.
+async fn answers(c: &mut Client, reqs: Vec<pb::StreamRequest>) -> Vec<pb::StreamResponse> {
+    tokio::time::timeout(Duration::from_secs(20), async {
+        let resp = c.step_stream(tokio_stream::iter(reqs)).await.unwrap();
+        resp.into_inner()
+            .map(|r| r.unwrap())
+            .collect::<Vec<_>>()
+            .await
+    })
+    .await
+    .expect("the stream answers every request")
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn one_stream_steps_both_roles_in_order() {
     let server = start().await;
@@ -79,15 +93,7 @@ async fn one_stream_steps_both_roles_in_order() {
     let total = reqs.len();
     // The barrier deadline is 1.5 s: served one by one, the first tick alone
     // would take that long and end in DEADLINE_EXCEEDED.
-    let got = tokio::time::timeout(Duration::from_secs(20), async {
-        let resp = c.step_stream(tokio_stream::iter(reqs)).await.unwrap();
-        resp.into_inner()
-            .map(|r| r.unwrap())
-            .collect::<Vec<_>>()
-            .await
-    })
-    .await
-    .expect("the stream answers every request");
+    let got = answers(&mut c, reqs).await;
     assert_eq!(got.len(), total);
     for (k, r) in got.iter().enumerate() {
         assert_eq!(r.request_id, k as u64, "responses in request order");
@@ -135,8 +141,7 @@ async fn one_agent_sending_twice_is_still_served_in_order() {
     let reqs: Vec<_> = (1..=40)
         .map(|t| step_req(t, &s, &a, actions_of(0, t, 2)))
         .collect();
-    let resp = c.step_stream(tokio_stream::iter(reqs)).await.unwrap();
-    let got: Vec<_> = resp.into_inner().map(|r| r.unwrap()).collect().await;
+    let got = answers(&mut c, reqs).await;
     assert_eq!(got.len(), 40);
     for (k, (r, w)) in got.iter().zip(&want).enumerate() {
         assert_eq!(r.request_id, k as u64 + 1);
@@ -170,15 +175,7 @@ async fn a_finished_request_does_not_hold_up_the_partner() {
         step_req(4, &p, &pa, actions_of(0, 2, 2)),
         step_req(5, &s, &i, actions_of(1, 1, WORLDS)),
     ];
-    let got = tokio::time::timeout(Duration::from_secs(20), async {
-        let resp = c.step_stream(tokio_stream::iter(reqs)).await.unwrap();
-        resp.into_inner()
-            .map(|r| r.unwrap())
-            .collect::<Vec<_>>()
-            .await
-    })
-    .await
-    .expect("the stream answers every request");
+    let got = answers(&mut c, reqs).await;
     let ids: Vec<u64> = got.iter().map(|r| r.request_id).collect();
     assert_eq!(ids, [0, 1, 2, 3, 4, 5]);
     for r in &got {
