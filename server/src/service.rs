@@ -221,17 +221,20 @@ impl Pipeline {
         });
     }
 
-    /// Drives every request in flight; ready with the oldest one's response
+    /// Drives every request in flight. Ready with the oldest one's response
     /// once it has one (a younger one that finishes first keeps its response
-    /// until its turn).
+    /// until its turn), or with `None` when only a younger one finished: a
+    /// request held back by it may start now.
     fn poll_oldest(
         &mut self,
         cx: &mut std::task::Context<'_>,
-    ) -> std::task::Poll<pb::StreamResponse> {
+    ) -> std::task::Poll<Option<pb::StreamResponse>> {
+        let mut finished = false;
         for slot in &mut self.slots {
             if let Answer::Pending(fut) = &mut slot.answer {
                 if let std::task::Poll::Ready(resp) = fut.as_mut().poll(cx) {
                     slot.answer = Answer::Ready(resp);
+                    finished = true;
                 }
             }
         }
@@ -247,10 +250,14 @@ impl Pipeline {
                 ..
             }) = self.slots.pop_front()
             {
-                return std::task::Poll::Ready(resp);
+                return std::task::Poll::Ready(Some(resp));
             }
         }
-        std::task::Poll::Pending
+        if finished {
+            std::task::Poll::Ready(None)
+        } else {
+            std::task::Poll::Pending
+        }
     }
 }
 
@@ -499,8 +506,11 @@ impl Simulator for SimulatorService {
                             input_end = Some(Some(Status::unavailable(SHUTTING_DOWN)));
                         }
                         resp = std::future::poll_fn(|cx| pipeline.poll_oldest(cx)), if !pipeline.is_empty() => {
-                            if tx.send(Ok(resp)).await.is_err() {
-                                break; // the client went away
+                            // (None: a younger request finished; the loop retries the held one)
+                            if let Some(resp) = resp {
+                                if tx.send(Ok(resp)).await.is_err() {
+                                    break; // the client went away
+                                }
                             }
                         }
                         m = inbound.message(), if held.is_none() && input_end.is_none() => match m {

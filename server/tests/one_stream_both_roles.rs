@@ -160,8 +160,14 @@ async fn one_agent_sending_twice_is_still_served_in_order() {
 async fn a_finished_request_does_not_hold_up_the_partner() {
     // The evader's step waits at the barrier; two steps of another session's
     // single agent come next (the first done at once, the second waiting only
-    // for it), then the interceptor's step, which must still be read.
-    let server = start().await;
+    // for it), then the interceptor's step, which must still be read. On the
+    // tick path (no inline steps) the first of the two finishes after the
+    // second has been read, so the second is held until then.
+    let server = start_with(ServerConfig {
+        inline_step_max_worlds: 0,
+        ..config()
+    })
+    .await;
     let mut c = client(&server).await;
     let (p, pa, _) = ready_session(&mut c, 2, 9).await;
     let s = create(&mut c, create_req(pb::Scenario::Intercept, WORLDS, SEED)).await;
