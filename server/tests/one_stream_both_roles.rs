@@ -50,6 +50,16 @@ fn step_req(id: u64, session: &str, agent: &str, actions: Bytes) -> pb::StreamRe
     }
 }
 
+/// A test server that steps every session on the tick path, never inline:
+/// each step then finishes after its first poll, as a large batch's does.
+async fn tick_path_server() -> uavsim_server::Server {
+    start_with(ServerConfig {
+        inline_step_max_worlds: 0,
+        ..config()
+    })
+    .await
+}
+
 /// Sends `reqs` on one StepStream and collects every response; fails if
 /// they take longer than 20 s.
 async fn answers(c: &mut Client, reqs: Vec<pb::StreamRequest>) -> Vec<pb::StreamResponse> {
@@ -126,11 +136,7 @@ async fn one_agent_sending_twice_is_still_served_in_order() {
     // steps go through the tick path, not the inline one, which would finish
     // each step in its first poll and so hide a second one started early (it
     // would get FAILED_PRECONDITION "already took part in tick ...").
-    let server = start_with(ServerConfig {
-        inline_step_max_worlds: 0,
-        ..config()
-    })
-    .await;
+    let server = tick_path_server().await;
     let mut c = client(&server).await;
     let (s, a, _) = ready_session(&mut c, 2, 5).await;
     let mut want = Vec::new();
@@ -163,11 +169,7 @@ async fn a_finished_request_does_not_hold_up_the_partner() {
     // for it), then the interceptor's step, which must still be read. On the
     // tick path (no inline steps) the first of the two finishes after the
     // second has been read, so the second is held until then.
-    let server = start_with(ServerConfig {
-        inline_step_max_worlds: 0,
-        ..config()
-    })
-    .await;
+    let server = tick_path_server().await;
     let mut c = client(&server).await;
     let (p, pa, _) = ready_session(&mut c, 2, 9).await;
     let s = create(&mut c, create_req(pb::Scenario::Intercept, WORLDS, SEED)).await;
