@@ -326,6 +326,11 @@ pub struct InterceptParams {
     /// v_D, which the paper's interceptor cannot see and a guarding interceptor
     /// needs. Its reward is computed towards the evader either way.
     pub observe_evader_target: bool,
+    /// Taken from the interceptor's reward on the step the evader reaches D.
+    /// The paper names no such penalty (its interceptor only misses the +100),
+    /// so the default is 0; `penalty` (100) makes the terminal outcomes
+    /// symmetric, which gives the interceptor a reason to guard D.
+    pub arrival_penalty: f64,
 }
 
 impl Default for InterceptParams {
@@ -334,6 +339,7 @@ impl Default for InterceptParams {
             spawn_radius: 500.0,
             speed_ratio: 1.2,
             observe_evader_target: false,
+            arrival_penalty: 0.0,
         }
     }
 }
@@ -549,6 +555,7 @@ impl SimConfig {
         positive("evade.pn_gain", e.pn_gain)?;
         positive("intercept.spawn_radius", self.intercept.spawn_radius)?;
         non_negative("intercept.speed_ratio", self.intercept.speed_ratio)?;
+        non_negative("intercept.arrival_penalty", self.intercept.arrival_penalty)?;
         Ok(())
     }
 

@@ -442,7 +442,12 @@ impl World {
         }
         let penalty = cfg.penalty;
         match outcome {
-            Outcome::Reached => reward[0] += self.terminal_bonus(ctx, now[0]),
+            Outcome::Reached => {
+                reward[0] += self.terminal_bonus(ctx, now[0]);
+                if two_uavs {
+                    reward[1] -= cfg.intercept.arrival_penalty;
+                }
+            }
             Outcome::Intercepted => {
                 reward[0] -= penalty;
                 reward[1] += penalty;

@@ -1,0 +1,126 @@
+//! Under `intercept.arrival_penalty` the interceptor loses that amount on the
+//! step the evader reaches D (and only then); the default 0 keeps the paper's
+//! reward, and the evader's reward never changes.
+
+use uavsim::dynamics::UavState;
+use uavsim::observation::Mover;
+use uavsim::{Outcome, Role, Scenario, SimConfig, World, WorldContext};
+
+/// A world of `cfg` with the evader 10.3 m short of D and flying at it at
+/// 10 m/s, so it arrives within the first control period (0.05 s), and the
+/// interceptor far away.
+fn about_to_arrive(cfg: SimConfig, scenario: Scenario) -> (WorldContext, World) {
+    let ctx = WorldContext::new(cfg, scenario);
+    let mut w = World::default();
+    w.reset(&ctx, 7, 0, 0);
+    let target = Mover {
+        pos: [100.0, 1000.0],
+        vel: [10.0, 0.0],
+    };
+    let evader = UavState {
+        x: 89.7,
+        h: 1000.0,
+        vx: 10.0,
+        ..Default::default()
+    };
+    let interceptor = UavState {
+        x: 2000.0,
+        h: 1500.0,
+        ..Default::default()
+    };
+    w.set_state(&ctx, [evader, interceptor], target);
+    (ctx, w)
+}
+
+fn hover(cfg: &SimConfig) -> f64 {
+    // Thrust of both rotors equal to the weight: no vertical acceleration
+    // to speak of in one control period, so the evader arrives.
+    let u = &cfg.uav;
+    (u.mass * 9.80665 / 2.0 / u.max_thrust_sea_level).clamp(0.0, 1.0)
+}
+
+#[test]
+fn the_interceptor_pays_the_penalty_when_the_evader_arrives() {
+    let paper = SimConfig::default();
+    assert_eq!(paper.intercept.arrival_penalty, 0.0, "the paper's default");
+    let mut guarded = paper.clone();
+    guarded.intercept.arrival_penalty = 100.0;
+    let a = hover(&paper);
+    let actions = [[a, a], [a, a]];
+
+    let (ctx_p, mut wp) = about_to_arrive(paper, Scenario::Intercept);
+    let (ctx_g, mut wg) = about_to_arrive(guarded, Scenario::Intercept);
+    let before = wg.current_dt_min();
+    let rp = wp.step(&ctx_p, actions);
+    let rg = wg.step(&ctx_g, actions);
+    assert_eq!(rp.outcome, Outcome::Reached);
+    assert_eq!(rg.outcome, Outcome::Reached);
+    // The interceptor's reward: its dt_min difference, less the penalty.
+    let plain = before[1] - rg.dt_min[1];
+    assert!(
+        (rg.reward[1] - (plain - 100.0)).abs() < 1e-9,
+        "reward {} with dt_min change {plain}",
+        rg.reward[1]
+    );
+    assert!(
+        (rp.reward[1] - plain).abs() < 1e-9,
+        "no penalty by default: {}",
+        rp.reward[1]
+    );
+    assert_eq!(rp.reward[0].to_bits(), rg.reward[0].to_bits());
+}
+
+#[test]
+fn no_penalty_on_any_other_outcome_or_in_other_scenarios() {
+    let mut cfg = SimConfig::default();
+    cfg.intercept.arrival_penalty = 100.0;
+    let a = hover(&cfg);
+
+    // Evade: the interceptor is scripted and has no reward.
+    let (ctx, mut w) = about_to_arrive(cfg.clone(), Scenario::Evade);
+    let rep = w.step(&ctx, [[a, a], [a, a]]);
+    assert_eq!(rep.outcome, Outcome::Reached);
+    assert_eq!(rep.reward[1], 0.0);
+
+    // Intercept, a whole random episode under each setting: the rewards are
+    // bit for bit the same until an arrival, which only a lucky episode has.
+    let paper = WorldContext::new(SimConfig::default(), Scenario::Intercept);
+    let guarded = WorldContext::new(cfg, Scenario::Intercept);
+    for seed in 0..4 {
+        let mut x = World::default();
+        let mut y = World::default();
+        x.reset(&paper, seed, 0, 0);
+        y.reset(&guarded, seed, 0, 0);
+        loop {
+            let rx = x.step(&paper, [[0.6, 0.6], [0.55, 0.56]]);
+            let ry = y.step(&guarded, [[0.6, 0.6], [0.55, 0.56]]);
+            assert_eq!(rx.outcome, ry.outcome);
+            assert_eq!(rx.reward[0].to_bits(), ry.reward[0].to_bits());
+            if rx.outcome == Outcome::Reached {
+                assert!((rx.reward[1] - ry.reward[1] - 100.0).abs() < 1e-9);
+            } else {
+                assert_eq!(rx.reward[1].to_bits(), ry.reward[1].to_bits());
+            }
+            if rx.outcome.is_done() {
+                break;
+            }
+        }
+        assert!(x.uav(Role::Interceptor).is_finite());
+    }
+}
+
+#[test]
+fn a_negative_or_non_finite_penalty_is_refused() {
+    let cfg = SimConfig::default();
+    for bad in ["-1", "1e400", "\"x\""] {
+        assert!(
+            cfg.with_overrides([("intercept.arrival_penalty", bad)])
+                .is_err(),
+            "{bad} accepted"
+        );
+    }
+    let ok = cfg
+        .with_overrides([("intercept.arrival_penalty", "100")])
+        .unwrap();
+    assert_eq!(ok.intercept.arrival_penalty, 100.0);
+}
