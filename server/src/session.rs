@@ -546,7 +546,7 @@ impl Session {
         })?;
         convert::decode_f64le_into("actions", actions_le, expected, &mut scratch.actions)?;
         batch.validate_actions(&scratch.actions)?;
-        batch.check_steppable()?;
+        // step_prevalidated checks the resets itself, before anything changes.
         batch.step_prevalidated(&[scratch.actions.as_slice()])?;
         *ticks += 1;
         self.count(&TickKind::Step);
