@@ -160,6 +160,21 @@ pub enum TerminalBonusKind {
     None,
 }
 
+/// What the interceptor of scenario 3 flies to: its dt_min reward and, unless
+/// `intercept.observe_evader_target` says otherwise, its target terms.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum InterceptorTarget {
+    /// The paper's: the evader's current position, with a required velocity of
+    /// `speed_ratio` |v_evader| along the line of sight (a pursuit reward).
+    #[default]
+    Evader,
+    /// The evader's target point D with zero required velocity: a guarding
+    /// task, not the paper's. The interception (+100) and `arrival_penalty`
+    /// still pay for stopping the evader there.
+    EvaderTarget,
+}
+
 /// Settings of the terminal bonus.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -319,12 +334,14 @@ pub struct InterceptParams {
     pub spawn_radius: f64,
     /// Its required speed at its target is this times the evader's speed.
     pub speed_ratio: f64,
+    /// What it flies to (its reward and its target terms).
+    pub target: InterceptorTarget,
     /// What the interceptor's target terms (L_D, |v_D|, phi_D, gamma_D) describe.
     /// `false` (the paper's observation): its own moving target, the evader
     /// with the required velocity above, which repeats what its opponent terms
     /// already say. `true`: the evader's target point D and required velocity
     /// v_D, which the paper's interceptor cannot see and a guarding interceptor
-    /// needs. Its reward is computed towards the evader either way.
+    /// needs. Its reward is computed towards its `target` either way.
     pub observe_evader_target: bool,
     /// Taken from the interceptor's reward on the step the evader reaches D.
     /// The paper names no such penalty (its interceptor only misses the +100),
@@ -338,6 +355,7 @@ impl Default for InterceptParams {
         Self {
             spawn_radius: 500.0,
             speed_ratio: 1.2,
+            target: InterceptorTarget::Evader,
             observe_evader_target: false,
             arrival_penalty: 0.0,
         }

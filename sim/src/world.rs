@@ -9,7 +9,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::atmosphere;
 use crate::bezier::{dt_min, DtMinLimits};
-use crate::config::{AccelBound, Range, SimConfig, TerminalBonusKind};
+use crate::config::{AccelBound, InterceptorTarget, Range, SimConfig, TerminalBonusKind};
 use crate::dynamics::{Dynamics, UavState};
 use crate::interceptor::ScriptedInterceptor;
 use crate::observation::{observe, Mover, OBS_SIZE};
@@ -273,10 +273,17 @@ impl World {
     /// The target (position, required velocity) of a role: the evader flies to
     /// D with v_D; the interceptor of scenario 3 flies to the evader's current
     /// position with a required velocity of `speed_ratio` |v_evader| along its
-    /// line of sight to the evader.
+    /// line of sight to the evader, or under `intercept.target: evader_target`
+    /// to D with zero velocity.
     pub fn role_target(&self, ctx: &WorldContext, role: Role) -> Mover {
         match role {
             Role::Evader => self.target,
+            Role::Interceptor if ctx.cfg.intercept.target == InterceptorTarget::EvaderTarget => {
+                Mover {
+                    pos: self.target.pos,
+                    vel: [0.0, 0.0],
+                }
+            }
             Role::Interceptor => {
                 let e = &self.uav[0];
                 let i = &self.uav[1];

@@ -1,0 +1,115 @@
+//! Under `intercept.target: evader_target` the interceptor's reward and target
+//! terms are those of a flight to the evader's D with zero required velocity
+//! (a guard); its opponent terms and the evader's world are unchanged.
+
+use nalgebra::Vector2;
+use uavsim::config::InterceptorTarget;
+use uavsim::dynamics::UavState;
+use uavsim::observation::{observe, Mover};
+use uavsim::{dt_min, Role, Scenario, SimConfig, World, WorldContext};
+
+fn contexts() -> (WorldContext, WorldContext) {
+    let paper = SimConfig::default();
+    assert_eq!(
+        paper.intercept.target,
+        InterceptorTarget::Evader,
+        "the paper's default"
+    );
+    let guard = paper
+        .with_overrides([("intercept.target", "evader_target")])
+        .expect("a valid setting");
+    assert_eq!(guard.intercept.target, InterceptorTarget::EvaderTarget);
+    (
+        WorldContext::new(paper, Scenario::Intercept),
+        WorldContext::new(guard, Scenario::Intercept),
+    )
+}
+
+#[test]
+fn the_guard_flies_to_d_at_rest_and_the_evader_sees_no_difference() {
+    let (paper, guard) = contexts();
+    let mut a = World::default();
+    let mut b = World::default();
+    a.reset(&paper, 11, 2, 0);
+    b.reset(&guard, 11, 2, 0);
+    let actions = [[0.6, 0.58], [0.57, 0.6]];
+    for step in 0..300 {
+        let i = *b.uav(Role::Interceptor);
+        let e = *b.uav(Role::Evader);
+        let d = *b.target();
+        // dt_min of a flight from the interceptor's state to D at rest.
+        let want = dt_min(
+            &Vector2::new(i.x, i.h),
+            &Vector2::new(i.vx, i.vy),
+            &Vector2::new(d.pos[0], d.pos[1]),
+            &Vector2::new(0.0, 0.0),
+            &guard.limits(i.h),
+        );
+        assert!(
+            (b.current_dt_min()[1] - want).abs() < 1e-9,
+            "step {step}: dt_min {} vs {want}",
+            b.current_dt_min()[1]
+        );
+        let (mut pa, mut pb) = ([0.0; 13], [0.0; 13]);
+        a.observe_role(&paper, Role::Interceptor, &mut pa);
+        b.observe_role(&guard, Role::Interceptor, &mut pb);
+        let at_rest = Mover {
+            pos: d.pos,
+            vel: [0.0, 0.0],
+        };
+        let mut terms = [0.0; 13];
+        observe(&i, &at_rest, None, &mut terms);
+        assert_eq!(pb[5..9], terms[5..9], "target terms: D at rest");
+        assert_eq!(pb[6], 0.0, "|v_D| of a guard is 0");
+        assert!((pb[9] - (e.x - i.x).hypot(e.h - i.h)).abs() < 1e-9);
+        assert_eq!(pb[9..13], pa[9..13], "opponent terms: the evader");
+        // The evader's observation, reward and dt_min do not depend on it.
+        let (mut ea, mut eb) = ([0.0; 13], [0.0; 13]);
+        a.observe_role(&paper, Role::Evader, &mut ea);
+        b.observe_role(&guard, Role::Evader, &mut eb);
+        assert_eq!(ea, eb);
+        let before = b.current_dt_min()[1];
+        let ra = a.step(&paper, actions);
+        let rb = b.step(&guard, actions);
+        assert_eq!(ra.reward[0].to_bits(), rb.reward[0].to_bits());
+        assert_eq!(ra.outcome, rb.outcome);
+        if rb.outcome.is_done() {
+            break;
+        }
+        // Still running: the reward is the drop in dt_min to D.
+        assert!((rb.reward[1] - (before - rb.dt_min[1])).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn a_guard_at_rest_on_d_needs_no_time_and_earns_nothing() {
+    let (_, guard) = contexts();
+    let mut w = World::default();
+    w.reset(&guard, 3, 0, 0);
+    let d = Mover {
+        pos: [0.0, 1500.0],
+        vel: [8.0, 0.0],
+    };
+    let evader = UavState {
+        x: -3000.0,
+        h: 1500.0,
+        ..Default::default()
+    };
+    let on_d = UavState {
+        x: 0.0,
+        h: 1500.0,
+        ..Default::default()
+    };
+    w.set_state(&guard, [evader, on_d], d);
+    assert!(
+        w.current_dt_min()[1].abs() < 1e-9,
+        "{}",
+        w.current_dt_min()[1]
+    );
+    // The paper's interceptor, in the same state, has a long way to go.
+    let (paper, _) = contexts();
+    let mut p = World::default();
+    p.reset(&paper, 3, 0, 0);
+    p.set_state(&paper, [evader, on_d], d);
+    assert!(p.current_dt_min()[1] > 30.0, "{}", p.current_dt_min()[1]);
+}
