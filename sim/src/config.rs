@@ -170,8 +170,9 @@ pub enum InterceptorTarget {
     #[default]
     Evader,
     /// The evader's target point D with zero required velocity: a guarding
-    /// task, not the paper's. The interception (+100) and `arrival_penalty`
-    /// still pay for stopping the evader there.
+    /// task, not the paper's. The interception (+100) and, when set,
+    /// `arrival_penalty` still pay for stopping the evader there. The
+    /// server's pilot interceptor flies to D under this setting too.
     EvaderTarget,
 }
 
@@ -332,13 +333,14 @@ impl Default for EvadeParams {
 pub struct InterceptParams {
     /// It starts uniformly within this distance of the evader's target D, m.
     pub spawn_radius: f64,
-    /// Its required speed at its target is this times the evader's speed.
+    /// Its required speed at its target is this times the evader's speed
+    /// (`target: evader` only).
     pub speed_ratio: f64,
     /// What it flies to (its reward and its target terms).
     pub target: InterceptorTarget,
     /// What the interceptor's target terms (L_D, |v_D|, phi_D, gamma_D) describe.
-    /// `false` (the paper's observation): its own moving target, the evader
-    /// with the required velocity above, which repeats what its opponent terms
+    /// `false`: its own `target`; with the paper's `evader`, the evader with
+    /// the required velocity above, which repeats what its opponent terms
     /// already say. `true`: the evader's target point D and required velocity
     /// v_D, which the paper's interceptor cannot see and a guarding interceptor
     /// needs. Its reward is computed towards its `target` either way.

@@ -10,7 +10,7 @@
 //! for learned policies, not a competitor.
 
 use crate::atmosphere;
-use crate::config::{AtmosphereParams, SimConfig, UavParams};
+use crate::config::{AtmosphereParams, InterceptorTarget, SimConfig, UavParams};
 use crate::observation::wrap_angle;
 
 /// The baseline controller's gains and the model constants it uses.
@@ -19,6 +19,8 @@ pub struct Pilot {
     uav: UavParams,
     atmosphere: AtmosphereParams,
     floor: f64,
+    /// `intercept.target: evader_target`: the interceptor guards D.
+    interceptor_guards: bool,
     /// Cruise speed, m/s.
     pub cruise_speed: f64,
     /// Deceleration planned for the approach, m/s^2.
@@ -42,6 +44,7 @@ impl Pilot {
             uav: cfg.uav.clone(),
             atmosphere: cfg.atmosphere.clone(),
             floor: cfg.arena.h.min,
+            interceptor_guards: cfg.intercept.target == InterceptorTarget::EvaderTarget,
             cruise_speed: 25.0,
             approach_decel: 2.0,
             velocity_gain: 1.0,
@@ -64,10 +67,13 @@ impl Pilot {
 
     /// Rotor commands for one raw observation row of `role`. The interceptor
     /// pursues without slowing down: 28 m/s along the line of sight plus the
-    /// evader's own velocity (read from the M terms), capped at 34 m/s.
+    /// evader's own velocity (read from the M terms), capped at 34 m/s. Under
+    /// `intercept.target: evader_target` it flies to its target terms, D at
+    /// rest, as the evader flies to its own: it guards D.
     pub fn act_as(&self, role: crate::Role, obs: &[f64]) -> [f64; 2] {
         match role {
             crate::Role::Evader => self.act(obs),
+            crate::Role::Interceptor if self.interceptor_guards => self.act(obs),
             crate::Role::Interceptor => {
                 let beta = obs[3];
                 let los = obs[11] + beta;

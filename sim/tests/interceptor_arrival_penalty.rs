@@ -75,37 +75,75 @@ fn no_penalty_on_any_other_outcome_or_in_other_scenarios() {
     let mut cfg = SimConfig::default();
     cfg.intercept.arrival_penalty = 100.0;
     let a = hover(&cfg);
+    let actions = [[a, a], [a, a]];
 
     // Evade: the interceptor is scripted and has no reward.
     let (ctx, mut w) = about_to_arrive(cfg.clone(), Scenario::Evade);
-    let rep = w.step(&ctx, [[a, a], [a, a]]);
+    let rep = w.step(&ctx, actions);
     assert_eq!(rep.outcome, Outcome::Reached);
     assert_eq!(rep.reward[1], 0.0);
 
-    // Intercept, a whole random episode under each setting: the rewards are
-    // bit for bit the same until an arrival, which only a lucky episode has.
-    let paper = WorldContext::new(SimConfig::default(), Scenario::Intercept);
-    let guarded = WorldContext::new(cfg, Scenario::Intercept);
-    for seed in 0..4 {
-        let mut x = World::default();
-        let mut y = World::default();
-        x.reset(&paper, seed, 0, 0);
-        y.reset(&guarded, seed, 0, 0);
-        loop {
-            let rx = x.step(&paper, [[0.6, 0.6], [0.55, 0.56]]);
-            let ry = y.step(&guarded, [[0.6, 0.6], [0.55, 0.56]]);
-            assert_eq!(rx.outcome, ry.outcome);
-            assert_eq!(rx.reward[0].to_bits(), ry.reward[0].to_bits());
-            if rx.outcome == Outcome::Reached {
-                assert!((rx.reward[1] - ry.reward[1] - 100.0).abs() < 1e-9);
-            } else {
-                assert_eq!(rx.reward[1].to_bits(), ry.reward[1].to_bits());
+    // Intercept: each other ending, forced, pays the interceptor the same
+    // with and without the penalty.
+    let interceptor_reward = |cfg: &SimConfig, case: &str| {
+        let (ctx, mut w) = about_to_arrive(cfg.clone(), Scenario::Intercept);
+        let e = *w.uav(Role::Evader);
+        let d = *w.target();
+        let far = UavState {
+            x: -2000.0,
+            h: 1000.0,
+            ..Default::default()
+        };
+        let (evader, interceptor, want) = match case {
+            // 10.2 m apart and closing at 10 m/s: caught within the period.
+            "intercepted" => (
+                far,
+                UavState {
+                    x: far.x + 10.2,
+                    vx: -10.0,
+                    ..far
+                },
+                Outcome::Intercepted,
+            ),
+            // The interceptor leaves the arena on the step the evader arrives:
+            // the crash is the outcome (crashes rank above arrival).
+            "crash" => (
+                e,
+                UavState {
+                    x: 4999.9,
+                    h: 1000.0,
+                    vx: 30.0,
+                    ..Default::default()
+                },
+                Outcome::InterceptorOutOfBounds,
+            ),
+            _ => (far, *w.uav(Role::Interceptor), Outcome::TimeLimit),
+        };
+        w.set_state(&ctx, [evader, interceptor], d);
+        let rep = loop {
+            let rep = w.step(&ctx, actions);
+            if rep.outcome.is_done() {
+                break rep;
             }
-            if rx.outcome.is_done() {
-                break;
-            }
-        }
-        assert!(x.uav(Role::Interceptor).is_finite());
+        };
+        assert_eq!(rep.outcome, want, "{case}");
+        rep.reward
+    };
+    let mut short = cfg.clone();
+    short.time_limit.cap = 0.5;
+    let mut short_paper = SimConfig::default();
+    short_paper.time_limit.cap = 0.5;
+    for (case, with, without) in [
+        ("intercepted", &cfg, &SimConfig::default()),
+        ("crash", &cfg, &SimConfig::default()),
+        ("time limit", &short, &short_paper),
+    ] {
+        let (rw, rp) = (
+            interceptor_reward(with, case),
+            interceptor_reward(without, case),
+        );
+        assert_eq!(rw[0].to_bits(), rp[0].to_bits(), "{case}: evader");
+        assert_eq!(rw[1].to_bits(), rp[1].to_bits(), "{case}: interceptor");
     }
 }
 
