@@ -97,6 +97,45 @@ def rolling(values: np.ndarray, window: int = WINDOW):
     return mean, lo, hi
 
 
+def race_summary(rows: List[dict], window: int = WINDOW, step: int = 10) -> dict:
+    """Interceptions against arrivals along one training log (the rows of one CSV).
+
+    Percentages of episodes ending ``intercepted`` and ``reached`` over episodes 1-1000, over
+    all of them and over the last ``window``; the peak interception rate over windows of
+    ``window`` episodes (starting every ``step``) with the episode that window ends at; and the
+    end of the first window from the peak on in which arrivals outnumber interceptions (None
+    if there is none): where the evader overtook.
+    """
+    caught = np.array([r["outcome"] == "intercepted" for r in rows], dtype=float)
+    reached = np.array([r["outcome"] == "reached" for r in rows], dtype=float)
+    n = len(rows)
+
+    def pct(x):
+        return 100.0 * float(x.mean()) if len(x) else float("nan")
+
+    starts = range(0, max(1, n - window + 1), step)
+    peak, peak_end = -1.0, 0
+    for lo in starts:
+        v = pct(caught[lo:lo + window])
+        if v > peak:
+            peak, peak_end = v, min(n, lo + window)
+    if n == 0:
+        peak = float("nan")
+    overtaken = None
+    for lo in starts:
+        if lo + window >= peak_end and reached[lo:lo + window].sum() > caught[lo:lo + window].sum():
+            overtaken = min(n, lo + window)
+            break
+    return {
+        "episodes": n,
+        "first_1000": (pct(caught[:1000]), pct(reached[:1000])),
+        "all": (pct(caught), pct(reached)),
+        "last": (pct(caught[-window:]), pct(reached[-window:])),
+        "peak_intercepted": (peak, peak_end),
+        "evader_ahead_from": overtaken,
+    }
+
+
 def _seed_style(seed) -> str:
     """A line style per seed (the colour is the algorithm's)."""
     styles = ["-", "--", ":", "-."]
@@ -278,6 +317,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     p.add_argument("--evals", nargs="*", default=[], help="eval.csv files (globs allowed) from uavsim.train "
                                                           "--eval-every-episodes")
     p.add_argument("--window", type=int, default=WINDOW)
+    p.add_argument("--summary", action="store_true",
+                   help="print race_summary (interceptions vs arrivals) of each --csv instead of plotting it")
     p.add_argument("--out", type=Path, default=Path("figures"))
     args = p.parse_args(argv)
     written: List[Path] = []
@@ -286,7 +327,16 @@ def main(argv: Optional[List[str]] = None) -> int:
         if not groups:
             print("no CSV rows found", file=sys.stderr)
             return 1
-        written += learning_curves(groups, args.out, args.window)
+        if args.summary:
+            for (scen, role, algo, seed, f), rows in sorted(groups.items(), key=lambda kv: kv[0][4]):
+                r = race_summary(rows, args.window)
+                print(f"{f} ({algo} {role}): {r['episodes']} episodes; intercepted vs reached: "
+                      "episodes 1-1000 %.1f%% vs %.1f%%, all %.1f%% vs %.1f%%, " % (r["first_1000"] + r["all"])
+                      + f"last {args.window} %.1f%% vs %.1f%%; " % r["last"]
+                      + "peak %.1f%% interceptions (window ending at episode %d); " % r["peak_intercepted"]
+                      + f"arrivals ahead from episode {r['evader_ahead_from']}")
+        else:
+            written += learning_curves(groups, args.out, args.window)
     if args.evals:
         groups = read_evals(args.evals)
         if not groups:
