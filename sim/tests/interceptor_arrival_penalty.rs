@@ -36,7 +36,7 @@ fn hover(cfg: &SimConfig) -> f64 {
     // Thrust of both rotors equal to the weight: no vertical acceleration
     // to speak of in one control period, so the evader arrives.
     let u = &cfg.uav;
-    (u.mass * 9.80665 / 2.0 / u.max_thrust_sea_level).clamp(0.0, 1.0)
+    (u.mass * cfg.atmosphere.gravity / 2.0 / u.max_thrust_sea_level).clamp(0.0, 1.0)
 }
 
 #[test]
