@@ -302,7 +302,7 @@ def test_resume_continues_the_run(tmp_path, uavsim_server):  # noqa: F811
 
     # A checkpoint resumed with other arguments is refused, not silently mixed.
     for other in (["--algo", "sac", "--scenario", "fly_to_point"], [*first_args, "--lr-actor", "0.001"],
-                  [*first_args, "--num-worlds", "8"]):
+                  [*first_args, "--num-worlds", "8"], [*first_args, "--evader-updates-per-frame", "0.01"]):
         wrong = train.build_parser().parse_args(
             ["--address", uavsim_server.address, "--resume", str(out), "--seed", "7", *SMALL, *SHORT, *other])
         with pytest.raises(SystemExit, match="resume it with the same arguments"):
@@ -428,6 +428,51 @@ def test_self_play_single_process(tmp_path, uavsim_server):  # noqa: F811
     # The interceptor's success is an interception.
     for r in by_role["interceptor"]:
         assert float(r["success_rate"]) == float(r["interception_rate"])
+
+
+def test_self_play_per_role_update_rates(tmp_path, uavsim_server):  # noqa: F811
+    """--evader-/--interceptor-updates-per-frame: in self-play each role takes
+    its own number of gradient steps per batch."""
+    out, summary = _train(tmp_path, uavsim_server.address, "--algo", "td3", "--scenario", "intercept",
+                          "--self-play", "single", "--max-frames", "1500",
+                          "--evader-updates-per-frame", "0.01", "--interceptor-updates-per-frame", "0.04")
+    batch = 16 * 8  # --num-worlds x --steps-per-batch of SMALL
+    batches = -(-1500 // batch)  # the run stops at the first batch past --max-frames
+    learning = sum(1 for b in range(1, batches + 1) if b * batch >= 512)  # after --init-random-frames
+    assert summary["frames"] == batches * batch and learning > 0
+    # round(128 x 0.01) = 1 and round(128 x 0.04) = 5 steps per batch.
+    assert summary["updates"] == {"evader": learning, "interceptor": 5 * learning}
+    assert summary["updates_per_frame"] == {"evader": 0.01, "interceptor": 0.04}
+    assert summary["losses_finite"] and set(summary["losses"]) == {"evader", "interceptor"}
+
+
+def test_per_role_update_rates_unit():
+    """A rate of 0 trains nothing; any other rate at least one step per batch;
+    a role without its own rate takes --updates-per-frame."""
+    assert train.updates_for(128, 0.0) == 0
+    assert train.updates_for(128, 1e-6) == 1
+    assert train.updates_for(4096, 0.001953125) == 8
+    args = train.build_parser().parse_args(["--algo", "td3", "--scenario", "intercept", "--self-play", "single",
+                                            "--updates-per-frame", "0.5", "--interceptor-updates-per-frame", "0"])
+    assert train.role_updates_per_frame(args, Role.EVADER) == 0.5
+    assert train.role_updates_per_frame(args, Role.INTERCEPTOR) == 0.0
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--scenario", "intercept", "--self-play", "single", "--evader-updates-per-frame", "-0.1"], "finite number >= 0"),
+    (["--scenario", "intercept", "--self-play", "single", "--interceptor-updates-per-frame", "nan"],
+     "finite number >= 0"),
+    (["--scenario", "fly_to_point", "--updates-per-frame", "inf"], "finite number >= 0"),
+    (["--scenario", "fly_to_point", "--interceptor-updates-per-frame", "0.1"], "trains the evader only"),
+])
+def test_per_role_update_rates_refused(tmp_path, extra, message):
+    """Bad rates, and a rate for a role the run does not train, are refused
+    before any server is contacted (the address here serves nothing)."""
+    args = train.build_parser().parse_args(["--algo", "td3", "--address", "127.0.0.1:9", "--out",
+                                            str(tmp_path / "run"), *extra])
+    with pytest.raises(SystemExit, match=message):
+        train.train(args)
+    assert not (tmp_path / "run").exists()
 
 
 def test_self_play_two_processes(tmp_path, uavsim_server):  # noqa: F811

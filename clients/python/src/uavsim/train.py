@@ -134,6 +134,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--num-worlds", type=int, default=128, help="worlds per session (the env's batch size)")
     p.add_argument("--steps-per-batch", type=int, default=16, help="collector steps per batch (frames = worlds x steps)")
     p.add_argument("--updates-per-frame", type=float, default=1 / 32, help="gradient steps per collected frame")
+    for r in ("evader", "interceptor"):
+        # Two learning speeds in self-play: the faster learner meets a
+        # slowly changing partner (a two-timescale schedule).
+        p.add_argument(f"--{r}-updates-per-frame", type=float, default=None, metavar="RATE",
+                       help=f"intercept: the {r}'s gradient steps per collected frame (default --updates-per-frame; "
+                            "0: the role acts but does not learn)")
     p.add_argument("--init-random-frames", type=int, default=20_000, help="uniform random actions before learning")
     p.add_argument("--max-episodes", type=int, default=2000, help="stop after this many finished episodes (of the evader/this role)")
     p.add_argument("--max-frames", type=int, default=0, help="stop after this many frames (0: no limit)")
@@ -174,6 +180,19 @@ def _algo_config(args) -> _rl.AlgoConfig:
     return _rl.AlgoConfig(**{k: getattr(args, k) for k in asdict(_rl.AlgoConfig())})
 
 
+def role_updates_per_frame(args, role: Role) -> float:
+    """The gradient steps per collected frame of ``role``: its own
+    ``--<role>-updates-per-frame`` where given, else ``--updates-per-frame``."""
+    own = getattr(args, f"{role.short_name}_updates_per_frame", None)
+    return args.updates_per_frame if own is None else own
+
+
+def updates_for(frames: int, rate: float) -> int:
+    """Gradient steps for a batch of ``frames`` at ``rate`` per frame: none at
+    rate 0, else at least one."""
+    return 0 if rate == 0 else max(1, int(round(frames * rate)))
+
+
 def _finite(losses: Dict[str, float]) -> bool:
     return all(math.isfinite(v) for v in losses.values())
 
@@ -203,6 +222,10 @@ _RESUME_SEED_STRIDE = 1_000_003
 # Options a resume carries over from the run unless given again, with their
 # defaults for a fresh run.
 CARRIED_OPTIONS = {"save_buffer": False, "eval_every_episodes": 0, "eval_episodes": 100, "eval_seed": 3000}
+
+
+# The per-role learning speeds (None: --updates-per-frame).
+PER_ROLE_RATES = ("evader_updates_per_frame", "interceptor_updates_per_frame")
 
 
 def _segment_config(d: Path, segment: int) -> dict:
@@ -261,10 +284,13 @@ def _load_resume(args) -> Optional[dict]:
     fixed = ["algo", "scenario", "seed", "role", "self_play", "create_session", "num_worlds", "steps_per_batch",
              "updates_per_frame", *asdict(_rl.AlgoConfig())]
     differ = [k for k in fixed if k in before and before[k] != now.get(k)]
+    # (Runs from before the per-role rates had neither: they count as unset.)
+    differ += [k for k in PER_ROLE_RATES if before.get(k) != now.get(k)]
     if sorted(before.get("settings") or []) != sorted(args.settings or []):
         differ.append("set")
     if differ:
-        was = " ".join(f"--{k.replace('_', '-')} {before.get(k, before.get('settings'))}" for k in differ)
+        was = " ".join(f"--{k.replace('_', '-')} {before.get('settings') if k == 'set' else before.get(k)}"
+                       for k in differ)
         raise SystemExit(f"--resume {d}: the run was made with {was}; resume it with the same arguments")
     if args.max_episodes and int(first["episodes"]) >= args.max_episodes:
         raise SystemExit(f"--resume {d}: the run already has {first['episodes']} episodes (--max-episodes "
@@ -488,6 +514,14 @@ def train(args) -> dict:
         if set(resumed["roles"]) != {r.short_name for r in roles}:
             raise SystemExit(f"{args.resume} holds checkpoints for {sorted(resumed['roles'])}; this run trains "
                              f"{sorted(r.short_name for r in roles)}")
+    for key in ("updates_per_frame", *PER_ROLE_RATES):
+        rate = getattr(args, key, None)
+        if rate is not None and not (math.isfinite(rate) and rate >= 0):
+            raise SystemExit(f"--{key.replace('_', '-')} must be a finite number >= 0, not {rate}")
+    for key in PER_ROLE_RATES:
+        if getattr(args, key, None) is not None and key.split("_")[0] not in {r.short_name for r in roles}:
+            raise SystemExit(f"--{key.replace('_', '-')}: this run trains the "
+                             f"{' and '.join(r.short_name for r in roles)} only")
     if args.eval_every_episodes < 0 or args.eval_episodes <= 0:
         raise SystemExit("--eval-every-episodes must be >= 0 and --eval-episodes > 0")
     out = args.out or Path("runs") / f"{scenario.short_name}-{args.algo}-{tag}-s{args.seed}"
@@ -539,6 +573,7 @@ def train(args) -> dict:
         n = env.num_envs
         cfg = _algo_config(args)
         learners = {r: _rl.Learner(args.algo, cfg) for r in roles}
+        rates = {r: role_updates_per_frame(args, r) for r in roles}
         if single:
             policy = _rl.GroupPolicy({r.short_name: learners[r].explore for r in roles})
         else:
@@ -673,8 +708,8 @@ def train(args) -> dict:
                 logs[r].add(nxt.get("reward").squeeze(-1).numpy(), nxt.get("done").squeeze(-1).numpy(),
                             batch.get(("next", "outcome")).squeeze(-1).numpy(), frames)
                 learners[r].extend(flat)
-                if frames >= args.init_random_frames and len(learners[r].buffer) >= cfg.batch_size:
-                    k = max(1, int(round(batch.numel() * args.updates_per_frame)))
+                k = updates_for(batch.numel(), rates[r])
+                if k and frames >= args.init_random_frames and len(learners[r].buffer) >= cfg.batch_size:
                     ls = learners[r].update(k)
                     losses_seen[r.short_name] = ls
                     all_finite &= _finite(ls)
@@ -717,6 +752,7 @@ def train(args) -> dict:
             "segment": segment, "restored_buffer": restored_buffers,
             "episodes": {r.short_name: logs[r].episodes for r in roles},
             "updates": {r.short_name: learners[r].num_updates for r in roles},
+            "updates_per_frame": {r.short_name: rates[r] for r in roles},
             "success_last200": {r.short_name: logs[r].rate("success") for r in roles},
             "losses": losses_seen, "losses_finite": bool(all_finite),
             "best_eval": dict(evaluator.best) if evaluator is not None else None,
