@@ -273,8 +273,8 @@ def test_resume_continues_the_run(tmp_path, uavsim_server):  # noqa: F811
     assert second["frames"] == first["frames"] + new_batches * batch and new_batches >= 10
     # Every new batch trained from the saved count on, with no random
     # warm-up: a fresh run would restart at 0 and skip its first 512 frames.
-    per_batch = round(batch * 0.03)
-    assert second["updates"]["evader"] == first["updates"]["evader"] + new_batches * per_batch
+    # floor(frames x --updates-per-frame) steps over the segment's frames.
+    assert second["updates"]["evader"] == first["updates"]["evader"] + math.floor(new_batches * batch * 0.03 + 1e-9)
     with open(out / "episodes.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert rows[:len(before)] == before
@@ -302,7 +302,7 @@ def test_resume_continues_the_run(tmp_path, uavsim_server):  # noqa: F811
 
     # A checkpoint resumed with other arguments is refused, not silently mixed.
     for other in (["--algo", "sac", "--scenario", "fly_to_point"], [*first_args, "--lr-actor", "0.001"],
-                  [*first_args, "--num-worlds", "8"], [*first_args, "--evader-updates-per-frame", "0.01"]):
+                  [*first_args, "--num-worlds", "8"]):
         wrong = train.build_parser().parse_args(
             ["--address", uavsim_server.address, "--resume", str(out), "--seed", "7", *SMALL, *SHORT, *other])
         with pytest.raises(SystemExit, match="resume it with the same arguments"):
@@ -430,28 +430,46 @@ def test_self_play_single_process(tmp_path, uavsim_server):  # noqa: F811
         assert float(r["success_rate"]) == float(r["interception_rate"])
 
 
-def test_self_play_per_role_update_rates(tmp_path, uavsim_server):  # noqa: F811
+def test_self_play_per_role_update_rates(tmp_path, uavsim_server, capsys):  # noqa: F811
     """--evader-/--interceptor-updates-per-frame: in self-play each role takes
-    its own number of gradient steps per batch."""
-    out, summary = _train(tmp_path, uavsim_server.address, "--algo", "td3", "--scenario", "intercept",
-                          "--self-play", "single", "--max-frames", "1500",
-                          "--evader-updates-per-frame", "0.01", "--interceptor-updates-per-frame", "0.04")
+    its own gradient steps, floor(frames x rate) over the frames collected
+    while learning; a resume may change a rate, and 0 freezes a role."""
+    rates = ["--interceptor-updates-per-frame", "0.04"]
+    out, first = _train(tmp_path, uavsim_server.address, "--algo", "td3", "--scenario", "intercept",
+                        "--self-play", "single", "--max-frames", "1500", "--evader-updates-per-frame", "0.01", *rates)
     batch = 16 * 8  # --num-worlds x --steps-per-batch of SMALL
     batches = -(-1500 // batch)  # the run stops at the first batch past --max-frames
     learning = sum(1 for b in range(1, batches + 1) if b * batch >= 512)  # after --init-random-frames
-    assert summary["frames"] == batches * batch and learning > 0
-    # round(128 x 0.01) = 1 and round(128 x 0.04) = 5 steps per batch.
-    assert summary["updates"] == {"evader": learning, "interceptor": 5 * learning}
-    assert summary["updates_per_frame"] == {"evader": 0.01, "interceptor": 0.04}
-    assert summary["losses_finite"] and set(summary["losses"]) == {"evader", "interceptor"}
+    assert first["frames"] == batches * batch and learning == 9
+    # 9 x 128 x 0.01 = 11.52 and 9 x 128 x 0.04 = 46.08 steps: the ratio
+    # kept, where a per-batch rounding would give 9 (1 per batch) and 45.
+    assert first["updates"] == {"evader": 11, "interceptor": 46}
+    assert first["updates_per_frame"] == {"evader": 0.01, "interceptor": 0.04}
+    assert first["losses_finite"] and set(first["losses"]) == {"evader", "interceptor"}
+
+    # Resumed with the evader frozen: it still flies and is logged, but
+    # takes no step; the interceptor learns from the first batch (no warm-up).
+    # 2,000 more frames are 125 steps per world, past the 80-step time limit.
+    capsys.readouterr()
+    args = train.build_parser().parse_args(
+        ["--address", uavsim_server.address, "--resume", str(out), "--max-frames", "3500", "--seed", "7", *SMALL,
+         *SHORT, "--algo", "td3", "--scenario", "intercept", "--self-play", "single",
+         "--evader-updates-per-frame", "0", *rates])
+    second = train.train(args)
+    assert "resume changes the evader's gradient steps per frame from 0.01 to 0.0" in capsys.readouterr().out
+    new_frames = second["frames"] - first["frames"]
+    assert new_frames > 0 and second["updates"]["evader"] == first["updates"]["evader"]
+    assert second["updates"]["interceptor"] == first["updates"]["interceptor"] + math.floor(new_frames * 0.04 + 1e-9)
+    assert second["episodes"]["evader"] > first["episodes"]["evader"]
+    assert set(second["losses"]) == {"interceptor"}
 
 
 def test_per_role_update_rates_unit():
-    """A rate of 0 trains nothing; any other rate at least one step per batch;
-    a role without its own rate takes --updates-per-frame."""
-    assert train.updates_for(128, 0.0) == 0
-    assert train.updates_for(128, 1e-6) == 1
-    assert train.updates_for(4096, 0.001953125) == 8
+    """floor(frames x rate) steps, none at rate 0; a role without its own rate
+    takes --updates-per-frame."""
+    assert train.updates_due(10**6, 0.0) == 0
+    assert train.updates_due(127, 1 / 128) == 0 and train.updates_due(128, 1 / 128) == 1
+    assert train.updates_due(90, 0.7) == 63  # 90 x 0.7 is 62.99999999999999 in floats
     args = train.build_parser().parse_args(["--algo", "td3", "--scenario", "intercept", "--self-play", "single",
                                             "--updates-per-frame", "0.5", "--interceptor-updates-per-frame", "0"])
     assert train.role_updates_per_frame(args, Role.EVADER) == 0.5

@@ -23,6 +23,17 @@ Intercept (scenario 3):
     Use the same ``--num-worlds``, ``--steps-per-batch`` and ``--seed`` in both.
   * ``--self-play single``: both roles learned in this process
     (:class:`uavsim.torchrl.UavMultiAgentEnv`, one learner per role).
+  * ``--evader-updates-per-frame`` / ``--interceptor-updates-per-frame``
+    give a role its own gradient steps per collected frame (else
+    ``--updates-per-frame``; 0: the role acts, explores and is logged but
+    does not learn). With one role slower, the other learns against a slowly
+    changing partner (a two-timescale schedule). A resume may change them
+    (train both, then slow or freeze one) and says so.
+
+Gradient steps: after F frames collected while learning (past
+``--init-random-frames``, with a batch in the buffer) a role has taken
+floor(F x its rate) steps in the segment, a batch's worth at a time, so
+that a small rate is kept on average instead of rounded per batch.
 
 Outputs in ``--out`` (default ``runs/<scenario>-<algo>-<role>-s<seed>``):
 ``episodes.csv`` (one row per finished episode: final reward, outcome,
@@ -46,7 +57,7 @@ its episodes from session seed ``seed + k * 1000003`` (and seeds torch with
 run stays reproducible from ``--seed``. Its arguments go to
 ``config-resume-<k>.json``; those that shape the run (algorithm, scenario,
 seed, role, worlds, batch, update ratio, hyper-parameters, ``--set``) must
-be the run's own. Self-play across processes resumes both processes, each
+be the run's own; a role's own update ratio (below) may change. Self-play across processes resumes both processes, each
 from its own folder; their checkpoints must be of the same segment (the
 final ones are), or the session refuses their resets as seeded differently.
 
@@ -133,13 +144,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--num-worlds", type=int, default=128, help="worlds per session (the env's batch size)")
     p.add_argument("--steps-per-batch", type=int, default=16, help="collector steps per batch (frames = worlds x steps)")
-    p.add_argument("--updates-per-frame", type=float, default=1 / 32, help="gradient steps per collected frame")
+    p.add_argument("--updates-per-frame", type=float, default=1 / 32,
+                   help="gradient steps per collected frame (0: no learning)")
     for r in ("evader", "interceptor"):
         # Two learning speeds in self-play: the faster learner meets a
         # slowly changing partner (a two-timescale schedule).
         p.add_argument(f"--{r}-updates-per-frame", type=float, default=None, metavar="RATE",
-                       help=f"intercept: the {r}'s gradient steps per collected frame (default --updates-per-frame; "
-                            "0: the role acts but does not learn)")
+                       help=f"the {r}'s own gradient steps per collected frame (None: --updates-per-frame; "
+                            "0: it acts but does not learn; a resume may change it)")
     p.add_argument("--init-random-frames", type=int, default=20_000, help="uniform random actions before learning")
     p.add_argument("--max-episodes", type=int, default=2000, help="stop after this many finished episodes (of the evader/this role)")
     p.add_argument("--max-frames", type=int, default=0, help="stop after this many frames (0: no limit)")
@@ -187,10 +199,12 @@ def role_updates_per_frame(args, role: Role) -> float:
     return args.updates_per_frame if own is None else own
 
 
-def updates_for(frames: int, rate: float) -> int:
-    """Gradient steps for a batch of ``frames`` at ``rate`` per frame: none at
-    rate 0, else at least one."""
-    return 0 if rate == 0 else max(1, int(round(frames * rate)))
+def updates_due(frames: int, rate: float) -> int:
+    """Gradient steps owed after ``frames`` frames collected while learning at
+    ``rate`` per frame: floor(frames x rate). One product of the totals, so
+    that no rounding accumulates over a long run (the 1e-9 absorbs a product
+    such as 90 x 0.7 landing just under its integer)."""
+    return int(math.floor(frames * rate + 1e-9))
 
 
 def _finite(losses: Dict[str, float]) -> bool:
@@ -284,8 +298,6 @@ def _load_resume(args) -> Optional[dict]:
     fixed = ["algo", "scenario", "seed", "role", "self_play", "create_session", "num_worlds", "steps_per_batch",
              "updates_per_frame", *asdict(_rl.AlgoConfig())]
     differ = [k for k in fixed if k in before and before[k] != now.get(k)]
-    # (Runs from before the per-role rates had neither: they count as unset.)
-    differ += [k for k in PER_ROLE_RATES if before.get(k) != now.get(k)]
     if sorted(before.get("settings") or []) != sorted(args.settings or []):
         differ.append("set")
     if differ:
@@ -481,6 +493,10 @@ class PeriodicEval:
 
 def train(args) -> dict:
     """Run one training job; returns a summary dict (also written to ``summary.json``)."""
+    for key in ("updates_per_frame", *PER_ROLE_RATES):
+        rate = getattr(args, key, None)
+        if rate is not None and not (math.isfinite(rate) and rate >= 0):
+            raise SystemExit(f"--{key.replace('_', '-')} must be a finite number >= 0, not {rate}")
     resumed = _load_resume(args)
     carried = _carry_run_options(args, resumed["latest_config"] if resumed else {})
     if carried:
@@ -514,10 +530,6 @@ def train(args) -> dict:
         if set(resumed["roles"]) != {r.short_name for r in roles}:
             raise SystemExit(f"{args.resume} holds checkpoints for {sorted(resumed['roles'])}; this run trains "
                              f"{sorted(r.short_name for r in roles)}")
-    for key in ("updates_per_frame", *PER_ROLE_RATES):
-        rate = getattr(args, key, None)
-        if rate is not None and not (math.isfinite(rate) and rate >= 0):
-            raise SystemExit(f"--{key.replace('_', '-')} must be a finite number >= 0, not {rate}")
     for key in PER_ROLE_RATES:
         if getattr(args, key, None) is not None and key.split("_")[0] not in {r.short_name for r in roles}:
             raise SystemExit(f"--{key.replace('_', '-')}: this run trains the "
@@ -574,6 +586,18 @@ def train(args) -> dict:
         cfg = _algo_config(args)
         learners = {r: _rl.Learner(args.algo, cfg) for r in roles}
         rates = {r: role_updates_per_frame(args, r) for r in roles}
+        if resumed:
+            # (Runs from before the per-role rates have none: their rate is --updates-per-frame.)
+            was = resumed["latest_config"]
+            for r in roles:
+                prior = was.get(f"{r.short_name}_updates_per_frame")
+                prior = was.get("updates_per_frame", args.updates_per_frame) if prior is None else prior
+                if prior != rates[r]:
+                    print(f"resume changes the {r.short_name}'s gradient steps per frame from {prior} to {rates[r]}",
+                          flush=True)
+        # Frames collected while each role learns, and its steps taken (this segment).
+        learn_frames = {r: 0 for r in roles}
+        taken = {r: 0 for r in roles}
         if single:
             policy = _rl.GroupPolicy({r.short_name: learners[r].explore for r in roles})
         else:
@@ -708,8 +732,13 @@ def train(args) -> dict:
                 logs[r].add(nxt.get("reward").squeeze(-1).numpy(), nxt.get("done").squeeze(-1).numpy(),
                             batch.get(("next", "outcome")).squeeze(-1).numpy(), frames)
                 learners[r].extend(flat)
-                k = updates_for(batch.numel(), rates[r])
-                if k and frames >= args.init_random_frames and len(learners[r].buffer) >= cfg.batch_size:
+                if frames >= args.init_random_frames and len(learners[r].buffer) >= cfg.batch_size:
+                    learn_frames[r] += batch.numel()
+                    k = updates_due(learn_frames[r], rates[r]) - taken[r]
+                else:
+                    k = 0
+                if k > 0:
+                    taken[r] += k
                     ls = learners[r].update(k)
                     losses_seen[r.short_name] = ls
                     all_finite &= _finite(ls)
