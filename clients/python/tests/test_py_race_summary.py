@@ -1,6 +1,8 @@
-"""uavsim.plot.race_summary: interceptions against arrivals along a training log, checked on
-logs whose answers follow from how they are built (no server needed)."""
+"""uavsim.plot.race_summary and training_row: interceptions against arrivals, and the training
+table's row, of a log; checked on logs whose answers follow from how they are built (no server
+needed)."""
 
+import json
 import math
 
 from uavsim import plot
@@ -46,3 +48,35 @@ def test_a_log_shorter_than_the_window():
     assert r["evader_ahead_from"] == 4
     empty = plot.race_summary([])
     assert math.isnan(empty["all"][0]) and math.isnan(empty["peak_intercepted"][0])
+
+
+def _train_rows(outcomes):
+    """Training-log rows as uavsim.train writes them: 4096 frames and 1.5 s per episode."""
+    rows = []
+    for i, o in enumerate(outcomes):
+        rows.append({"outcome": o, "frames": str(4096 * (i + 1)), "wall_time_s": str(1.5 * (i + 1)),
+                     "success": str(int(o == "reached")), "intercepted": str(int(o == "intercepted")),
+                     "crashed": str(int(o == "evader_out_of_bounds"))})
+    return rows
+
+
+def test_training_table_row(tmp_path):
+    """uavsim.plot.training_row (`--table`): the log's own figures, and the updates, wall time and
+    stop reason of the run's summary.json, found by the log's name without its role."""
+    # 2,000 arrivals, then 100 interceptions and 100 crashes: the last 200 hold no arrival.
+    rows = _train_rows(["reached"] * 2000 + ["intercepted"] * 100 + ["evader_out_of_bounds"] * 100)
+    t = plot.training_summary(rows)
+    assert t["episodes"] == 2200 and t["frames"] == 2200 * 4096 and t["wall_min"] == 2200 * 1.5 / 60
+    assert (t["success_last"], t["intercepted_last"], t["crashed_last"]) == (0.0, 0.5, 0.5)
+    assert t["success_first"] == 1.0
+    csv_path = str(tmp_path / "intercept-td3-single-evader-s2.csv")
+    assert plot.training_row(csv_path, "evader", rows) == (
+        "| intercept-td3-single-evader-s2 (evader) | 2200 | 9,011,200 | - | 55.0 | 0.000 | 1.000 | 0.500 | "
+        "0.500 | - |")
+    run = tmp_path / "runs" / "intercept-td3-single-s2"
+    run.mkdir(parents=True)
+    (run / "summary.json").write_text(json.dumps({"updates": {"evader": 12345, "interceptor": 1}, "segment": 2,
+                                                  "wall_time_s": 3600.0, "stop_reason": "max_wall_minutes"}))
+    assert plot.training_row(csv_path, "evader", rows, tmp_path / "runs") == (
+        "| intercept-td3-single-evader-s2 (evader) | 2200 | 9,011,200 | 12,345 | 60.0 | 0.000 | 1.000 | 0.500 | "
+        "0.500 | max_wall_minutes (2 resumes) |")

@@ -18,6 +18,12 @@ training episodes, one curve per run, the best evaluation starred; the run's
 algorithm, scenario and seed come from the ``config.json`` beside each file.
 Files: ``eval_<scenario>.png``.
 
+Training tables (``--table --csv ... [--runs results/runs]``): a markdown row
+per log, the figures of ``results/README.md``'s training table; updates,
+wall time and the stop reason come from the run's ``summary.json`` where
+``--runs`` holds one (``<runs>/<log name>/`` or, for a self-play log, the
+name without its role), else ``-``.
+
 Trajectory plots: the path flown (x, H), the target D, the required velocity
 v_D at D, the opponent's path where there is one, and the Bezier estimate
 curve (the cubic from A with v_A to D with v_D over T = dt_min) at a few
@@ -31,6 +37,7 @@ from __future__ import annotations
 import argparse
 import csv
 import glob
+import json
 import sys
 from collections import defaultdict
 from pathlib import Path
@@ -134,6 +141,59 @@ def race_summary(rows: List[dict], window: int = WINDOW, step: int = 10) -> dict
         "peak_intercepted": (peak, peak_end),
         "evader_ahead_from": overtaken,
     }
+
+
+def training_summary(rows: List[dict], window: int = WINDOW, first: int = 2000) -> dict:
+    """One training log's figures: episodes, frames and wall time at its last row, and the
+    success, interception and crash rates over the last ``window`` episodes, plus the success
+    rate over episodes 1-``first`` (the paper's 2,000-episode mark)."""
+    def rate(part, key):
+        return float(np.mean([int(r[key]) for r in part])) if part else float("nan")
+
+    last = rows[-window:]
+    return {
+        "episodes": len(rows),
+        "frames": int(rows[-1]["frames"]) if rows else 0,
+        "wall_min": float(rows[-1]["wall_time_s"]) / 60 if rows else 0.0,
+        "success_last": rate(last, "success"),
+        "success_first": rate(rows[:first], "success"),
+        "intercepted_last": rate(last, "intercepted"),
+        "crashed_last": rate(last, "crashed"),
+    }
+
+
+def run_summary(csv_path: str, role: str, runs: Optional[Path]) -> Optional[dict]:
+    """The ``summary.json`` of the run that wrote a log, looked up in ``runs`` by the log's
+    name (``intercept-td3-s0``) or that name without its role (``intercept-td3-single-s2`` for
+    ``intercept-td3-single-evader-s2``); None where there is none."""
+    if runs is None:
+        return None
+    stem = Path(csv_path).stem
+    for name in (stem, stem.replace(f"-{role}", "", 1)):
+        f = runs / name / "summary.json"
+        if f.is_file():
+            try:
+                return json.loads(f.read_text())
+            except ValueError:
+                return None
+    return None
+
+
+def training_row(csv_path: str, role: str, rows: List[dict], runs: Optional[Path] = None,
+                 window: int = WINDOW) -> str:
+    """A markdown row of results/README.md's training table for one log."""
+    t = training_summary(rows, window)
+    s = run_summary(csv_path, role, runs)
+    updates, wall, stop = "-", f"{t['wall_min']:.1f}", "-"
+    if s is not None:
+        updates = f"{int(s['updates'][role]):,}" if role in s.get("updates", {}) else "-"
+        wall = f"{float(s['wall_time_s']) / 60:.1f}"
+        stop = str(s.get("stop_reason", "-"))
+        if int(s.get("segment", 0)):
+            stop += f" ({int(s['segment'])} resume{'s' if int(s['segment']) > 1 else ''})"
+    return (f"| {Path(csv_path).stem} ({role}) | {t['episodes']} | {t['frames']:,} | {updates} | {wall} | "
+            f"{t['success_last']:.3f} | {t['success_first']:.3f} | {t['intercepted_last']:.3f} | "
+            f"{t['crashed_last']:.3f} | {stop} |")
 
 
 def _seed_style(seed) -> str:
@@ -319,6 +379,10 @@ def main(argv: Optional[List[str]] = None) -> int:
     p.add_argument("--window", type=int, default=WINDOW)
     p.add_argument("--summary", action="store_true",
                    help="print race_summary (interceptions vs arrivals) of each --csv instead of plotting it")
+    p.add_argument("--table", action="store_true",
+                   help="print a markdown training-table row for each --csv instead of plotting it")
+    p.add_argument("--runs", type=Path, help="with --table: the folder of the runs' summary.json files "
+                                             "(results/runs)")
     p.add_argument("--out", type=Path, default=Path("figures"))
     args = p.parse_args(argv)
     written: List[Path] = []
@@ -327,7 +391,10 @@ def main(argv: Optional[List[str]] = None) -> int:
         if not groups:
             print("no CSV rows found", file=sys.stderr)
             return 1
-        if args.summary:
+        if args.table:
+            for (scen, role, algo, seed, f), rows in sorted(groups.items(), key=lambda kv: kv[0][4]):
+                print(training_row(f, role, rows, args.runs, args.window))
+        elif args.summary:
             for (scen, role, algo, seed, f), rows in sorted(groups.items(), key=lambda kv: kv[0][4]):
                 r = race_summary(rows, args.window)
                 print(f"{f} ({algo} {role}): {r['episodes']} episodes; intercepted vs reached: "
