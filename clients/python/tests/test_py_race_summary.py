@@ -80,3 +80,21 @@ def test_training_table_row(tmp_path):
     assert plot.training_row(csv_path, "evader", rows, tmp_path / "runs") == (
         "| intercept-td3-single-evader-s2 (evader) | 2200 | 9,011,200 | 12,345 | 60.0 | 0.000 | 1.000 | 0.500 | "
         "0.500 | max_wall_minutes (2 resumes) |")
+
+
+def test_summary_cli_after_an_episode(tmp_path, capsys):
+    """`--summary --after-episode K` reads only the episodes after K and numbers them as the log does."""
+    path = tmp_path / "log.csv"
+    fields = ["episode", "scenario", "role", "algo", "seed", "outcome"]
+    lines = [",".join(fields)]
+    for i, o in enumerate(["intercepted"] * 300 + ["reached"] * 200):
+        lines.append(f"{i + 1},intercept,evader,td3,2,{o}")
+    path.write_text("\n".join(lines) + "\n")
+    assert plot.main(["--summary", "--after-episode", "300", "--csv", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "200 episodes after episode 300;" in out
+    assert "episodes 301-1300 0.0% vs 100.0%, all 0.0% vs 100.0%" in out
+    assert "arrivals ahead from episode 500" in out
+    assert plot.main(["--summary", "--csv", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "500 episodes;" in out and "all 60.0% vs 40.0%" in out and "arrivals ahead from episode 410" in out

@@ -383,6 +383,9 @@ def main(argv: Optional[List[str]] = None) -> int:
                    help="print a markdown training-table row for each --csv instead of plotting it")
     p.add_argument("--runs", type=Path, help="with --table: the folder of the runs' summary.json files "
                                              "(results/runs)")
+    p.add_argument("--after-episode", type=int, default=0, metavar="K",
+                   help="with --summary: only the episodes after episode K of each log (a resumed segment, say); "
+                        "episode numbers stay the log's")
     p.add_argument("--out", type=Path, default=Path("figures"))
     args = p.parse_args(argv)
     written: List[Path] = []
@@ -395,13 +398,17 @@ def main(argv: Optional[List[str]] = None) -> int:
             for (scen, role, algo, seed, f), rows in sorted(groups.items(), key=lambda kv: kv[0][4]):
                 print(training_row(f, role, rows, args.runs, args.window))
         elif args.summary:
+            k = args.after_episode
             for (scen, role, algo, seed, f), rows in sorted(groups.items(), key=lambda kv: kv[0][4]):
-                r = race_summary(rows, args.window)
-                print(f"{f} ({algo} {role}): {r['episodes']} episodes; intercepted vs reached: "
-                      "episodes 1-1000 %.1f%% vs %.1f%%, all %.1f%% vs %.1f%%, " % (r["first_1000"] + r["all"])
+                r = race_summary([row for row in rows if int(row["episode"]) > k], args.window)
+                peak, peak_end = r["peak_intercepted"]
+                ahead = r["evader_ahead_from"]
+                print(f"{f} ({algo} {role}): {r['episodes']} episodes{f' after episode {k}' if k else ''}; "
+                      f"intercepted vs reached: episodes {k + 1}-{k + 1000} %.1f%% vs %.1f%%, all %.1f%% vs %.1f%%, "
+                      % (r["first_1000"] + r["all"])
                       + f"last {args.window} %.1f%% vs %.1f%%; " % r["last"]
-                      + "peak %.1f%% interceptions (window ending at episode %d); " % r["peak_intercepted"]
-                      + f"arrivals ahead from episode {r['evader_ahead_from']}")
+                      + f"peak {peak:.1f}% interceptions (window ending at episode {peak_end + k}); "
+                      + f"arrivals ahead from episode {None if ahead is None else ahead + k}")
         else:
             written += learning_curves(groups, args.out, args.window)
     if args.evals:
