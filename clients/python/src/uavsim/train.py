@@ -57,9 +57,10 @@ its episodes from session seed ``seed + k * 1000003`` (and seeds torch with
 run stays reproducible from ``--seed``. Its arguments go to
 ``config-resume-<k>.json``; those that shape the run (algorithm, scenario,
 seed, role, worlds, batch, update ratio, hyper-parameters, ``--set``) must
-be the run's own; a role's own update ratio (below) may change. Self-play across processes resumes both processes, each
-from its own folder; their checkpoints must be of the same segment (the
-final ones are), or the session refuses their resets as seeded differently.
+be the run's own; a role's own update ratio (above) may change. Self-play
+across processes resumes both processes, each from its own folder; their
+checkpoints must be of the same segment (the final ones are), or the
+session refuses their resets as seeded differently.
 
 ``--eval-every-episodes E`` evaluates the deterministic policy (SAC: the
 mode; TD3/DDPG: no noise) every E training episodes on a fixed set of
