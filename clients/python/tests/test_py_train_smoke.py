@@ -539,3 +539,85 @@ def test_plot_rolling_band():
     v = np.arange(300, dtype=float)
     m, lo, hi = plot.rolling(v, 200)
     assert m[0] == 0 and m[-1] == np.mean(v[100:]) and lo[-1] < m[-1] < hi[-1]
+
+
+def test_interceptor_pilot_port_flies_as_the_server_pilot(uavsim_server):  # noqa: F811
+    """Pilot.act_as(interceptor), the numpy port of the server's lead pursuit,
+    ends the episodes of 24 worlds as the server's own pilot interceptor does
+    against the same (ported) pilot evader: same outcomes, nearly same lengths."""
+    p = evaluate.Pilot()
+    server = evaluate.run_episodes(uavsim_server.address, Scenario.INTERCEPT, 24, 5, {Role.EVADER: p.act})
+    port = evaluate.run_episodes(uavsim_server.address, Scenario.INTERCEPT, 24, 5,
+                                 {Role.EVADER: p.act, Role.INTERCEPTOR: lambda o: p.act_as(Role.INTERCEPTOR, o)})
+    assert (server["outcome"] != Outcome.RUNNING).all()
+    assert (port["outcome"] == server["outcome"]).mean() >= 0.9
+    assert np.abs(port["length"] - server["length"]).max() <= 2
+    # The target-terms flight (Pilot.act) is another interceptor: it must not pass.
+    chase = evaluate.run_episodes(uavsim_server.address, Scenario.INTERCEPT, 24, 5,
+                                  {Role.EVADER: p.act, Role.INTERCEPTOR: p.act})
+    assert (chase["outcome"] == server["outcome"]).mean() < 0.9
+
+
+def test_stand_in_policy_replaces_the_flown_worlds():
+    """StandInPolicy: the pilot's actions, from raw (= normalized x scale)
+    observations, in the flown worlds; the learner's elsewhere."""
+    import torch
+    from tensordict import TensorDict
+    from tensordict.nn import TensorDictModule
+    from uavsim import _rl
+
+    learner = TensorDictModule(lambda o: torch.full(o.shape[:-1] + (2,), 0.5), in_keys=["observation"],
+                               out_keys=["action"])
+    scale = np.arange(1, 14, dtype=np.float64)
+    seen = []
+
+    def pilot(raw):
+        seen.append(raw)
+        return np.stack([raw[:, 0] / 100.0, raw[:, 12] / 100.0], axis=1)
+
+    worlds = np.array([True, False, True, False, False])
+    policy = _rl.StandInPolicy(learner, pilot, worlds, scale)
+    obs = torch.rand(5, 1, 13)
+    td = policy(TensorDict({"observation": obs}, batch_size=[5, 1]))
+    act = td.get("action").reshape(5, 2).numpy()
+    np.testing.assert_allclose(seen[0], obs.reshape(5, 13).double().numpy()[worlds] * scale)
+    np.testing.assert_allclose(act[~worlds], 0.5)
+    raw = obs.reshape(5, 13).double().numpy() * scale
+    np.testing.assert_allclose(act[worlds], np.stack([raw[worlds, 0], raw[worlds, 12]], axis=1) / 100.0, rtol=1e-6)
+    assert train.pilot_worlds(6, 2, 3)[Role.EVADER].tolist() == [False] * 4 + [True] * 2
+    assert train.pilot_worlds(6, 2, 3)[Role.INTERCEPTOR].tolist() == [True] * 3 + [False] * 3
+
+
+def test_self_play_with_pilot_worlds(tmp_path, uavsim_server, monkeypatch):  # noqa: F811
+    """--interceptor-pilot-worlds / --evader-pilot-worlds: the pilot flies that
+    role in its worlds, the learner's buffer gets the pilot's actions there,
+    and those worlds' episodes are logged apart from the learned-vs-learned ones."""
+    from uavsim import _rl
+
+    fed = []
+    extend = _rl.Learner.extend
+    monkeypatch.setattr(_rl.Learner, "extend", lambda self, td: (fed.append(td.clone()), extend(self, td))[1])
+    out, summary = _train(tmp_path, uavsim_server.address, "--algo", "td3", "--scenario", "intercept",
+                          "--self-play", "single", "--max-frames", "1500", "--interceptor-pilot-worlds", "4",
+                          "--evader-pilot-worlds", "2")
+    assert summary["losses_finite"] and set(summary["losses"]) == {"evader", "interceptor"}
+    assert summary["pilot_worlds"] == {"evader": 2, "interceptor": 4}
+    for role in ("evader", "interceptor"):
+        main = list(csv.DictReader(open(out / f"episodes_{role}.csv")))
+        flown = list(csv.DictReader(open(out / f"episodes_{role}_pilot.csv")))
+        assert main and flown and len(main) == summary["episodes"][role]
+        assert {int(r["world"]) for r in main} <= set(range(4, 14))
+        assert {int(r["world"]) for r in flown} <= {0, 1, 2, 3, 14, 15}
+        assert summary["pilot_episodes"][role] == len(flown)
+    # Extended in role order each batch; batches past the random warm-up (512 frames) act by policy.
+    scale = {r: evaluate.obs_scale(uavsim_server.address, Scenario.INTERCEPT, r) for r in (Role.EVADER, Role.INTERCEPTOR)}
+    p = evaluate.Pilot()
+    for k, td in enumerate(fed[2 * 5:]):
+        role = (Role.EVADER, Role.INTERCEPTOR)[k % 2]
+        worlds = train.pilot_worlds(16, 2, 4)[role]
+        obs = td.get("observation").double().numpy()  # [N, T, 13]
+        act = td.get("action").double().numpy()
+        want = p.act_as(role, obs.reshape(-1, 13) * scale[role]).reshape(16, -1, 2)
+        np.testing.assert_allclose(act[worlds], want[worlds], atol=1e-5)
+        assert not np.allclose(act[~worlds], want[~worlds], atol=1e-3)
+    assert len(fed) > 2 * 5

@@ -280,6 +280,38 @@ class GroupPolicy(TensorDictModuleBase):
         return td
 
 
+class StandInPolicy(TensorDictModuleBase):
+    """A role's policy with some worlds flown by a scripted pilot instead.
+
+    ``policy`` acts in every world as usual (its exploration state carries
+    on); in the worlds of ``worlds`` (bool [N]) its action is then replaced by
+    ``pilot(raw observations)``, the raw observations being the tensordict's
+    NORMALIZED ones times ``scale``. The transitions keep the pilot's actions,
+    so an off-policy learner fed with them learns from the pilot's flights.
+    """
+
+    def __init__(self, policy: nn.Module, pilot, worlds, scale):
+        super().__init__()
+        self.policy = policy
+        self.pilot = pilot
+        self.worlds = torch.as_tensor(np.asarray(worlds, dtype=bool))
+        self.scale = np.asarray(scale, dtype=np.float64)
+        self.in_keys = list(getattr(policy, "in_keys", ["observation"]))
+        self.out_keys = list(getattr(policy, "out_keys", ["action"]))
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        td = self.policy(td)
+        n = len(self.worlds)
+        if self.worlds.any():
+            obs = td.get("observation").detach().to("cpu", torch.float64).reshape(n, -1).numpy()
+            act = td.get("action")
+            flown = torch.as_tensor(self.pilot(obs[self.worlds.numpy()] * self.scale), dtype=act.dtype)
+            act = act.detach().clone()
+            act.view(n, -1)[self.worlds] = flown.reshape(int(self.worlds.sum()), -1).to(act.device)
+            td.set("action", act)
+        return td
+
+
 # --------------------------------------------------------------------------- episodes
 
 CSV_FIELDS = [
@@ -309,10 +341,11 @@ class EpisodeLog:
     """Accumulates per-world returns over collector batches and writes one CSV row per finished episode."""
 
     def __init__(self, path: Path, num_worlds: int, *, algo: str, scenario: str, role: Role, seed: int, t0: float,
-                 start_episode: int = 0):
+                 start_episode: int = 0, worlds: Optional[np.ndarray] = None):
         """``start_episode > 0`` continues an existing log (a resumed run): rows
         are appended and numbered from ``start_episode + 1``; rows beyond it
-        (written after the checkpoint being resumed) are dropped first."""
+        (written after the checkpoint being resumed) are dropped first.
+        ``worlds`` (bool [N]): log the episodes of these worlds only (default: all)."""
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         kept: List[dict] = []
@@ -337,6 +370,7 @@ class EpisodeLog:
             self._w.writeheader()
         self.ret = np.zeros(num_worlds)
         self.len = np.zeros(num_worlds, dtype=np.int64)
+        self.worlds = np.ones(num_worlds, dtype=bool) if worlds is None else np.asarray(worlds, dtype=bool)
         self.meta = {"algo": algo, "scenario": scenario, "role": role.short_name, "seed": seed}
         self.role = role
         self.t0 = t0
@@ -352,6 +386,10 @@ class EpisodeLog:
             self.ret += reward[:, t]
             self.len += 1
             for i in np.flatnonzero(done[:, t]):
+                if not self.worlds[i]:
+                    self.ret[i] = 0.0
+                    self.len[i] = 0
+                    continue
                 self.episodes += 1
                 row = {
                     "episode": self.episodes, "wall_time_s": round(now, 2), "frames": frames, **self.meta,

@@ -69,16 +69,43 @@ class Pilot:
     attitude_kp = 30.0
     attitude_kd = 11.0
 
+    def __init__(self, interceptor_guards: bool = False):
+        """``interceptor_guards``: fly the interceptor to its target terms (the
+        server's pilot under ``intercept.target: evader_target``) instead of
+        pursuing the evader."""
+        self.interceptor_guards = interceptor_guards
+
     def act(self, obs: np.ndarray) -> np.ndarray:
-        """Rotor commands [N, 2] in [0, 1] for raw observations [N, 13]."""
+        """Rotor commands [N, 2] in [0, 1] for raw observations [N, 13]: fly to the target, slowing on the approach."""
         obs = np.atleast_2d(np.asarray(obs, dtype=np.float64))
-        h, omega, alpha, beta, speed, l_d, phi_d = (obs[:, j] for j in (0, 1, 2, 3, 4, 5, 7))
+        los = obs[:, 7] + obs[:, 3]
+        v_cmd = np.minimum(self.cruise_speed,
+                           np.sqrt(2.0 * self.approach_decel * np.maximum(obs[:, 5] - 3.0, 0.0)) + 1.0)
+        return self.track(obs, np.cos(los) * v_cmd, np.sin(los) * v_cmd)
+
+    def act_as(self, role: Role, obs: np.ndarray) -> np.ndarray:
+        """Rotor commands for raw observations of ``role``, as ``Pilot::act_as``.
+
+        The interceptor pursues without slowing down: 28 m/s along the line of
+        sight plus the evader's own velocity (from the M terms), capped at
+        34 m/s; with ``interceptor_guards`` it flies to its target terms."""
+        if Role.parse(role) == Role.EVADER or self.interceptor_guards:
+            return self.act(obs)
+        obs = np.atleast_2d(np.asarray(obs, dtype=np.float64))
+        los = obs[:, 11] + obs[:, 3]
+        theta_m = los - obs[:, 12]
+        dvx = 28.0 * np.cos(los) + obs[:, 10] * np.cos(theta_m)
+        dvy = 28.0 * np.sin(los) + obs[:, 10] * np.sin(theta_m)
+        n = np.hypot(dvx, dvy)
+        f = np.where(n > 34.0, 34.0 / np.maximum(n, 1e-300), 1.0)
+        return self.track(obs, dvx * f, dvy * f)
+
+    def track(self, obs: np.ndarray, dvx: np.ndarray, dvy: np.ndarray) -> np.ndarray:
+        """Rotor commands [N, 2] that track the world-frame velocity (dvx, dvy), m/s, from raw observations."""
+        obs = np.atleast_2d(np.asarray(obs, dtype=np.float64))
+        h, omega, alpha, beta, speed = (obs[:, j] for j in range(5))
         theta_v = alpha + beta
         vx, vy = speed * np.cos(theta_v), speed * np.sin(theta_v)
-        los = phi_d + beta
-        ex, ey = np.cos(los), np.sin(los)
-        v_cmd = np.minimum(self.cruise_speed, np.sqrt(2.0 * self.approach_decel * np.maximum(l_d - 3.0, 0.0)) + 1.0)
-        dvx, dvy = ex * v_cmd, ey * v_cmd
         height = h - self.floor
         dvy = np.where(height < 40.0, np.maximum(dvy, -0.4 * (height - 4.0)), dvy)
         rho = density(h)

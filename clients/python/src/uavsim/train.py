@@ -153,6 +153,12 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument(f"--{r}-updates-per-frame", type=float, default=None, metavar="RATE",
                        help=f"the {r}'s own gradient steps per collected frame (None: --updates-per-frame; "
                             "0: it acts but does not learn; a resume may change it)")
+    for r, where in (("evader", "last"), ("interceptor", "first")):
+        # A scripted opponent for the other role, and demonstrations for this one.
+        p.add_argument(f"--{r}-pilot-worlds", type=int, default=None, metavar="K",
+                       help=f"--self-play single: the baseline pilot flies the {r} in the {where} K worlds "
+                            "(uavsim.evaluate.Pilot; both learners still learn from every world); their "
+                            f"episodes go to episodes_<role>_pilot.csv (default 0; a resume keeps the run's)")
     p.add_argument("--init-random-frames", type=int, default=20_000, help="uniform random actions before learning")
     p.add_argument("--max-episodes", type=int, default=2000, help="stop after this many finished episodes (of the evader/this role)")
     p.add_argument("--max-frames", type=int, default=0, help="stop after this many frames (0: no limit)")
@@ -236,7 +242,16 @@ _RESUME_SEED_STRIDE = 1_000_003
 
 # Options a resume carries over from the run unless given again, with their
 # defaults for a fresh run.
-CARRIED_OPTIONS = {"save_buffer": False, "eval_every_episodes": 0, "eval_episodes": 100, "eval_seed": 3000}
+CARRIED_OPTIONS = {"save_buffer": False, "eval_every_episodes": 0, "eval_episodes": 100, "eval_seed": 3000,
+                   "evader_pilot_worlds": 0, "interceptor_pilot_worlds": 0}
+
+
+def pilot_worlds(num_worlds: int, evader: int, interceptor: int) -> Dict[Role, np.ndarray]:
+    """The worlds (bool [N]) where the baseline pilot flies each role: the
+    interceptor in the first ``interceptor`` worlds, the evader in the last
+    ``evader``, so that the two never share a world."""
+    idx = np.arange(num_worlds)
+    return {Role.EVADER: idx >= num_worlds - evader, Role.INTERCEPTOR: idx < interceptor}
 
 
 # The per-role learning speeds (None: --updates-per-frame).
@@ -503,6 +518,14 @@ def train(args) -> dict:
     if carried:
         print("resume keeps the run's " + ", ".join(f"--{k.replace('_', '-')} {v}" for k, v in carried.items()),
               flush=True)
+    stand_ins = {Role.EVADER: args.evader_pilot_worlds, Role.INTERCEPTOR: args.interceptor_pilot_worlds}
+    if any(stand_ins.values()):
+        if args.self_play != "single":
+            raise SystemExit("--evader-pilot-worlds/--interceptor-pilot-worlds apply to --self-play single only")
+        if min(stand_ins.values()) < 0 or sum(stand_ins.values()) >= args.num_worlds:
+            raise SystemExit(f"--evader-pilot-worlds {stand_ins[Role.EVADER]} and --interceptor-pilot-worlds "
+                             f"{stand_ins[Role.INTERCEPTOR]} must be >= 0 and leave at least one of the "
+                             f"{args.num_worlds} worlds to the two learners")
     segment = resumed["segment"] if resumed else 0
     torch.manual_seed(args.seed + segment)
     np.random.seed(args.seed + segment)
@@ -599,8 +622,22 @@ def train(args) -> dict:
         # Frames collected while each role learns, and its steps taken (this segment).
         learn_frames = {r: 0 for r in roles}
         taken = {r: 0 for r in roles}
+        # Worlds where the baseline pilot stands in for a role (self-play only).
+        flown = pilot_worlds(n, stand_ins[Role.EVADER], stand_ins[Role.INTERCEPTOR])
+        stand_in_worlds = flown[Role.EVADER] | flown[Role.INTERCEPTOR]
         if single:
-            policy = _rl.GroupPolicy({r.short_name: learners[r].explore for r in roles})
+            from .evaluate import Pilot
+
+            guards = env.spec_info.config.get("intercept", {}).get("target") == "evader_target"
+            pilot = Pilot(interceptor_guards=guards)
+            acting = {}
+            for r in roles:
+                acting[r.short_name] = learners[r].explore
+                if flown[r].any():
+                    scale = env.spec_info.role(r).observation.scale
+                    acting[r.short_name] = _rl.StandInPolicy(learners[r].explore, lambda o, r=r: pilot.act_as(r, o),
+                                                             flown[r], scale)
+            policy = _rl.GroupPolicy(acting)
         else:
             policy = learners[role].explore
         restored_buffers: Dict[str, int] = {}
@@ -631,9 +668,19 @@ def train(args) -> dict:
         t0 = t_start - (resumed["wall_time_s"] if resumed else 0.0)
         logs = {r: _rl.EpisodeLog(out / "episodes.csv" if len(roles) == 1 else out / f"episodes_{r.short_name}.csv",
                                   n, algo=args.algo, scenario=scenario.short_name, role=r, seed=args.seed, t0=t0,
-                                  start_episode=resumed["roles"][r.short_name]["episodes"] if resumed else 0)
+                                  start_episode=resumed["roles"][r.short_name]["episodes"] if resumed else 0,
+                                  worlds=~stand_in_worlds)
                 for r in roles}
-        for lg in logs.values():
+        # The episodes of the worlds a pilot flies, apart: the learned-vs-learned
+        # log above (and --max-episodes, the evaluations) count none of them.
+        pilot_logs = {}
+        if stand_in_worlds.any():
+            pilot_logs = {r: _rl.EpisodeLog(out / f"episodes_{r.short_name}_pilot.csv", n, algo=args.algo,
+                                            scenario=scenario.short_name, role=r, seed=args.seed, t0=t0,
+                                            start_episode=int(resumed["roles"][r.short_name].get("pilot_episodes", 0))
+                                            if resumed else 0, worlds=stand_in_worlds)
+                          for r in roles}
+        for lg in [*logs.values(), *pilot_logs.values()]:
             stack.callback(lg.close)
         evaluator = None
         if args.eval_every_episodes:
@@ -666,6 +713,8 @@ def train(args) -> dict:
         def checkpoint(final: bool = False) -> None:
             for r in roles:
                 m = {**meta, "role": r.short_name, "frames": frames, "episodes": logs[r].episodes,
+                     "pilot_episodes": pilot_logs[r].episodes if r in pilot_logs else
+                     int(resumed["roles"][r.short_name].get("pilot_episodes", 0)) if resumed else 0,
                      "updates": learners[r].num_updates, "wall_time_s": time.monotonic() - t0}
                 _rl.save_policy(out / f"policy_{r.short_name}.pt", learners[r], m)
                 # The best evaluation so far travels with the training state
@@ -730,8 +779,10 @@ def train(args) -> dict:
                 else:
                     flat = _rl.transitions(batch)
                 nxt = flat.get("next")
-                logs[r].add(nxt.get("reward").squeeze(-1).numpy(), nxt.get("done").squeeze(-1).numpy(),
-                            batch.get(("next", "outcome")).squeeze(-1).numpy(), frames)
+                for lg in (logs[r], pilot_logs.get(r)):
+                    if lg is not None:
+                        lg.add(nxt.get("reward").squeeze(-1).numpy(), nxt.get("done").squeeze(-1).numpy(),
+                               batch.get(("next", "outcome")).squeeze(-1).numpy(), frames)
                 learners[r].extend(flat)
                 if frames >= args.init_random_frames and len(learners[r].buffer) >= cfg.batch_size:
                     learn_frames[r] += batch.numel()
@@ -783,6 +834,8 @@ def train(args) -> dict:
             "episodes": {r.short_name: logs[r].episodes for r in roles},
             "updates": {r.short_name: learners[r].num_updates for r in roles},
             "updates_per_frame": {r.short_name: rates[r] for r in roles},
+            "pilot_worlds": {r.short_name: int(flown[r].sum()) for r in roles},
+            "pilot_episodes": {r.short_name: lg.episodes for r, lg in pilot_logs.items()},
             "success_last200": {r.short_name: logs[r].rate("success") for r in roles},
             "losses": losses_seen, "losses_finite": bool(all_finite),
             "best_eval": dict(evaluator.best) if evaluator is not None else None,
