@@ -482,10 +482,15 @@ def test_per_role_update_rates_unit():
      "finite number >= 0"),
     (["--scenario", "fly_to_point", "--updates-per-frame", "inf"], "finite number >= 0"),
     (["--scenario", "fly_to_point", "--interceptor-updates-per-frame", "0.1"], "trains the evader only"),
+    (["--scenario", "intercept", "--interceptor-pilot-worlds", "4"], "apply to --self-play single only"),
+    (["--scenario", "intercept", "--self-play", "single", "--interceptor-pilot-worlds", "100",
+      "--evader-pilot-worlds", "28"], "leave at least one of the 128 worlds"),
+    (["--scenario", "intercept", "--self-play", "single", "--evader-pilot-worlds", "-1"], "must be >= 0"),
 ])
-def test_per_role_update_rates_refused(tmp_path, extra, message):
-    """Bad rates, and a rate for a role the run does not train, are refused
-    before any server is contacted (the address here serves nothing)."""
+def test_per_role_options_refused(tmp_path, extra, message):
+    """Bad rates or pilot worlds, and a rate for a role the run does not
+    train, are refused before any server is contacted (the address here
+    serves nothing)."""
     args = train.build_parser().parse_args(["--algo", "td3", "--address", "127.0.0.1:9", "--out",
                                             str(tmp_path / "run"), *extra])
     with pytest.raises(SystemExit, match=message):
@@ -588,10 +593,11 @@ def test_stand_in_policy_replaces_the_flown_worlds():
     assert train.pilot_worlds(6, 2, 3)[Role.INTERCEPTOR].tolist() == [True] * 3 + [False] * 3
 
 
-def test_self_play_with_pilot_worlds(tmp_path, uavsim_server, monkeypatch):  # noqa: F811
+def test_self_play_with_pilot_worlds(tmp_path, uavsim_server, monkeypatch, capsys):  # noqa: F811
     """--interceptor-pilot-worlds / --evader-pilot-worlds: the pilot flies that
     role in its worlds, the learner's buffer gets the pilot's actions there,
-    and those worlds' episodes are logged apart from the learned-vs-learned ones."""
+    and those worlds' episodes are logged apart from the learned-vs-learned
+    ones; a resume keeps the worlds and continues both logs."""
     from uavsim import _rl
 
     fed = []
@@ -621,3 +627,17 @@ def test_self_play_with_pilot_worlds(tmp_path, uavsim_server, monkeypatch):  # n
         np.testing.assert_allclose(act[worlds], want[worlds], atol=1e-5)
         assert not np.allclose(act[~worlds], want[~worlds], atol=1e-3)
     assert len(fed) > 2 * 5
+
+    capsys.readouterr()
+    args = train.build_parser().parse_args(
+        ["--address", uavsim_server.address, "--resume", str(out), "--max-frames", "3000", "--seed", "7", *SMALL,
+         *SHORT, "--algo", "td3", "--scenario", "intercept", "--self-play", "single"])
+    again = train.train(args)
+    assert "--evader-pilot-worlds 2, --interceptor-pilot-worlds 4" in capsys.readouterr().out
+    assert again["pilot_worlds"] == summary["pilot_worlds"]
+    for role in ("evader", "interceptor"):
+        for name, count in ((f"episodes_{role}.csv", again["episodes"][role]),
+                            (f"episodes_{role}_pilot.csv", again["pilot_episodes"][role])):
+            rows = list(csv.DictReader(open(out / name)))
+            assert [int(r["episode"]) for r in rows] == list(range(1, count + 1))
+        assert again["pilot_episodes"][role] > summary["pilot_episodes"][role]

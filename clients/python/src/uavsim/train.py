@@ -29,6 +29,14 @@ Intercept (scenario 3):
     does not learn). With one role slower, the other learns against a slowly
     changing partner (a two-timescale schedule). A resume may change them
     (train both, then slow or freeze one) and says so.
+  * ``--interceptor-pilot-worlds K`` / ``--evader-pilot-worlds K`` (with
+    ``--self-play single``): the baseline pilot (:class:`uavsim.evaluate.Pilot`,
+    ``act_as``) flies the interceptor in the first K worlds / the evader in
+    the last K, after the random warm-up. The other role meets a scripted
+    opponent there; both learners learn from every world, so the flown
+    role's learner also learns from the pilot's transitions. Those worlds'
+    episodes go to ``episodes_<role>_pilot.csv``; ``episodes_<role>.csv``,
+    ``--max-episodes`` and the evaluations count the other worlds only.
 
 Gradient steps: after F frames collected while learning (past
 ``--init-random-frames``, with a batch in the buffer) a role has taken
