@@ -486,6 +486,8 @@ def test_per_role_update_rates_unit():
     (["--scenario", "intercept", "--self-play", "single", "--interceptor-pilot-worlds", "100",
       "--evader-pilot-worlds", "28"], "leave at least one of the 128 worlds"),
     (["--scenario", "intercept", "--self-play", "single", "--evader-pilot-worlds", "-1"], "must be >= 0"),
+    (["--scenario", "fly_to_point", "--algo", "sac", "--bc-weight", "0.4"], "applies to td3 and ddpg"),
+    (["--scenario", "fly_to_point", "--bc-weight", "-1"], "finite number >= 0"),
 ])
 def test_per_role_options_refused(tmp_path, extra, message):
     """Bad rates or pilot worlds, and a rate for a role the run does not
@@ -605,8 +607,9 @@ def test_self_play_with_pilot_worlds(tmp_path, uavsim_server, monkeypatch, capsy
     monkeypatch.setattr(_rl.Learner, "extend", lambda self, td: (fed.append(td.clone()), extend(self, td))[1])
     out, summary = _train(tmp_path, uavsim_server.address, "--algo", "td3", "--scenario", "intercept",
                           "--self-play", "single", "--max-frames", "1500", "--interceptor-pilot-worlds", "4",
-                          "--evader-pilot-worlds", "2")
+                          "--evader-pilot-worlds", "2", "--bc-weight", "0.4")
     assert summary["losses_finite"] and set(summary["losses"]) == {"evader", "interceptor"}
+    assert all("loss_bc" in summary["losses"][r] for r in ("evader", "interceptor"))
     assert summary["pilot_worlds"] == {"evader": 2, "interceptor": 4}
     for role in ("evader", "interceptor"):
         main = list(csv.DictReader(open(out / f"episodes_{role}.csv")))
@@ -625,13 +628,15 @@ def test_self_play_with_pilot_worlds(tmp_path, uavsim_server, monkeypatch, capsy
         act = td.get("action").double().numpy()
         want = p.act_as(role, obs.reshape(-1, 13) * scale[role]).reshape(16, -1, 2)
         np.testing.assert_allclose(act[worlds], want[worlds], atol=1e-5)
+        # The flag --bc-weight clones from: the pilot's worlds, once past the warm-up.
+        assert td.get("pilot").numpy().tolist() == np.broadcast_to(worlds[:, None], act.shape[:2]).tolist()
         assert not np.allclose(act[~worlds], want[~worlds], atol=1e-3)
     assert len(fed) > 2 * 5
 
     capsys.readouterr()
     args = train.build_parser().parse_args(
         ["--address", uavsim_server.address, "--resume", str(out), "--max-frames", "3000", "--seed", "7", *SMALL,
-         *SHORT, "--algo", "td3", "--scenario", "intercept", "--self-play", "single"])
+         *SHORT, "--algo", "td3", "--scenario", "intercept", "--self-play", "single", "--bc-weight", "0.4"])
     again = train.train(args)
     assert "--evader-pilot-worlds 2, --interceptor-pilot-worlds 4" in capsys.readouterr().out
     assert again["pilot_worlds"] == summary["pilot_worlds"]
@@ -641,3 +646,41 @@ def test_self_play_with_pilot_worlds(tmp_path, uavsim_server, monkeypatch, capsy
             rows = list(csv.DictReader(open(out / name)))
             assert [int(r["episode"]) for r in rows] == list(range(1, count + 1))
         assert again["pilot_episodes"][role] > summary["pilot_episodes"][role]
+
+
+@pytest.mark.parametrize("algo", ["td3", "ddpg"])
+def test_bc_weight_pulls_the_actor_to_the_pilot(algo):
+    """--bc-weight: on transitions flagged as the pilot's, the actor's
+    deterministic action is drawn to the pilot's action; without the flag
+    (or at weight 0) the same updates leave it elsewhere."""
+    import torch
+    from tensordict import TensorDict
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+    from uavsim import _rl
+
+    torch.manual_seed(0)
+    n = 512
+    obs = torch.rand(n, 13) * 2 - 1
+    target = torch.tensor([0.4, 0.6])  # inside the box: an actor left to a made-up Q saturates
+    data = TensorDict({
+        "observation": obs, "action": target.expand(n, 2).clone(), "pilot": torch.ones(n, dtype=torch.bool),
+        "next": TensorDict({"observation": obs.roll(1, 0), "reward": torch.rand(n, 1),
+                            "done": torch.zeros(n, 1, dtype=torch.bool),
+                            "terminated": torch.zeros(n, 1, dtype=torch.bool)}, batch_size=[n]),
+    }, batch_size=[n])
+
+    def trained(weight, flagged=True):
+        torch.manual_seed(1)
+        cfg = _rl.AlgoConfig(batch_size=64, bc_weight=weight, policy_delay=1)
+        learner = _rl.Learner(algo, cfg)
+        learner.extend(data if flagged else data.exclude("pilot"))
+        losses = learner.update(300)
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+            act = learner.actor(TensorDict({"observation": obs}, batch_size=[n])).get("action")
+        return (act - target).abs().max().item(), losses
+
+    err, losses = trained(10.0)
+    assert err < 0.05 and "loss_bc" in losses and np.isfinite(losses["loss_bc"])
+    for weight, flagged in ((0.0, True), (10.0, False)):
+        other, losses = trained(weight, flagged)
+        assert other > 0.2 and "loss_bc" not in losses

@@ -59,6 +59,13 @@ class AlgoConfig:
     policy_delay: int = 2
     #: SAC initial temperature.
     alpha_init: float = 0.2
+    #: Weight of a behaviour-cloning term on the transitions a pilot flew
+    #: (their ``"pilot"`` flag, see train's ``--<role>-pilot-worlds``): the
+    #: actor's loss becomes loss_actor / |loss_actor| + bc_weight x the mean
+    #: squared distance of its deterministic action to the pilot's, as in
+    #: TD3+BC (Fujimoto and Gu, 2021; their alpha = 2.5 is bc_weight 0.4).
+    #: 0: off, the algorithm unchanged.
+    bc_weight: float = 0.0
 
 
 def action_spec(act_dim: int = 2) -> Bounded:
@@ -103,6 +110,11 @@ class Learner:
     """One agent: actor, critic(s), torchrl loss, optimizers, target updates and replay buffer."""
 
     def __init__(self, algo: str, cfg: AlgoConfig, *, obs_dim: int = 13, act_dim: int = 2, total_anneal_frames: int = 1_000_000):
+        if cfg.bc_weight and algo == "sac":
+            # (the TD3+BC normalisation by |loss_actor| needs loss_actor = -Q)
+            raise ValueError("bc_weight applies to td3 and ddpg")
+        if not (cfg.bc_weight >= 0 and np.isfinite(cfg.bc_weight)):
+            raise ValueError(f"bc_weight must be a finite number >= 0, not {cfg.bc_weight}")
         self.algo = algo
         self.cfg = cfg
         self.actor = make_actor(algo, obs_dim, act_dim)
@@ -154,12 +166,32 @@ class Learner:
         """Add transitions (a flat tensordict, see :func:`transitions`)."""
         self.buffer.extend(flat.reshape(-1))
 
+    def _with_cloning(self, sample: TensorDictBase, out: TensorDictBase) -> TensorDictBase:
+        """``out`` with its actor loss regularised towards the pilot's actions
+        (``cfg.bc_weight``; unchanged when off or the batch has no pilot flight)."""
+        if self.cfg.bc_weight <= 0 or "pilot" not in sample.keys():
+            return out
+        flown = sample.get("pilot").reshape(-1)
+        if not bool(flown.any()):
+            return out
+        from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            mine = self.actor(TensorDict({"observation": sample.get("observation")[flown]},
+                                         batch_size=[int(flown.sum())])).get("action")
+        bc = ((mine - sample.get("action")[flown]) ** 2).sum(-1).mean()
+        out = out.clone(False)
+        out.set("loss_bc", bc)
+        out.set("loss_actor", out.get("loss_actor") / out.get("loss_actor").detach().abs().clamp_min(1e-6)
+                + self.cfg.bc_weight * bc)
+        return out
+
     def update(self, n: int) -> Dict[str, float]:
         """``n`` gradient steps; returns the mean of each loss (finite floats)."""
         sums: Dict[str, float] = {}
         for _ in range(n):
             sample = self.buffer.sample()
-            out = self.loss(sample)
+            out = self._with_cloning(sample, self.loss(sample))
             self.num_updates += 1
             if self.algo == "sac":
                 total = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
@@ -187,6 +219,8 @@ class Learner:
                 self.opt_actor.step()
                 keys = ("loss_actor", "loss_value")
             self.target.step()
+            if "loss_bc" in out.keys():
+                keys = (*keys, "loss_bc")
             for k in keys:
                 sums[k] = sums.get(k, 0.0) + float(out[k].detach())
         if n > 0:

@@ -526,6 +526,10 @@ def train(args) -> dict:
     if carried:
         print("resume keeps the run's " + ", ".join(f"--{k.replace('_', '-')} {v}" for k, v in carried.items()),
               flush=True)
+    if args.bc_weight and args.algo == "sac":
+        raise SystemExit("--bc-weight applies to td3 and ddpg (TD3+BC's normalisation)")
+    if not (math.isfinite(args.bc_weight) and args.bc_weight >= 0):
+        raise SystemExit(f"--bc-weight must be a finite number >= 0, not {args.bc_weight}")
     stand_ins = {Role.EVADER: args.evader_pilot_worlds, Role.INTERCEPTOR: args.interceptor_pilot_worlds}
     if any(stand_ins.values()):
         if args.self_play != "single":
@@ -666,9 +670,9 @@ def train(args) -> dict:
                           "the replay buffer starts empty", file=sys.stderr, flush=True)
         env.set_seed(args.seed + segment * _RESUME_SEED_STRIDE)
         fpb = n * args.steps_per_batch
+        warm_up = 0 if resumed else args.init_random_frames  # (frames the collector acts at random)
         collector = SyncDataCollector(
-            env, policy, frames_per_batch=fpb, total_frames=-1,
-            init_random_frames=0 if resumed else args.init_random_frames, device="cpu",
+            env, policy, frames_per_batch=fpb, total_frames=-1, init_random_frames=warm_up, device="cpu",
         )
         stack.callback(collector.shutdown)
         t_start = time.monotonic()
@@ -786,6 +790,10 @@ def train(args) -> dict:
                     flat = _rl.group_transitions(batch, r.short_name)
                 else:
                     flat = _rl.transitions(batch)
+                if flown[r].any():
+                    # Which transitions the pilot flew (none in the random warm-up), for --bc-weight.
+                    piloted = flown[r] & (frames - batch.numel() >= warm_up)
+                    flat.set("pilot", torch.as_tensor(piloted).reshape(n, 1).expand(batch.shape).clone())
                 nxt = flat.get("next")
                 for lg in (logs[r], pilot_logs.get(r)):
                     if lg is not None:
