@@ -37,6 +37,8 @@ Intercept (scenario 3):
     role's learner also learns from the pilot's transitions. Those worlds'
     episodes go to ``episodes_<role>_pilot.csv``; ``episodes_<role>.csv``,
     ``--max-episodes`` and the evaluations count the other worlds only.
+    ``--bc-weight W`` (TD3, DDPG) adds TD3+BC's behaviour-cloning term on
+    the pilot's transitions (see :class:`uavsim._rl.AlgoConfig`).
 
 Gradient steps: after F frames collected while learning (past
 ``--init-random-frames``, with a batch in the buffer) a role has taken
