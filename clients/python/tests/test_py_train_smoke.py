@@ -488,6 +488,7 @@ def test_per_role_update_rates_unit():
     (["--scenario", "intercept", "--self-play", "single", "--evader-pilot-worlds", "-1"], "must be >= 0"),
     (["--scenario", "fly_to_point", "--algo", "sac", "--bc-weight", "0.4"], "applies to td3 and ddpg"),
     (["--scenario", "fly_to_point", "--bc-weight", "-1"], "finite number >= 0"),
+    (["--scenario", "intercept", "--self-play", "single", "--bc-weight", "0.4"], "give --interceptor-pilot-worlds"),
 ])
 def test_per_role_options_refused(tmp_path, extra, message):
     """Bad rates or pilot worlds, and a rate for a role the run does not
@@ -618,20 +619,26 @@ def test_self_play_with_pilot_worlds(tmp_path, uavsim_server, monkeypatch, capsy
         assert {int(r["world"]) for r in main} <= set(range(4, 14))
         assert {int(r["world"]) for r in flown} <= {0, 1, 2, 3, 14, 15}
         assert summary["pilot_episodes"][role] == len(flown)
-    # Extended in role order each batch; batches past the random warm-up (512 frames) act by policy.
+    # Extended in role order each batch; the first 4 batches (512 frames of
+    # 128) are the collector's random warm-up, the later ones act by policy.
     scale = {r: evaluate.obs_scale(uavsim_server.address, Scenario.INTERCEPT, r) for r in (Role.EVADER, Role.INTERCEPTOR)}
     p = evaluate.Pilot()
-    for k, td in enumerate(fed[2 * 5:]):
+    for k, td in enumerate(fed):
         role = (Role.EVADER, Role.INTERCEPTOR)[k % 2]
         worlds = train.pilot_worlds(16, 2, 4)[role]
+        flags = td.get("pilot").numpy()
+        if k < 2 * 4:
+            assert not flags.any()  # random actions: nothing to clone
+            continue
         obs = td.get("observation").double().numpy()  # [N, T, 13]
         act = td.get("action").double().numpy()
         want = p.act_as(role, obs.reshape(-1, 13) * scale[role]).reshape(16, -1, 2)
         np.testing.assert_allclose(act[worlds], want[worlds], atol=1e-5)
-        # The flag --bc-weight clones from: the pilot's worlds, once past the warm-up.
-        assert td.get("pilot").numpy().tolist() == np.broadcast_to(worlds[:, None], act.shape[:2]).tolist()
+        # The flag --bc-weight clones from: the pilot's worlds.
+        assert flags.tolist() == np.broadcast_to(worlds[:, None], act.shape[:2]).tolist()
         assert not np.allclose(act[~worlds], want[~worlds], atol=1e-3)
     assert len(fed) > 2 * 5
+    before = {role: list(csv.DictReader(open(out / f"episodes_{role}_pilot.csv"))) for role in ("evader", "interceptor")}
 
     capsys.readouterr()
     args = train.build_parser().parse_args(
@@ -645,14 +652,16 @@ def test_self_play_with_pilot_worlds(tmp_path, uavsim_server, monkeypatch, capsy
                             (f"episodes_{role}_pilot.csv", again["pilot_episodes"][role])):
             rows = list(csv.DictReader(open(out / name)))
             assert [int(r["episode"]) for r in rows] == list(range(1, count + 1))
-        assert again["pilot_episodes"][role] > summary["pilot_episodes"][role]
+        kept = list(csv.DictReader(open(out / f"episodes_{role}_pilot.csv")))[:len(before[role])]
+        assert kept == before[role] and again["pilot_episodes"][role] > summary["pilot_episodes"][role]
 
 
 @pytest.mark.parametrize("algo", ["td3", "ddpg"])
 def test_bc_weight_pulls_the_actor_to_the_pilot(algo):
     """--bc-weight: on transitions flagged as the pilot's, the actor's
-    deterministic action is drawn to the pilot's action; without the flag
-    (or at weight 0) the same updates leave it elsewhere."""
+    deterministic action is drawn to the pilot's action, not to the actions
+    of the unflagged ones; without the flag (or at weight 0) the same
+    updates leave it elsewhere."""
     import torch
     from tensordict import TensorDict
     from torchrl.envs.utils import ExplorationType, set_exploration_type
@@ -662,25 +671,27 @@ def test_bc_weight_pulls_the_actor_to_the_pilot(algo):
     n = 512
     obs = torch.rand(n, 13) * 2 - 1
     target = torch.tensor([0.4, 0.6])  # inside the box: an actor left to a made-up Q saturates
+    flagged = torch.arange(n) % 2 == 0
+    action = torch.where(flagged[:, None], target, torch.tensor([0.95, 0.05]))  # the learner's, elsewhere
     data = TensorDict({
-        "observation": obs, "action": target.expand(n, 2).clone(), "pilot": torch.ones(n, dtype=torch.bool),
+        "observation": obs, "action": action, "pilot": flagged,
         "next": TensorDict({"observation": obs.roll(1, 0), "reward": torch.rand(n, 1),
                             "done": torch.zeros(n, 1, dtype=torch.bool),
                             "terminated": torch.zeros(n, 1, dtype=torch.bool)}, batch_size=[n]),
     }, batch_size=[n])
 
-    def trained(weight, flagged=True):
+    def trained(weight, with_flags=True):
         torch.manual_seed(1)
-        cfg = _rl.AlgoConfig(batch_size=64, bc_weight=weight, policy_delay=1)
+        cfg = _rl.AlgoConfig(batch_size=64, bc_weight=weight)
         learner = _rl.Learner(algo, cfg)
-        learner.extend(data if flagged else data.exclude("pilot"))
-        losses = learner.update(300)
+        learner.extend(data if with_flags else data.exclude("pilot"))
+        losses = learner.update(400)
         with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
             act = learner.actor(TensorDict({"observation": obs}, batch_size=[n])).get("action")
-        return (act - target).abs().max().item(), losses
+        return (act[flagged] - target).abs().max().item(), losses
 
     err, losses = trained(10.0)
     assert err < 0.05 and "loss_bc" in losses and np.isfinite(losses["loss_bc"])
-    for weight, flagged in ((0.0, True), (10.0, False)):
-        other, losses = trained(weight, flagged)
+    for weight, with_flags in ((0.0, True), (10.0, False)):
+        other, losses = trained(weight, with_flags)
         assert other > 0.2 and "loss_bc" not in losses

@@ -60,11 +60,13 @@ class AlgoConfig:
     #: SAC initial temperature.
     alpha_init: float = 0.2
     #: Weight of a behaviour-cloning term on the transitions a pilot flew
-    #: (their ``"pilot"`` flag, see train's ``--<role>-pilot-worlds``): the
-    #: actor's loss becomes loss_actor / |loss_actor| + bc_weight x the mean
-    #: squared distance of its deterministic action to the pilot's, as in
-    #: TD3+BC (Fujimoto and Gu, 2021; their alpha = 2.5 is bc_weight 0.4).
-    #: 0: off, the algorithm unchanged.
+    #: (their ``"pilot"`` flag, see train's ``--<role>-pilot-worlds``), after
+    #: TD3+BC (Fujimoto and Gu, 2021): on every batch the actor's loss
+    #: (TD3/DDPG: -mean Q) becomes loss_actor / max(|loss_actor|, 1) +
+    #: bc_weight x the mean over the flagged transitions of the squared
+    #: distance (summed over the two actions, in [0, 1]) from its
+    #: deterministic action to the pilot's. Their alpha is bc_weight = 2 / alpha
+    #: (0.8 for their 2.5), up to their divisor mean |Q|. 0: off.
     bc_weight: float = 0.0
 
 
@@ -168,27 +170,31 @@ class Learner:
 
     def _with_cloning(self, sample: TensorDictBase, out: TensorDictBase) -> TensorDictBase:
         """``out`` with its actor loss regularised towards the pilot's actions
-        (``cfg.bc_weight``; unchanged when off or the batch has no pilot flight)."""
-        if self.cfg.bc_weight <= 0 or "pilot" not in sample.keys():
+        (``cfg.bc_weight``; unchanged when off). Every batch is normalised, so
+        that the actor's gradient keeps one scale whether or not the batch
+        holds a pilot flight (``loss_bc`` is set only where it does)."""
+        if self.cfg.bc_weight <= 0:
             return out
-        flown = sample.get("pilot").reshape(-1)
-        if not bool(flown.any()):
-            return out
-        from torchrl.envs.utils import ExplorationType, set_exploration_type
-
-        with set_exploration_type(ExplorationType.DETERMINISTIC):
-            mine = self.actor(TensorDict({"observation": sample.get("observation")[flown]},
-                                         batch_size=[int(flown.sum())])).get("action")
-        bc = ((mine - sample.get("action")[flown]) ** 2).sum(-1).mean()
         out = out.clone(False)
-        out.set("loss_bc", bc)
-        out.set("loss_actor", out.get("loss_actor") / out.get("loss_actor").detach().abs().clamp_min(1e-6)
-                + self.cfg.bc_weight * bc)
+        # (the clamp: a Q near 0 must not blow the Q term up)
+        actor = out.get("loss_actor") / out.get("loss_actor").detach().abs().clamp_min(1.0)
+        flown = sample.get("pilot").reshape(-1) if "pilot" in sample.keys() else None
+        if flown is not None and bool(flown.any()):
+            from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+            with set_exploration_type(ExplorationType.DETERMINISTIC):
+                mine = self.actor(TensorDict({"observation": sample.get("observation")[flown]},
+                                             batch_size=[int(flown.sum())])).get("action")
+            bc = ((mine - sample.get("action")[flown]) ** 2).sum(-1).mean()
+            out.set("loss_bc", bc)
+            actor = actor + self.cfg.bc_weight * bc
+        out.set("loss_actor", actor)
         return out
 
     def update(self, n: int) -> Dict[str, float]:
         """``n`` gradient steps; returns the mean of each loss (finite floats)."""
         sums: Dict[str, float] = {}
+        counts: Dict[str, int] = {}
         for _ in range(n):
             sample = self.buffer.sample()
             out = self._with_cloning(sample, self.loss(sample))
@@ -223,8 +229,10 @@ class Learner:
                 keys = (*keys, "loss_bc")
             for k in keys:
                 sums[k] = sums.get(k, 0.0) + float(out[k].detach())
+                counts[k] = counts.get(k, 0) + 1
         if n > 0:
-            self.last_losses = {k: v / n for k, v in sums.items()}
+            # (loss_bc: over the steps whose batch held a pilot flight)
+            self.last_losses = {k: v / counts[k] for k, v in sums.items()}
         return self.last_losses
 
     def state_dict(self) -> dict:

@@ -37,8 +37,8 @@ Intercept (scenario 3):
     role's learner also learns from the pilot's transitions. Those worlds'
     episodes go to ``episodes_<role>_pilot.csv``; ``episodes_<role>.csv``,
     ``--max-episodes`` and the evaluations count the other worlds only.
-    ``--bc-weight W`` (TD3, DDPG) adds TD3+BC's behaviour-cloning term on
-    the pilot's transitions (see :class:`uavsim._rl.AlgoConfig`).
+    ``--bc-weight W`` (TD3, DDPG) adds a TD3+BC-style behaviour-cloning
+    term on the pilot's transitions (see :class:`uavsim._rl.AlgoConfig`).
 
 Gradient steps: after F frames collected while learning (past
 ``--init-random-frames``, with a batch in the buffer) a role has taken
@@ -337,6 +337,8 @@ def _load_resume(args) -> Optional[dict]:
         log = d / ("episodes.csv" if len(cks) == 1 else f"episodes_{role}.csv")
         if not log.exists():
             raise SystemExit(f"--resume {d}: {log.name} is missing")
+        if int(ck.get("pilot_episodes", 0)) and not (d / f"episodes_{role}_pilot.csv").exists():
+            raise SystemExit(f"--resume {d}: episodes_{role}_pilot.csv is missing")
     return {
         "roles": cks,
         "latest_config": _segment_config(d, int(first.get("segment", 0))),
@@ -532,6 +534,9 @@ def train(args) -> dict:
         raise SystemExit("--bc-weight applies to td3 and ddpg (TD3+BC's normalisation)")
     if not (math.isfinite(args.bc_weight) and args.bc_weight >= 0):
         raise SystemExit(f"--bc-weight must be a finite number >= 0, not {args.bc_weight}")
+    if args.bc_weight and not (args.evader_pilot_worlds or args.interceptor_pilot_worlds):
+        raise SystemExit("--bc-weight clones the pilot worlds' flights: give --interceptor-pilot-worlds "
+                         "or --evader-pilot-worlds")
     stand_ins = {Role.EVADER: args.evader_pilot_worlds, Role.INTERCEPTOR: args.interceptor_pilot_worlds}
     if any(stand_ins.values()):
         if args.self_play != "single":
@@ -792,8 +797,10 @@ def train(args) -> dict:
                     flat = _rl.group_transitions(batch, r.short_name)
                 else:
                     flat = _rl.transitions(batch)
-                if flown[r].any():
+                if single:
                     # Which transitions the pilot flew (none in the random warm-up), for --bc-weight.
+                    # Set in every self-play batch: a resume may change the pilot worlds, and a
+                    # restored buffer's rows must all carry the flag.
                     piloted = flown[r] & (frames - batch.numel() >= warm_up)
                     flat.set("pilot", torch.as_tensor(piloted).reshape(n, 1).expand(batch.shape).clone())
                 nxt = flat.get("next")
