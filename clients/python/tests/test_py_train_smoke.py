@@ -655,6 +655,17 @@ def test_self_play_with_pilot_worlds(tmp_path, uavsim_server, monkeypatch, capsy
         kept = list(csv.DictReader(open(out / f"episodes_{role}_pilot.csv")))[:len(before[role])]
         assert kept == before[role] and again["pilot_episodes"][role] > summary["pilot_episodes"][role]
 
+    # A role the pilot does not fly keeps its plain loss under --bc-weight.
+    weights = []
+    init = _rl.Learner.__init__
+    monkeypatch.setattr(_rl.Learner, "__init__",
+                        lambda self, algo, cfg, **kw: (weights.append(cfg.bc_weight), init(self, algo, cfg, **kw))[1])
+    _, plain = _train(tmp_path / "plain", uavsim_server.address, "--algo", "td3", "--scenario", "intercept",
+                      "--self-play", "single", "--max-frames", "1000", "--interceptor-pilot-worlds", "4",
+                      "--bc-weight", "0.4")
+    assert weights == [0.0, 0.4]  # (evader, interceptor)
+    assert "loss_bc" in plain["losses"]["interceptor"] and "loss_bc" not in plain["losses"]["evader"]
+
 
 @pytest.mark.parametrize("algo", ["td3", "ddpg"])
 def test_bc_weight_pulls_the_actor_to_the_pilot(algo):

@@ -104,7 +104,7 @@ import shutil
 import sys
 import time
 import uuid
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Dict, List, Optional
 
@@ -627,7 +627,11 @@ def train(args) -> dict:
             print(f"session: {env.session_id}", flush=True)
         n = env.num_envs
         cfg = _algo_config(args)
-        learners = {r: _rl.Learner(args.algo, cfg) for r in roles}
+        # Worlds where the baseline pilot stands in for a role (self-play only).
+        flown = pilot_worlds(n, stand_ins[Role.EVADER], stand_ins[Role.INTERCEPTOR])
+        stand_in_worlds = flown[Role.EVADER] | flown[Role.INTERCEPTOR]
+        # --bc-weight clones the pilot's flights: a role the pilot does not fly keeps its plain loss.
+        learners = {r: _rl.Learner(args.algo, cfg if flown[r].any() else replace(cfg, bc_weight=0.0)) for r in roles}
         rates = {r: role_updates_per_frame(args, r) for r in roles}
         if resumed:
             # (Runs from before the per-role rates have none: their rate is --updates-per-frame.)
@@ -641,9 +645,6 @@ def train(args) -> dict:
         # Frames collected while each role learns, and its steps taken (this segment).
         learn_frames = {r: 0 for r in roles}
         taken = {r: 0 for r in roles}
-        # Worlds where the baseline pilot stands in for a role (self-play only).
-        flown = pilot_worlds(n, stand_ins[Role.EVADER], stand_ins[Role.INTERCEPTOR])
-        stand_in_worlds = flown[Role.EVADER] | flown[Role.INTERCEPTOR]
         if single:
             from .evaluate import Pilot
 
