@@ -693,12 +693,14 @@ def train(args) -> dict:
                 for r in roles}
         # The episodes of the worlds a pilot flies, apart: the learned-vs-learned
         # log above (and --max-episodes, the evaluations) count none of them.
+        # (a segment without pilot worlds carries the count on for a later one)
+        pilot_episodes = {r: int(resumed["roles"][r.short_name].get("pilot_episodes", 0)) if resumed else 0
+                          for r in roles}
         pilot_logs = {}
         if stand_in_worlds.any():
             pilot_logs = {r: _rl.EpisodeLog(out / f"episodes_{r.short_name}_pilot.csv", n, algo=args.algo,
                                             scenario=scenario.short_name, role=r, seed=args.seed, t0=t0,
-                                            start_episode=int(resumed["roles"][r.short_name].get("pilot_episodes", 0))
-                                            if resumed else 0, worlds=stand_in_worlds)
+                                            start_episode=pilot_episodes[r], worlds=stand_in_worlds)
                           for r in roles}
         for lg in [*logs.values(), *pilot_logs.values()]:
             stack.callback(lg.close)
@@ -733,8 +735,7 @@ def train(args) -> dict:
         def checkpoint(final: bool = False) -> None:
             for r in roles:
                 m = {**meta, "role": r.short_name, "frames": frames, "episodes": logs[r].episodes,
-                     "pilot_episodes": pilot_logs[r].episodes if r in pilot_logs else
-                     int(resumed["roles"][r.short_name].get("pilot_episodes", 0)) if resumed else 0,
+                     "pilot_episodes": pilot_logs[r].episodes if r in pilot_logs else pilot_episodes[r],
                      "updates": learners[r].num_updates, "wall_time_s": time.monotonic() - t0}
                 _rl.save_policy(out / f"policy_{r.short_name}.pt", learners[r], m)
                 # The best evaluation so far travels with the training state
