@@ -489,6 +489,8 @@ def test_per_role_update_rates_unit():
     (["--scenario", "fly_to_point", "--algo", "sac", "--bc-weight", "0.4"], "applies to td3 and ddpg"),
     (["--scenario", "fly_to_point", "--bc-weight", "-1"], "finite number >= 0"),
     (["--scenario", "intercept", "--self-play", "single", "--bc-weight", "0.4"], "give --interceptor-pilot-worlds"),
+    (["--scenario", "intercept", "--self-play", "single", "--interceptor-pilot-worlds", "4", "--bc-states", "all"],
+     "give --bc-weight"),
 ])
 def test_per_role_options_refused(tmp_path, extra, message):
     """Bad rates or pilot worlds, and a rate for a role the run does not
@@ -667,6 +669,37 @@ def test_self_play_with_pilot_worlds(tmp_path, uavsim_server, monkeypatch, capsy
     assert "loss_bc" in plain["losses"]["interceptor"] and "loss_bc" not in plain["losses"]["evader"]
 
 
+def test_bc_states_all_labels_with_the_pilot(tmp_path, uavsim_server, monkeypatch):  # noqa: F811
+    """--bc-states all: the flown role's learner gets the pilot as its expert,
+    which labels NORMALIZED observations with the pilot's action for the raw
+    ones; the other role gets none, and the run's cloning loss is finite."""
+    import torch
+    from uavsim import _rl
+
+    experts = {}
+    init = _rl.Learner.__init__
+
+    def spy(self, algo, cfg, **kw):
+        experts[len(experts)] = (cfg, kw.get("expert"))
+        init(self, algo, cfg, **kw)
+
+    monkeypatch.setattr(_rl.Learner, "__init__", spy)
+    _, summary = _train(tmp_path, uavsim_server.address, "--algo", "ddpg", "--scenario", "intercept",
+                        "--self-play", "single", "--max-frames", "1000", "--interceptor-pilot-worlds", "4",
+                        "--bc-weight", "0.4", "--bc-states", "all")
+    (ev_cfg, ev_expert), (in_cfg, in_expert) = experts[0], experts[1]  # (evader, interceptor)
+    assert ev_expert is None and ev_cfg.bc_weight == 0.0
+    assert in_cfg.bc_states == "all" and in_cfg.bc_weight == 0.4
+    assert summary["losses_finite"] and np.isfinite(summary["losses"]["interceptor"]["loss_bc"])
+    assert "loss_bc" not in summary["losses"]["evader"]
+    scale = evaluate.obs_scale(uavsim_server.address, Scenario.INTERCEPT, Role.INTERCEPTOR)
+    obs = torch.rand(32, 13, dtype=torch.float32) * 2 - 1
+    got = in_expert(obs)
+    assert got.dtype == torch.float32 and got.shape == (32, 2)
+    want = evaluate.Pilot().act_as(Role.INTERCEPTOR, obs.double().numpy() * scale)
+    np.testing.assert_allclose(got.numpy(), want, atol=1e-6)
+
+
 @pytest.mark.parametrize("algo", ["td3", "ddpg"])
 def test_bc_weight_pulls_the_actor_to_the_pilot(algo):
     """--bc-weight: on transitions flagged as the pilot's, the actor's
@@ -706,3 +739,48 @@ def test_bc_weight_pulls_the_actor_to_the_pilot(algo):
     for weight, with_flags in ((0.0, True), (10.0, False)):
         other, losses = trained(weight, with_flags)
         assert other > 0.2 and "loss_bc" not in losses
+
+
+@pytest.mark.parametrize("algo", ["td3", "ddpg"])
+def test_bc_states_all_pulls_the_actor_to_the_expert_everywhere(algo):
+    """bc_states="all": on every transition, flagged or not, the actor's
+    deterministic action is drawn to the expert's action for that
+    observation (here one that varies with it), not to the stored actions;
+    with bc_states="pilot" and no flags the same updates leave it elsewhere."""
+    import torch
+    from tensordict import TensorDict
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+    from uavsim import _rl
+
+    torch.manual_seed(0)
+    n = 512
+    obs = torch.rand(n, 13) * 2 - 1
+
+    def expert(o):
+        return torch.stack([0.5 + 0.3 * o[:, 0], 0.5 - 0.3 * o[:, 1]], dim=1)
+
+    stored = torch.tensor([0.95, 0.05]).expand(n, 2)  # what the learner flew: not the expert's
+    data = TensorDict({
+        "observation": obs, "action": stored, "pilot": torch.zeros(n, dtype=torch.bool),
+        "next": TensorDict({"observation": obs.roll(1, 0), "reward": torch.rand(n, 1),
+                            "done": torch.zeros(n, 1, dtype=torch.bool),
+                            "terminated": torch.zeros(n, 1, dtype=torch.bool)}, batch_size=[n]),
+    }, batch_size=[n])
+
+    def trained(states):
+        torch.manual_seed(1)
+        learner = _rl.Learner(algo, _rl.AlgoConfig(batch_size=64, bc_weight=10.0, bc_states=states), expert=expert)
+        learner.extend(data)
+        losses = learner.update(600)
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+            act = learner.actor(TensorDict({"observation": obs}, batch_size=[n])).get("action")
+        return (act - expert(obs)).abs().mean().item(), losses
+
+    err, losses = trained("all")
+    assert err < 0.05 and np.isfinite(losses["loss_bc"])
+    other, losses = trained("pilot")
+    assert other > 0.15 and "loss_bc" not in losses
+    with pytest.raises(ValueError, match="give expert"):
+        _rl.Learner(algo, _rl.AlgoConfig(bc_weight=1.0, bc_states="all"))
+    with pytest.raises(ValueError, match="bc_states must be one of"):
+        _rl.Learner(algo, _rl.AlgoConfig(bc_weight=1.0, bc_states="some"))

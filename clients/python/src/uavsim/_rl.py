@@ -19,7 +19,7 @@ import shutil
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Dict, List, Optional, Tuple
+from typing import Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 import torch
@@ -35,6 +35,8 @@ from .enums import Outcome, Role
 
 ALGOS = ("sac", "td3", "ddpg")
 HIDDEN = (400, 300)
+#: What ``AlgoConfig.bc_states`` may be.
+BC_STATES = ("pilot", "all")
 OBS_SCALING = "normalized"
 CHECKPOINT_FORMAT = "uavsim-policy-v1"
 
@@ -68,6 +70,13 @@ class AlgoConfig:
     #: deterministic action to the pilot's. Their alpha is bc_weight = 2 / alpha
     #: (0.8 for their 2.5), up to their divisor mean |Q|. 0: off.
     bc_weight: float = 0.0
+    #: Which transitions the cloning term covers. ``"pilot"``: those flagged
+    #: ``"pilot"``, towards the actions stored with them (the pilot's own
+    #: flights). ``"all"``: every transition of the batch, towards the pilot's
+    #: action for its observation (the Learner's ``expert``), so that the
+    #: actor is also labelled on the states its own flights reach, as in
+    #: DAgger (Ross et al., 2011), where the pilot's flights never go.
+    bc_states: str = "pilot"
 
 
 def action_spec(act_dim: int = 2) -> Bounded:
@@ -111,12 +120,22 @@ def make_critic(obs_dim: int = 13, act_dim: int = 2) -> ValueOperator:
 class Learner:
     """One agent: actor, critic(s), torchrl loss, optimizers, target updates and replay buffer."""
 
-    def __init__(self, algo: str, cfg: AlgoConfig, *, obs_dim: int = 13, act_dim: int = 2, total_anneal_frames: int = 1_000_000):
+    def __init__(self, algo: str, cfg: AlgoConfig, *, obs_dim: int = 13, act_dim: int = 2,
+                 total_anneal_frames: int = 1_000_000,
+                 expert: Optional[Callable[[torch.Tensor], torch.Tensor]] = None):
+        """``expert`` (needed for ``cfg.bc_states == "all"`` with a cloning
+        weight): the pilot's actions [B, act_dim] in [0, 1] for a batch of the
+        buffer's (NORMALIZED) observations [B, obs_dim]."""
         if cfg.bc_weight and algo == "sac":
             # (the TD3+BC normalisation by |loss_actor| needs loss_actor = -Q)
             raise ValueError("bc_weight applies to td3 and ddpg")
         if not (cfg.bc_weight >= 0 and np.isfinite(cfg.bc_weight)):
             raise ValueError(f"bc_weight must be a finite number >= 0, not {cfg.bc_weight}")
+        if cfg.bc_states not in BC_STATES:
+            raise ValueError(f"bc_states must be one of {BC_STATES}, not {cfg.bc_states!r}")
+        if cfg.bc_weight and cfg.bc_states == "all" and expert is None:
+            raise ValueError('bc_states="all" labels every observation with the pilot\'s action: give expert')
+        self.expert = expert
         self.algo = algo
         self.cfg = cfg
         self.actor = make_actor(algo, obs_dim, act_dim)
@@ -178,14 +197,21 @@ class Learner:
         out = out.clone(False)
         # (the clamp: a Q near 0 must not blow the Q term up)
         actor = out.get("loss_actor") / out.get("loss_actor").detach().abs().clamp_min(1.0)
-        flown = sample.get("pilot").reshape(-1) if "pilot" in sample.keys() else None
+        obs = sample.get("observation").reshape(-1, sample.get("observation").shape[-1])
+        if self.cfg.bc_states == "all":
+            flown = torch.ones(obs.shape[0], dtype=torch.bool)
+            with torch.no_grad():
+                wanted = torch.as_tensor(self.expert(obs), dtype=obs.dtype)
+        else:
+            flown = sample.get("pilot").reshape(-1) if "pilot" in sample.keys() else None
+            wanted = sample.get("action").reshape(obs.shape[0], -1)[flown] if flown is not None else None
         if flown is not None and bool(flown.any()):
             from torchrl.envs.utils import ExplorationType, set_exploration_type
 
             with set_exploration_type(ExplorationType.DETERMINISTIC):
-                mine = self.actor(TensorDict({"observation": sample.get("observation")[flown]},
+                mine = self.actor(TensorDict({"observation": obs[flown]},
                                              batch_size=[int(flown.sum())])).get("action")
-            bc = ((mine - sample.get("action")[flown]) ** 2).sum(-1).mean()
+            bc = ((mine - wanted) ** 2).sum(-1).mean()
             out.set("loss_bc", bc)
             actor = actor + self.cfg.bc_weight * bc
         out.set("loss_actor", actor)

@@ -38,7 +38,10 @@ Intercept (scenario 3):
     episodes go to ``episodes_<role>_pilot.csv``; ``episodes_<role>.csv``,
     ``--max-episodes`` and the evaluations count the other worlds only.
     ``--bc-weight W`` (TD3, DDPG) adds a TD3+BC-style behaviour-cloning
-    term on the pilot's transitions (see :class:`uavsim._rl.AlgoConfig`).
+    term on the pilot's transitions (see :class:`uavsim._rl.AlgoConfig`);
+    with ``--bc-states all`` on every transition of the flown role instead,
+    each labelled with the pilot's action for its observation (DAgger-style:
+    the learner is also taught on the states its own flights reach).
 
 Gradient steps: after F frames collected while learning (past
 ``--init-random-frames``, with a batch in the buffer) a role has taken
@@ -201,12 +204,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no tqdm bar (prints a line per checkpoint instead)")
     c = _rl.AlgoConfig()
     for name, val in asdict(c).items():
-        p.add_argument("--" + name.replace("_", "-"), type=type(val), default=val)
+        # (--bc-states: one of _rl.BC_STATES)
+        choices = {"choices": _rl.BC_STATES} if name == "bc_states" else {}
+        p.add_argument("--" + name.replace("_", "-"), type=type(val), default=val, **choices)
     return p
 
 
 def _algo_config(args) -> _rl.AlgoConfig:
     return _rl.AlgoConfig(**{k: getattr(args, k) for k in asdict(_rl.AlgoConfig())})
+
+
+def _pilot_expert(pilot, role: Role, scale):
+    """The pilot's actions as torch for a batch of ``role``'s NORMALIZED
+    observations (raw = NORMALIZED x ``scale``): the labels of ``--bc-states all``."""
+    scale = np.asarray(scale, dtype=np.float64)
+
+    def expert(obs: torch.Tensor) -> torch.Tensor:
+        raw = obs.detach().to("cpu", torch.float64).numpy() * scale
+        return torch.as_tensor(pilot.act_as(role, raw), dtype=obs.dtype)
+
+    return expert
 
 
 def role_updates_per_frame(args, role: Role) -> float:
@@ -537,6 +554,8 @@ def train(args) -> dict:
     if args.bc_weight and not (args.evader_pilot_worlds or args.interceptor_pilot_worlds):
         raise SystemExit("--bc-weight clones the pilot worlds' flights: give --interceptor-pilot-worlds "
                          "or --evader-pilot-worlds")
+    if args.bc_states != "pilot" and not args.bc_weight:
+        raise SystemExit(f"--bc-states {args.bc_states} chooses what --bc-weight clones: give --bc-weight")
     stand_ins = {Role.EVADER: args.evader_pilot_worlds, Role.INTERCEPTOR: args.interceptor_pilot_worlds}
     if any(stand_ins.values()):
         if args.self_play != "single":
@@ -630,8 +649,18 @@ def train(args) -> dict:
         # Worlds where the baseline pilot stands in for a role (self-play only).
         flown = pilot_worlds(n, stand_ins[Role.EVADER], stand_ins[Role.INTERCEPTOR])
         stand_in_worlds = flown[Role.EVADER] | flown[Role.INTERCEPTOR]
+        pilot = None
+        if single:
+            from .evaluate import Pilot
+
+            guards = env.spec_info.config.get("intercept", {}).get("target") == "evader_target"
+            pilot = Pilot(interceptor_guards=guards)
         # --bc-weight clones the pilot's flights: a role the pilot does not fly keeps its plain loss.
-        learners = {r: _rl.Learner(args.algo, cfg if flown[r].any() else replace(cfg, bc_weight=0.0)) for r in roles}
+        # Under --bc-states all the pilot labels every observation its learner samples.
+        learners = {r: _rl.Learner(args.algo, cfg if flown[r].any() else replace(cfg, bc_weight=0.0),
+                                   expert=_pilot_expert(pilot, r, env.spec_info.role(r).observation.scale)
+                                   if flown[r].any() else None)
+                    for r in roles}
         rates = {r: role_updates_per_frame(args, r) for r in roles}
         if resumed:
             # (Runs from before the per-role rates have none: their rate is --updates-per-frame.)
@@ -646,10 +675,6 @@ def train(args) -> dict:
         learn_frames = {r: 0 for r in roles}
         taken = {r: 0 for r in roles}
         if single:
-            from .evaluate import Pilot
-
-            guards = env.spec_info.config.get("intercept", {}).get("target") == "evader_target"
-            pilot = Pilot(interceptor_guards=guards)
             acting = {}
             for r in roles:
                 acting[r.short_name] = learners[r].explore
