@@ -307,6 +307,14 @@ def test_resume_continues_the_run(tmp_path, uavsim_server):  # noqa: F811
             ["--address", uavsim_server.address, "--resume", str(out), "--seed", "7", *SMALL, *SHORT, *other])
         with pytest.raises(SystemExit, match="resume it with the same arguments"):
             train.train(wrong)
+    # A run from before a hyper-parameter existed had its default: another value is refused too.
+    made = json.loads((out / "config.json").read_text())
+    del made["policy_noise"]
+    (out / "config.json").write_text(json.dumps(made))
+    wrong = train.build_parser().parse_args(["--address", uavsim_server.address, "--resume", str(out), "--seed", "7",
+                                             *SMALL, *SHORT, *first_args, "--policy-noise", "0.3"])
+    with pytest.raises(SystemExit, match="--policy-noise 0.1; resume it"):
+        train.train(wrong)
 
 
 def test_resume_restores_a_saved_replay_buffer(tmp_path, uavsim_server, capfd):  # noqa: F811

@@ -191,7 +191,8 @@ class Learner:
         """``out`` with its actor loss regularised towards the pilot's actions
         (``cfg.bc_weight``; unchanged when off). Every batch is normalised, so
         that the actor's gradient keeps one scale whether or not the batch
-        holds a pilot flight (``loss_bc`` is set only where it does)."""
+        holds a pilot flight (``loss_bc`` is set only where it does; under
+        ``bc_states="all"`` every batch is cloned, so on every step)."""
         if self.cfg.bc_weight <= 0:
             return out
         out = out.clone(False)
@@ -257,7 +258,7 @@ class Learner:
                 sums[k] = sums.get(k, 0.0) + float(out[k].detach())
                 counts[k] = counts.get(k, 0) + 1
         if n > 0:
-            # (loss_bc: over the steps whose batch held a pilot flight)
+            # (loss_bc: over the steps whose batch was cloned, see _with_cloning)
             self.last_losses = {k: v / counts[k] for k, v in sums.items()}
         return self.last_losses
 

@@ -340,11 +340,16 @@ def _load_resume(args) -> Optional[dict]:
     now = vars(args)
     fixed = ["algo", "scenario", "seed", "role", "self_play", "create_session", "num_worlds", "steps_per_batch",
              "updates_per_frame", *asdict(_rl.AlgoConfig())]
-    differ = [k for k in fixed if k in before and before[k] != now.get(k)]
+    # An AlgoConfig field newer than the run had its default then (a run
+    # made before --bc-states existed cloned the pilot's flights).
+    algo_defaults = asdict(_rl.AlgoConfig())
+    differ = [k for k in fixed
+              if (k in before or k in algo_defaults) and before.get(k, algo_defaults.get(k)) != now.get(k)]
     if sorted(before.get("settings") or []) != sorted(args.settings or []):
         differ.append("set")
     if differ:
-        was = " ".join(f"--{k.replace('_', '-')} {before.get('settings') if k == 'set' else before.get(k)}"
+        was = " ".join(f"--{k.replace('_', '-')} "
+                       f"{before.get('settings') if k == 'set' else before.get(k, algo_defaults.get(k))}"
                        for k in differ)
         raise SystemExit(f"--resume {d}: the run was made with {was}; resume it with the same arguments")
     if args.max_episodes and int(first["episodes"]) >= args.max_episodes:
@@ -552,8 +557,8 @@ def train(args) -> dict:
     if not (math.isfinite(args.bc_weight) and args.bc_weight >= 0):
         raise SystemExit(f"--bc-weight must be a finite number >= 0, not {args.bc_weight}")
     if args.bc_weight and not (args.evader_pilot_worlds or args.interceptor_pilot_worlds):
-        raise SystemExit("--bc-weight clones the pilot worlds' flights: give --interceptor-pilot-worlds "
-                         "or --evader-pilot-worlds")
+        raise SystemExit("--bc-weight clones the pilot for the role(s) it flies in some worlds: give "
+                         "--interceptor-pilot-worlds or --evader-pilot-worlds")
     if args.bc_states != "pilot" and not args.bc_weight:
         raise SystemExit(f"--bc-states {args.bc_states} chooses what --bc-weight clones: give --bc-weight")
     stand_ins = {Role.EVADER: args.evader_pilot_worlds, Role.INTERCEPTOR: args.interceptor_pilot_worlds}
