@@ -153,6 +153,43 @@ def test_client_deadline_is_deadline_exceeded(address):
             assert not e.value.barrier, t  # our deadline, not the server's barrier
 
 
+def test_server_enforced_deadline_is_deadline_exceeded(address):
+    """A tonic server that sees a call's own deadline pass first answers
+    CANCELLED "Timeout expired"; under load that answer can beat the client's
+    timer. It is the same expiry: DEADLINE_EXCEEDED, not the barrier (so not
+    retried), on both transports. Other CANCELLED answers stay CANCELLED."""
+    from uavsim._native import NativeRpcError
+
+    class Answering:
+        """A stub whose Reset fails with the given status at once."""
+
+        def __init__(self, stub, code, details):
+            self.stub, self.code, self.details = stub, code, details
+
+        def __getattr__(self, name):
+            if name != "Reset":
+                return getattr(self.stub, name)
+
+            def fail(*args, **kwargs):
+                raise NativeRpcError(self.code, self.details)
+
+            return fail
+
+    for t in TRANSPORTS:
+        with uavsim.Client(address, transport=t) as c, c.create_session("fly_to_point", num_worlds=1, seed=1) as s:
+            ev = s.join("evader")
+            real = c._stub
+            c._stub = Answering(real, grpc.StatusCode.CANCELLED, "Timeout expired")
+            with pytest.raises(uavsim.DeadlineExceeded) as e:
+                ev.reset(timeout=2.0)
+            assert not e.value.barrier and "2.0 s deadline" in str(e.value), t
+            c._stub = Answering(real, grpc.StatusCode.CANCELLED, "connection closed")
+            with pytest.raises(uavsim.Cancelled):
+                ev.reset(timeout=2.0)
+            c._stub = real
+            ev.reset()  # (nothing was lost: the session still answers)
+
+
 def test_server_stopping_mid_session_is_unavailable(uavsim_server):
     with running_server(uavsim_server.binary) as srv:
         c = uavsim.Client(srv.address, transport="native")
