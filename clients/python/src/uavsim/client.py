@@ -558,7 +558,8 @@ class Client:
             # the same expiry, so the same error as when our timer wins.
             exc = DeadlineExceeded(
                 grpc.StatusCode.DEADLINE_EXCEEDED,
-                f"Deadline Exceeded: the server saw the call's {timeout} s deadline pass",
+                "Deadline Exceeded: the server saw the call's "
+                + (f"{timeout} s deadline pass" if timeout is not None else "deadline pass"),
                 name,
             )
         if connect and exc.code == grpc.StatusCode.DEADLINE_EXCEEDED:
