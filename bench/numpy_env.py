@@ -5,7 +5,7 @@ It is the baseline the benchmark (``bench/run.py``) compares the server against,
 and ``bench/test_numpy_env_matches.py`` checks that it gives the server's
 trajectories (observations, rewards, dt_min, episode ends) within float tolerance.
 
-Same world as ``shared/uav-world.md`` with the server's defaults (scenario 1 only):
+Same world as the server (docs/settings.md) with the server's defaults (scenario 1 only):
 
 * state (x, H, vx, vy, beta, omega); thrust direction n = (-sin beta, cos beta);
   dv/dt = Fmax(H)(a1 + a2)/m n - g e_H - CxS rho(H)|v| v/(2m);
@@ -39,7 +39,7 @@ import numpy as np
 PI = math.pi
 TWO_PI = 2.0 * math.pi
 
-# --- parameters (shared/uav-world.md defaults) --------------------------------
+# --- parameters (the server's defaults) --------------------------------
 MASS = 5.0
 INERTIA = 1.25
 DRAG_AREA = 0.2

@@ -1,8 +1,9 @@
-//! Every setting of the world, with the defaults of `shared/uav-world.md`.
+//! Every setting of the world, with its defaults and bounds (`docs/settings.md`).
 //!
-//! The whole tree is serde-(de)serialisable; [`SimConfig::validate`] names the
-//! first bad field by its dotted path, and [`SimConfig::with_overrides`]
-//! applies `path = value` overrides (what the server's `settings` map carries).
+//! The whole tree is serde-(de)serialisable; [`SimConfig::validate`] (in
+//! [`crate::validate`], with every setting's bounds) names the first bad field
+//! by its dotted path, and [`SimConfig::with_overrides`] applies
+//! `path = value` overrides (what the server's `settings` map carries).
 
 use serde::{Deserialize, Serialize};
 
@@ -24,12 +25,25 @@ impl Range {
         Self { min, max }
     }
 
-    fn validate(&self, path: &str) -> Result<(), ConfigError> {
+    /// Width `max - min`.
+    pub fn width(&self) -> f64 {
+        self.max - self.min
+    }
+
+    /// Finite ends, `min <= max` and a finite width: a uniform draw needs
+    /// all three (rand refuses a range whose width overflows to infinity).
+    pub(crate) fn validate(&self, path: &str) -> Result<(), ConfigError> {
         if !self.min.is_finite() || !self.max.is_finite() {
             return Err(ConfigError::new(path, "bounds must be finite"));
         }
         if self.min > self.max {
             return Err(ConfigError::new(path, "min must not exceed max"));
+        }
+        if !self.width().is_finite() {
+            return Err(ConfigError::new(
+                path,
+                format!("width max - min must be finite, got {}", self.width()),
+            ));
         }
         Ok(())
     }
@@ -426,157 +440,9 @@ impl Default for SimConfig {
 }
 
 impl SimConfig {
-    /// The defaults of `uav-world.md` (same as `Default`).
+    /// The defaults (same as `Default`).
     pub fn paper() -> Self {
         Self::default()
-    }
-
-    /// Checks every field; the error names the first bad one by dotted path.
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        fn positive(path: &str, v: f64) -> Result<(), ConfigError> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(ConfigError::new(
-                    path,
-                    format!("must be finite and > 0, got {v}"),
-                ))
-            }
-        }
-        fn non_negative(path: &str, v: f64) -> Result<(), ConfigError> {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(ConfigError::new(
-                    path,
-                    format!("must be finite and >= 0, got {v}"),
-                ))
-            }
-        }
-        let u = &self.uav;
-        positive("uav.mass", u.mass)?;
-        positive("uav.inertia", u.inertia)?;
-        non_negative("uav.drag_area", u.drag_area)?;
-        positive("uav.arm", u.arm)?;
-        positive("uav.max_thrust_sea_level", u.max_thrust_sea_level)?;
-        let a = &self.atmosphere;
-        positive("atmosphere.rho0", a.rho0)?;
-        positive("atmosphere.t0", a.t0)?;
-        non_negative("atmosphere.lapse_rate", a.lapse_rate)?;
-        non_negative("atmosphere.exponent", a.exponent)?;
-        non_negative("atmosphere.gravity", a.gravity)?;
-        positive("control_period", self.control_period)?;
-        if self.control_period > 1.0 {
-            return Err(ConfigError::new("control_period", "must be at most 1 s"));
-        }
-        if self.substeps == 0 || self.substeps > 1000 {
-            return Err(ConfigError::new("substeps", "must be within 1..=1000"));
-        }
-        self.arena.x.validate("arena.x")?;
-        self.arena.h.validate("arena.h")?;
-        if self.arena.x.min >= self.arena.x.max {
-            return Err(ConfigError::new("arena.x", "must have min < max"));
-        }
-        if self.arena.h.min >= self.arena.h.max {
-            return Err(ConfigError::new("arena.h", "must have min < max"));
-        }
-        // The ISA formula stays real-valued only below T0 / L.
-        if a.lapse_rate > 0.0 && self.arena.h.max + 1000.0 >= a.t0 / a.lapse_rate {
-            return Err(ConfigError::new(
-                "arena.h",
-                "top must stay well below T0 / L (the ISA formula's validity)",
-            ));
-        }
-        positive("omega_limit", self.omega_limit)?;
-        positive("l_stop", self.l_stop)?;
-        positive("intercept_radius", self.intercept_radius)?;
-        non_negative("penalty", self.penalty)?;
-        positive("dt_min.v_max", self.dt_min.v_max)?;
-        positive("dt_min.a_max", self.dt_min.a_max)?;
-        if self.dt_min.bound == AccelBound::Thrust {
-            let sea = 2.0 * u.max_thrust_sea_level / u.mass;
-            let top = sea * crate::atmosphere::thrust_ratio(a, self.arena.h.max);
-            if top <= a.gravity {
-                return Err(ConfigError::new(
-                    "dt_min.bound",
-                    "thrust bound needs 2 Fmax(H) / m > g over the whole arena",
-                ));
-            }
-        }
-        let b = &self.terminal_bonus;
-        non_negative("terminal_bonus.scale", b.scale)?;
-        positive("terminal_bonus.speed_floor", b.speed_floor)?;
-        positive("terminal_bonus.dt_min_floor", b.dt_min_floor)?;
-        positive("terminal_bonus.ratio_cap", b.ratio_cap)?;
-        positive("terminal_bonus.speed_scale", b.speed_scale)?;
-        let t = &self.time_limit;
-        non_negative("time_limit.factor", t.factor)?;
-        non_negative("time_limit.margin", t.margin)?;
-        positive("time_limit.cap", t.cap)?;
-        if t.factor == 0.0 && t.margin == 0.0 {
-            return Err(ConfigError::new(
-                "time_limit",
-                "factor and margin cannot both be 0",
-            ));
-        }
-        let s = &self.spawn;
-        s.x.validate("spawn.x")?;
-        s.h.validate("spawn.h")?;
-        s.speed.validate("spawn.speed")?;
-        s.beta_deg.validate("spawn.beta_deg")?;
-        s.omega.validate("spawn.omega")?;
-        s.target_speed.validate("spawn.target_speed")?;
-        if s.x.min < self.arena.x.min || s.x.max > self.arena.x.max {
-            return Err(ConfigError::new("spawn.x", "must lie inside arena.x"));
-        }
-        if s.h.min < self.arena.h.min || s.h.max > self.arena.h.max {
-            return Err(ConfigError::new("spawn.h", "must lie inside arena.h"));
-        }
-        if s.speed.min < 0.0 {
-            return Err(ConfigError::new("spawn.speed", "must be >= 0"));
-        }
-        if s.target_speed.min < 0.0 {
-            return Err(ConfigError::new("spawn.target_speed", "must be >= 0"));
-        }
-        if s.omega.min.abs().max(s.omega.max.abs()) >= self.omega_limit {
-            return Err(ConfigError::new(
-                "spawn.omega",
-                "must stay below omega_limit",
-            ));
-        }
-        let e = &self.evade;
-        e.speed.validate("evade.speed")?;
-        e.lateral_accel.validate("evade.lateral_accel")?;
-        e.lead.validate("evade.lead")?;
-        e.dead_zone_deg.validate("evade.dead_zone_deg")?;
-        if e.speed.min <= 0.0 {
-            return Err(ConfigError::new("evade.speed", "must be > 0"));
-        }
-        if e.lateral_accel.min <= 0.0 {
-            return Err(ConfigError::new("evade.lateral_accel", "must be > 0"));
-        }
-        if e.lead.min < 0.0 || e.lead.max > 1.0 {
-            return Err(ConfigError::new("evade.lead", "must lie within [0, 1]"));
-        }
-        if e.dead_zone_deg.min < 0.0 || e.dead_zone_deg.max >= 180.0 {
-            return Err(ConfigError::new(
-                "evade.dead_zone_deg",
-                "must lie within [0, 180)",
-            ));
-        }
-        positive("evade.spawn_factor", e.spawn_factor)?;
-        non_negative("evade.min_spawn_distance", e.min_spawn_distance)?;
-        if e.min_spawn_distance <= self.intercept_radius {
-            return Err(ConfigError::new(
-                "evade.min_spawn_distance",
-                "must exceed intercept_radius",
-            ));
-        }
-        positive("evade.pn_gain", e.pn_gain)?;
-        positive("intercept.spawn_radius", self.intercept.spawn_radius)?;
-        non_negative("intercept.speed_ratio", self.intercept.speed_ratio)?;
-        non_negative("intercept.arrival_penalty", self.intercept.arrival_penalty)?;
-        Ok(())
     }
 
     /// Applies `dotted.path = value` overrides and validates the result.

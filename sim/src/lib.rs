@@ -4,8 +4,9 @@
 //! plane, the Bezier flight-time estimate [`dt_min`](bezier::dt_min) and the
 //! reward built on it, and the paper's three scenarios
 //! ([`Scenario::FlyToPoint`], [`Scenario::Evade`], [`Scenario::Intercept`]).
-//! `shared/uav-world.md` fixes the paper's errors; its every default is a
-//! field of [`SimConfig`].
+//! Where the paper is wrong or silent the model makes a choice, and every
+//! such choice is a field of [`SimConfig`] (all listed, with their defaults
+//! and bounds, in `docs/settings.md`).
 //!
 //! No async, no networking, no I/O: the server wraps [`Batch`], which steps N
 //! independent worlds from flat arrays, deterministically from
@@ -31,7 +32,9 @@ pub mod interceptor;
 pub mod observation;
 pub mod pilot;
 pub mod poly;
+pub mod spawn;
 pub mod types;
+pub mod validate;
 pub mod world;
 
 pub use batch::{Batch, BatchOptions, MAX_WORLDS};

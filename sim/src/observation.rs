@@ -165,7 +165,7 @@ pub struct Mover {
 /// Writes the 13 raw observations of UAV `uav` flying to `target` (with its
 /// required velocity) with an optional opposing aircraft.
 ///
-/// Conventions (`uav-world.md`): alpha = wrap(theta_v - beta) (0 at rest),
+/// Conventions (docs/settings.md): alpha = wrap(theta_v - beta) (0 at rest),
 /// phi = wrap(theta_LOS - beta), gamma = wrap(theta_LOS - theta_v_other);
 /// directions of zero vectors are 0; the four M values are 0 without an
 /// opponent.

@@ -9,10 +9,11 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::atmosphere;
 use crate::bezier::{dt_min, DtMinLimits};
-use crate::config::{AccelBound, InterceptorTarget, Range, SimConfig, TerminalBonusKind};
+use crate::config::{AccelBound, InterceptorTarget, SimConfig, TerminalBonusKind};
 use crate::dynamics::{Dynamics, UavState};
 use crate::interceptor::ScriptedInterceptor;
 use crate::observation::{observe, Mover, OBS_SIZE};
+use crate::spawn::{draw, draw_start_and_target, spawn_near, spawn_uav, MAX_SPAWN_DRAWS};
 use crate::types::{Outcome, Role, Scenario};
 
 /// Largest dt_min reported, s: keeps rewards finite in degenerate states
@@ -122,15 +123,6 @@ pub fn episode_rng(seed: u64, world: u64, episode: u64) -> ChaCha8Rng {
     ChaCha8Rng::from_seed(key)
 }
 
-#[inline]
-fn draw(rng: &mut ChaCha8Rng, r: &Range) -> f64 {
-    if r.max > r.min {
-        rng.random_range(r.min..=r.max)
-    } else {
-        r.min
-    }
-}
-
 fn vec2(x: f64, y: f64) -> Vector2<f64> {
     Vector2::new(x, y)
 }
@@ -185,7 +177,9 @@ impl World {
         self.prev_dt_min
     }
 
-    /// Overwrites the state (tests and tools that need a chosen start).
+    /// Overwrites the state (tests and tools that need a chosen start). The
+    /// states should be finite and within [`STATE_LIMIT`]: a step that blows
+    /// up restores the state it started from (see [`World::step`]).
     pub fn set_state(&mut self, ctx: &WorldContext, uav: [UavState; 2], target: Mover) {
         self.uav = uav;
         self.target = target;
@@ -207,14 +201,7 @@ impl World {
         self.steps = 0;
         self.outcome = Outcome::Running;
         let sp = &cfg.spawn;
-        // Start and target at least 2 L_stop apart, so no episode starts won.
-        let (a, d) = loop {
-            let a = vec2(draw(&mut rng, &sp.x), draw(&mut rng, &sp.h));
-            let d = vec2(draw(&mut rng, &sp.x), draw(&mut rng, &sp.h));
-            if (a - d).norm() > 2.0 * cfg.l_stop {
-                break (a, d);
-            }
-        };
+        let (a, d) = draw_start_and_target(&mut rng, sp, cfg.l_stop, MAX_SPAWN_DRAWS);
         self.uav[0] = spawn_uav(&mut rng, cfg, a);
         let vd_angle = rng.random_range(-PI..=PI);
         let vd = draw(&mut rng, &sp.target_speed);
@@ -366,8 +353,20 @@ impl World {
     /// Advances one control period with each role's (a1, a2) (the
     /// interceptor's are ignored outside scenario 3). The caller guarantees
     /// actions in [0, 1] and a running episode.
+    ///
+    /// Defence in depth: should integration leave any UAV or the scripted
+    /// interceptor with a component that is not finite or exceeds
+    /// [`STATE_LIMIT`] in magnitude (validated settings prevent it), the
+    /// world is put back to its state before the step, so observations,
+    /// dt_min and rewards stay finite, and the episode ends as if that UAV
+    /// had left the arena: terminated with `penalty` taken from its role
+    /// ([`Outcome::EvaderOutOfBounds`] for the evader,
+    /// [`Outcome::InterceptorOutOfBounds`] for the interceptor UAV or the
+    /// scripted interceptor). That outcome wins over every other.
     pub fn step(&mut self, ctx: &WorldContext, actions: [[f64; 2]; 2]) -> StepReport {
         let cfg = &ctx.cfg;
+        // Two small Copy values: the state to restore if integration blows up.
+        let before = (self.uav, self.scripted);
         let dynm = &ctx.dynamics;
         let n = cfg.substeps;
         let h = cfg.control_period / n as f64;
@@ -408,12 +407,25 @@ impl World {
         self.time += cfg.control_period;
         self.steps += 1;
 
+        let blown = if blown_up(&self.uav[0]) {
+            Some(Outcome::EvaderOutOfBounds)
+        } else if (two_uavs && blown_up(&self.uav[1]))
+            || self.scripted.as_ref().is_some_and(scripted_blown_up)
+        {
+            Some(Outcome::InterceptorOutOfBounds)
+        } else {
+            None
+        };
+        if blown.is_some() {
+            (self.uav, self.scripted) = before;
+        }
+
+        // Finite states only from here on (`blown` restored the others).
         let outside = |u: &UavState| {
             !(u.x >= cfg.arena.x.min
                 && u.x <= cfg.arena.x.max
                 && u.h >= cfg.arena.h.min
-                && u.h <= cfg.arena.h.max
-                && u.is_finite())
+                && u.h <= cfg.arena.h.max)
         };
         let spinning = |u: &UavState| u.omega.abs() > cfg.omega_limit;
         let e = &self.uav[0];
@@ -421,10 +433,12 @@ impl World {
             let (dx, dy) = (e.x - self.target.pos[0], e.h - self.target.pos[1]);
             dx * dx + dy * dy < cfg.l_stop * cfg.l_stop
         };
-        // Order: the interception happened first in time (integration
-        // stopped there); then crashes, evader before interceptor; then
-        // arrival; then the time limit.
-        let outcome = if intercepted {
+        // Order: a blown-up state voids the step; the interception happened
+        // first in time (integration stopped there); then crashes, evader
+        // before interceptor; then arrival; then the time limit.
+        let outcome = if let Some(blown) = blown {
+            blown
+        } else if intercepted {
             Outcome::Intercepted
         } else if outside(e) {
             Outcome::EvaderOutOfBounds
@@ -493,49 +507,23 @@ impl World {
     }
 }
 
-fn spawn_uav(rng: &mut ChaCha8Rng, cfg: &SimConfig, at: Vector2<f64>) -> UavState {
-    let sp = &cfg.spawn;
-    let angle = rng.random_range(-PI..=PI);
-    let speed = draw(rng, &sp.speed);
-    UavState {
-        x: at.x,
-        h: at.y,
-        vx: speed * angle.cos(),
-        vy: speed * angle.sin(),
-        beta: draw(rng, &sp.beta_deg).to_radians(),
-        omega: draw(rng, &sp.omega),
-    }
+/// Largest magnitude of a state component a step accepts: beyond it the
+/// squares in observations and dt_min would overflow. Validated settings
+/// stay many orders of magnitude below it.
+pub const STATE_LIMIT: f64 = 1e100;
+
+/// A component not finite or beyond [`STATE_LIMIT`].
+#[inline]
+fn wild(v: f64) -> bool {
+    v.is_nan() || v.abs() > STATE_LIMIT
 }
 
-/// A point uniform in the annulus [r_min, r_max] around `centre`, inside
-/// the arena (rejection; after 64 misses, the closest admissible point
-/// towards the arena's centre).
-fn spawn_near(
-    rng: &mut ChaCha8Rng,
-    cfg: &SimConfig,
-    centre: Vector2<f64>,
-    r_min: f64,
-    r_max: f64,
-) -> Vector2<f64> {
-    let ar = &cfg.arena;
-    let inside =
-        |p: &Vector2<f64>| p.x >= ar.x.min && p.x <= ar.x.max && p.y >= ar.h.min && p.y <= ar.h.max;
-    let lo = (r_min / r_max).powi(2);
-    for _ in 0..64 {
-        let u: f64 = rng.random_range(lo..=1.0);
-        let r = r_max * u.sqrt();
-        let th = rng.random_range(-PI..=PI);
-        let p = centre + vec2(r * th.cos(), r * th.sin());
-        if inside(&p) {
-            return p;
-        }
-    }
-    let mid = vec2(0.5 * (ar.x.min + ar.x.max), 0.5 * (ar.h.min + ar.h.max));
-    let dir = mid - centre;
-    let dir = if dir.norm() > 0.0 {
-        dir / dir.norm()
-    } else {
-        vec2(0.0, 1.0)
-    };
-    centre + dir * r_min.max(1.0)
+#[inline]
+fn blown_up(u: &UavState) -> bool {
+    wild(u.x) | wild(u.h) | wild(u.vx) | wild(u.vy) | wild(u.beta) | wild(u.omega)
+}
+
+#[inline]
+fn scripted_blown_up(m: &ScriptedInterceptor) -> bool {
+    wild(m.x) | wild(m.h) | wild(m.heading)
 }

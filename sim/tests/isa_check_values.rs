@@ -1,4 +1,4 @@
-//! The atmosphere reproduces the ISA check values of uav-world.md.
+//! The atmosphere reproduces the ISA check values (the ISA tables).
 
 use uavsim::atmosphere::{density, thrust_ratio, LocalAtmosphere};
 use uavsim::config::AtmosphereParams;

@@ -1,5 +1,5 @@
 //! Diving straight down at full thrust, the UAV settles at the terminal
-//! speed of uav-world.md: 32.95 m/s at sea level, 37.09 m/s at 3000 m.
+//! speed of the model: 32.95 m/s at sea level, 37.09 m/s at 3000 m.
 
 use std::f64::consts::PI;
 use uavsim::atmosphere::LocalAtmosphere;
