@@ -10,5 +10,20 @@ pub mod v1 {
     pub const FILE_DESCRIPTOR_SET: &[u8] = tonic::include_file_descriptor_set!("uavsim_descriptor");
 }
 
+pub mod codec;
+
+/// Marks the messages clients send as requests for [`codec::UavsimCodec`].
+macro_rules! wire {
+    ($is_request:literal: $($t:ident),* $(,)?) => {
+        $(impl codec::Wire for v1::$t { const IS_REQUEST: bool = $is_request; })*
+    };
+}
+wire!(true: GetServerInfoRequest, CreateSessionRequest, GetSessionRequest, ListSessionsRequest,
+    CloseSessionRequest, JoinSessionRequest, LeaveSessionRequest, ResetRequest, StepRequest,
+    StreamRequest);
+wire!(false: ServerInfo, CreateSessionResponse, SessionInfo, ListSessionsResponse,
+    CloseSessionResponse, JoinSessionResponse, LeaveSessionResponse, ResetResponse, StepResponse,
+    StreamResponse);
+
 /// The protocol version string servers report.
 pub const PROTOCOL_VERSION: &str = "uavsim.v1";

@@ -1,8 +1,13 @@
 //! Bearer-token access control: a tonic interceptor in front of the
 //! Simulator and reflection services (the health service stays open, so that
 //! probes need no secret). A request without `authorization: Bearer <token>`
-//! metadata, or with another token, gets UNAUTHENTICATED. The token is
-//! compared in constant time (its length aside) with [`subtle`].
+//! metadata, or with no configured token, gets UNAUTHENTICATED. Tokens are
+//! compared in constant time (their length aside) with [`subtle`].
+//!
+//! Each token names a [`Tenant`]: the sessions it creates are its own (only
+//! it lists them), optionally under quotas; an admin token lists and closes
+//! every session. An open server has one unnamed tenant. The interceptor
+//! puts the caller's tenant into the request's extensions.
 
 use std::sync::Arc;
 
@@ -56,25 +61,101 @@ pub fn constant_time_eq(given: &[u8], expected: &[u8]) -> bool {
     bool::from(same & Choice::from(1))
 }
 
-/// The interceptor: passes everything when no token is configured.
+/// Who a caller is: the tenant its bearer token names.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Tenant {
+    /// The tenant's name ("" on an open server).
+    pub name: Arc<str>,
+    /// Lists and closes every tenant's sessions.
+    pub admin: bool,
+    /// Live sessions this tenant may hold at most (`None`: the server's caps only).
+    pub max_sessions: Option<usize>,
+    /// Worlds over this tenant's live sessions at most.
+    pub max_worlds: Option<usize>,
+}
+
+/// A token and the tenant it names.
+#[derive(Clone, Debug)]
+pub struct TenantToken {
+    /// The bearer token.
+    pub token: BearerToken,
+    /// Its tenant.
+    pub tenant: Tenant,
+}
+
+impl TenantToken {
+    /// Parses one line of a tenants file: `NAME TOKEN [max_sessions=N]
+    /// [max_worlds=N] [admin]`.
+    pub fn parse_line(line: &str) -> Result<Self, String> {
+        let mut words = line.split_whitespace();
+        let (Some(name), Some(token)) = (words.next(), words.next()) else {
+            return Err("expected `NAME TOKEN [max_sessions=N] [max_worlds=N] [admin]`".into());
+        };
+        let mut tenant = Tenant {
+            name: name.into(),
+            ..Tenant::default()
+        };
+        for w in words {
+            let number = |v: &str| v.parse::<usize>().map_err(|_| format!("{w}: not a count"));
+            match w.split_once('=') {
+                Some(("max_sessions", v)) => tenant.max_sessions = Some(number(v)?),
+                Some(("max_worlds", v)) => tenant.max_worlds = Some(number(v)?),
+                None if w == "admin" => tenant.admin = true,
+                _ => return Err(format!("{w}: unknown option")),
+            }
+        }
+        Ok(Self {
+            token: BearerToken::new(token).map_err(|e| format!("{name}: {e}"))?,
+            tenant,
+        })
+    }
+}
+
+/// The interceptor: when no token is configured everything passes, as the
+/// one unnamed tenant.
 #[derive(Clone, Debug, Default)]
 pub struct Auth {
-    token: Option<BearerToken>,
+    tokens: Arc<[(BearerToken, Arc<Tenant>)]>,
+    open: Arc<Tenant>,
 }
 
 impl Auth {
-    /// Checks for `token` (none: everything passes). Refusals are counted
+    /// Accepts `token` (none: everything passes). Refusals are counted
     /// by [`crate::metrics::StatusCountLayer`].
     pub fn new(token: Option<BearerToken>) -> Self {
-        Self { token }
+        let tokens: Vec<TenantToken> = token
+            .into_iter()
+            .map(|token| TenantToken {
+                token,
+                tenant: Tenant::default(),
+            })
+            .collect();
+        Self::with_tenants(tokens, Tenant::default())
+    }
+
+    /// Accepts each of `tokens` as its tenant; with none, every caller is `open`.
+    pub fn with_tenants(tokens: Vec<TenantToken>, open: Tenant) -> Self {
+        Self {
+            tokens: tokens
+                .into_iter()
+                .map(|t| (t.token, Arc::new(t.tenant)))
+                .collect(),
+            open: Arc::new(open),
+        }
     }
 
     /// Checks one request's metadata.
     #[allow(clippy::result_large_err)]
     pub fn check(&self, req: &Request<()>) -> Result<(), Status> {
-        let Some(token) = &self.token else {
-            return Ok(());
-        };
+        self.tenant_of(req).map(|_| ())
+    }
+
+    /// The caller's tenant, or UNAUTHENTICATED.
+    #[allow(clippy::result_large_err)]
+    pub fn tenant_of(&self, req: &Request<()>) -> Result<Arc<Tenant>, Status> {
+        if self.tokens.is_empty() {
+            return Ok(Arc::clone(&self.open));
+        }
         let Some(value) = req.metadata().get("authorization") else {
             return Err(Status::unauthenticated(
                 "missing authorization: this server requires `authorization: Bearer <token>` metadata",
@@ -90,18 +171,27 @@ impl Auth {
                 ))
             }
         };
-        if constant_time_eq(given, token.expose().as_bytes()) {
-            Ok(())
-        } else {
-            Err(Status::unauthenticated("invalid bearer token"))
+        // Every token is compared, so the time does not tell which matched.
+        let mut found = None;
+        for (token, tenant) in self.tokens.iter() {
+            if constant_time_eq(given, token.expose().as_bytes()) {
+                found = Some(tenant);
+            }
+        }
+        match found {
+            Some(t) => Ok(Arc::clone(t)),
+            None => Err(Status::unauthenticated("invalid bearer token")),
         }
     }
 }
 
 impl tonic::service::Interceptor for Auth {
-    fn call(&mut self, req: Request<()>) -> Result<Request<()>, Status> {
-        match self.check(&req) {
-            Ok(()) => Ok(req),
+    fn call(&mut self, mut req: Request<()>) -> Result<Request<()>, Status> {
+        match self.tenant_of(&req) {
+            Ok(tenant) => {
+                req.extensions_mut().insert(tenant);
+                Ok(req)
+            }
             Err(s) => {
                 tracing::debug!("refused: {}", s.message());
                 Err(s)

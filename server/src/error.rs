@@ -25,6 +25,9 @@ pub enum Error {
     /// A role is already taken.
     #[error("{0}")]
     AlreadyExists(String),
+    /// The caller lacks the credential: a session's owner token or join secret.
+    #[error("{0}")]
+    PermissionDenied(String),
     /// The request is valid but not now (e.g. stepping twice in one tick).
     #[error("{0}")]
     FailedPrecondition(String),
@@ -71,6 +74,7 @@ impl Error {
             Error::InvalidArgument { .. } => Code::InvalidArgument,
             Error::NotFound(_) => Code::NotFound,
             Error::AlreadyExists(_) => Code::AlreadyExists,
+            Error::PermissionDenied(_) => Code::PermissionDenied,
             Error::FailedPrecondition(_) => Code::FailedPrecondition,
             Error::ResourceExhausted(_) => Code::ResourceExhausted,
             Error::DeadlineExceeded(_) => Code::DeadlineExceeded,

@@ -73,7 +73,7 @@ async fn run_async(data: &[u8]) {
             inline_step_max_worlds: 64,
         },
     };
-    let registry = Arc::new(Registry::new(limits));
+    let registry = Arc::new(Registry::with_metrics(limits, None));
     let svc = SimulatorService::new(registry, pb::Limits::default(), CancellationToken::new());
     let (head, mut rest) = match data.split_first() {
         Some((&k, rest)) => rest.split_at((k as usize).min(rest.len())),
@@ -87,7 +87,8 @@ async fn run_async(data: &[u8]) {
     let r = svc.create_session(Request::new(create)).await;
     check("CreateSession", &r);
     let Ok(created) = r else { return };
-    let sid = created.into_inner().session_id;
+    let created = created.into_inner();
+    let (sid, credential) = (created.session_id, created.join_secret);
     let spec = svc
         .get_session(Request::new(pb::GetSessionRequest {
             session_id: sid.clone(),
@@ -103,6 +104,7 @@ async fn run_async(data: &[u8]) {
             .join_session(Request::new(pb::JoinSessionRequest {
                 session_id: sid.clone(),
                 role: role.role,
+                credential: credential.clone(),
             }))
             .await
             .expect("joining a free agent role");

@@ -28,3 +28,17 @@ pub fn show(id: &str) -> String {
         format!("{head:?}... ({} bytes)", id.len())
     }
 }
+
+/// A new secret `"{prefix}{32 hex digits}"`: 128 bits of a keyed hash of a
+/// process-unique counter, the key drawn from the OS at first use.
+pub fn new_secret(prefix: &str) -> String {
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    let key = KEY.get_or_init(RandomState::new);
+    let half = |tag: u64| {
+        let mut h = key.build_hasher();
+        h.write_u64(tag);
+        h.write_u64(n);
+        h.finish()
+    };
+    format!("{prefix}{:016x}{:016x}", half(1), half(2))
+}

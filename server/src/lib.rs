@@ -33,6 +33,7 @@
 //! ([`metrics`]) on [`ServerConfig::metrics_listen`].
 #![warn(missing_docs)]
 
+pub mod admission;
 pub mod auth;
 pub mod conn;
 pub mod convert;
@@ -58,7 +59,8 @@ use tower::ServiceBuilder;
 use uavsim_proto::v1 as pb;
 use uavsim_proto::v1::simulator_server::SimulatorServer;
 
-pub use auth::BearerToken;
+pub use auth::{BearerToken, Tenant, TenantToken};
+pub use conn::ConnLimits;
 pub use error::Error;
 pub use metrics::Metrics;
 pub use registry::{Registry, RegistryLimits};
@@ -99,8 +101,26 @@ pub struct ServerConfig {
     /// HTTP/2 streams open at most on one connection (SETTINGS_MAX_CONCURRENT_STREAMS:
     /// a client waits on its side beyond it). Bounds open StepStreams too.
     pub max_streams_per_connection: u32,
-    /// A bearer token every RPC but health must carry; `None`: open.
+    /// A bearer token every RPC but health must carry (the unnamed tenant);
+    /// `None` and no `tenants` nor `admin_token`: open.
     pub token: Option<BearerToken>,
+    /// More tokens, each naming its tenant (own sessions, optional quotas).
+    pub tenants: Vec<TenantToken>,
+    /// A token that lists and closes every tenant's sessions.
+    pub admin_token: Option<BearerToken>,
+    /// Quotas of the unnamed tenant (`--token`, or every caller of an open
+    /// server): sessions and worlds at most.
+    pub default_quota: (Option<usize>, Option<usize>),
+    /// Live connections at most.
+    pub max_connections: usize,
+    /// A connection must send the HTTP/2 preface within this long.
+    pub handshake_timeout: Duration,
+    /// A connection whose ready replies go unread this long is closed.
+    pub reader_timeout: Duration,
+    /// Unread reply bytes held at most per connection.
+    pub reply_budget_per_connection: usize,
+    /// Unread reply bytes held at most over all connections.
+    pub reply_budget_total: usize,
     /// TLS (and, with a client CA, mutual TLS); `None`: plain text.
     pub tls: Option<TlsConfig>,
     /// Where to serve Prometheus metrics (`GET /metrics`); `None`: nowhere.
@@ -146,6 +166,14 @@ impl Default for ServerConfig {
             max_concurrent_rpcs_per_connection: 1024,
             max_streams_per_connection: 2048,
             token: None,
+            tenants: Vec::new(),
+            admin_token: None,
+            default_quota: (None, None),
+            max_connections: ConnLimits::default().max_connections,
+            handshake_timeout: ConnLimits::default().handshake_timeout,
+            reader_timeout: ConnLimits::default().reader_timeout,
+            reply_budget_per_connection: ConnLimits::default().reply_budget_per_connection,
+            reply_budget_total: ConnLimits::default().reply_budget_total,
             tls: None,
             metrics_listen: None,
         }
@@ -153,6 +181,46 @@ impl Default for ServerConfig {
 }
 
 impl ServerConfig {
+    /// The connection limits.
+    pub fn conn_limits(&self) -> ConnLimits {
+        ConnLimits {
+            max_connections: self.max_connections,
+            handshake_timeout: self.handshake_timeout,
+            reader_timeout: self.reader_timeout,
+            max_rpcs_per_connection: self.max_concurrent_rpcs_per_connection,
+            reply_budget_per_connection: self.reply_budget_per_connection,
+            reply_budget_total: self.reply_budget_total,
+        }
+    }
+
+    /// The access check: every configured token, or open.
+    pub fn auth(&self) -> auth::Auth {
+        let (max_sessions, max_worlds) = self.default_quota;
+        let unnamed = Tenant {
+            max_sessions,
+            max_worlds,
+            ..Tenant::default()
+        };
+        let mut tokens = self.tenants.clone();
+        if let Some(t) = &self.token {
+            tokens.push(TenantToken {
+                token: t.clone(),
+                tenant: unnamed.clone(),
+            });
+        }
+        if let Some(t) = &self.admin_token {
+            tokens.push(TenantToken {
+                token: t.clone(),
+                tenant: Tenant {
+                    name: "admin".into(),
+                    admin: true,
+                    ..Tenant::default()
+                },
+            });
+        }
+        auth::Auth::with_tenants(tokens, unnamed)
+    }
+
     /// The limits as the protocol reports them.
     pub fn limits(&self) -> pb::Limits {
         pb::Limits {
@@ -182,6 +250,7 @@ pub struct Server {
     addr: SocketAddr,
     metrics_addr: Option<SocketAddr>,
     metrics: Arc<Metrics>,
+    connections: Arc<conn::Connections>,
     shutdown: CancellationToken,
     registry: Arc<Registry>,
     task: JoinHandle<()>,
@@ -234,7 +303,7 @@ impl Server {
         let svc =
             SimulatorService::new(Arc::clone(&registry), config.limits(), streams_end.clone())
                 .with_metrics(Some(Arc::clone(&metrics)));
-        let auth = auth::Auth::new(config.token.clone());
+        let auth = config.auth();
         let sim = InterceptedService::new(
             SimulatorServer::new(svc)
                 .max_decoding_message_size(config.max_message_bytes)
@@ -256,17 +325,14 @@ impl Server {
             .build_v1alpha()
             .map_err(std::io::Error::other)?;
 
+        // Outermost first: count every status, then admit (or refuse at once).
         let layers = ServiceBuilder::new()
             .layer(metrics::StatusCountLayer(Arc::clone(&metrics)))
-            .load_shed()
-            .layer(tower::limit::GlobalConcurrencyLimitLayer::new(
-                config.max_concurrent_rpcs,
-            ))
+            .layer(admission::AdmissionLayer::new(config.max_concurrent_rpcs))
             .into_inner();
+        let connections = conn::Connections::new(config.conn_limits());
         let router = builder
             .timeout(config.request_timeout)
-            .concurrency_limit_per_connection(config.max_concurrent_rpcs_per_connection.max(1))
-            .load_shed(true)
             .max_concurrent_streams(Some(config.max_streams_per_connection.max(1)))
             .http2_keepalive_interval(Some(Duration::from_secs(10)))
             .http2_keepalive_timeout(Some(Duration::from_secs(20)))
@@ -306,6 +372,23 @@ impl Server {
             })
         };
 
+        // Closes connections whose replies go unread (memory comes back).
+        let sweeper = {
+            let connections = Arc::clone(&connections);
+            let stop = shutdown.clone();
+            let period = (config.reader_timeout / 4)
+                .clamp(Duration::from_millis(50), Duration::from_secs(1));
+            tokio::spawn(async move {
+                let mut every = tokio::time::interval(period);
+                loop {
+                    tokio::select! {
+                        _ = stop.cancelled() => break,
+                        _ = every.tick() => { connections.close_stalled(); }
+                    }
+                }
+            })
+        };
+
         let signal = {
             let shutdown = shutdown.clone();
             let registry = Arc::clone(&registry);
@@ -324,8 +407,12 @@ impl Server {
         };
         let grace = config.shutdown_grace;
         let stop = shutdown.clone();
+        let accepted = Arc::clone(&connections);
         let task = tokio::spawn(async move {
-            let serve = router.serve_with_incoming_shutdown(conn::incoming(listener), signal);
+            let serve = router.serve_with_incoming_shutdown(
+                conn::incoming(listener, Arc::clone(&accepted)),
+                signal,
+            );
             let bounded = async {
                 stop.cancelled().await;
                 tokio::time::sleep(grace).await;
@@ -339,12 +426,14 @@ impl Server {
                 _ = bounded => tracing::warn!("shutdown grace of {grace:?} expired; dropping open connections"),
             }
             reaper.abort();
+            sweeper.abort();
             tracing::info!("server stopped");
         });
         Ok(Server {
             addr,
             metrics_addr,
             metrics,
+            connections,
             shutdown,
             registry,
             task,
@@ -364,6 +453,11 @@ impl Server {
     /// The server's metrics.
     pub fn metrics(&self) -> &Arc<Metrics> {
         &self.metrics
+    }
+
+    /// The live connections and the reply bytes held for them.
+    pub fn connections(&self) -> &Arc<conn::Connections> {
+        &self.connections
     }
 
     /// The registry of live sessions.

@@ -17,7 +17,7 @@ use std::time::Duration;
 
 use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
 use tracing_subscriber::EnvFilter;
-use uavsim_server::{BearerToken, Server, ServerConfig, TlsConfig};
+use uavsim_server::{BearerToken, Server, ServerConfig, TenantToken, TlsConfig};
 
 /// Log output format.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -129,6 +129,36 @@ struct Args {
     /// Read the bearer token from this file (surrounding whitespace trimmed).
     #[arg(long, env = "UAVSIM_TOKEN_FILE")]
     token_file: Option<PathBuf>,
+    /// A token that lists and closes every tenant's sessions.
+    #[arg(long, env = "UAVSIM_ADMIN_TOKEN", hide_env_values = true)]
+    admin_token: Option<String>,
+    /// More tokens, one tenant a line: `NAME TOKEN [max_sessions=N]
+    /// [max_worlds=N] [admin]` (`#` starts a comment). Each tenant sees and
+    /// closes only its own sessions.
+    #[arg(long, env = "UAVSIM_TENANTS_FILE")]
+    tenants_file: Option<PathBuf>,
+    /// Sessions at most for the unnamed tenant (--token, or every caller of
+    /// an open server).
+    #[arg(long, env = "UAVSIM_QUOTA_SESSIONS")]
+    quota_sessions: Option<usize>,
+    /// Worlds at most over the unnamed tenant's sessions.
+    #[arg(long, env = "UAVSIM_QUOTA_WORLDS")]
+    quota_worlds: Option<usize>,
+    /// Live connections at most; more are accepted and closed at once.
+    #[arg(long, env = "UAVSIM_MAX_CONNECTIONS", default_value_t = 4096)]
+    max_connections: usize,
+    /// Seconds a new connection has to send the HTTP/2 preface.
+    #[arg(long, env = "UAVSIM_HANDSHAKE_TIMEOUT", default_value_t = 10.0)]
+    handshake_timeout: f64,
+    /// Seconds a connection's ready replies may go unread before it is closed.
+    #[arg(long, env = "UAVSIM_READER_TIMEOUT", default_value_t = 30.0)]
+    reader_timeout: f64,
+    /// Unread reply bytes held at most per connection (beyond: RESOURCE_EXHAUSTED).
+    #[arg(long, env = "UAVSIM_REPLY_BUDGET_PER_CONNECTION", default_value_t = 256 << 20)]
+    reply_budget_per_connection: usize,
+    /// Unread reply bytes held at most over all connections.
+    #[arg(long, env = "UAVSIM_REPLY_BUDGET_TOTAL", default_value_t = 2 << 30)]
+    reply_budget_total: usize,
     /// Serve TLS with this certificate chain (PEM); needs --tls-key.
     #[arg(long, env = "UAVSIM_TLS_CERT", requires = "tls_key")]
     tls_cert: Option<PathBuf>,
@@ -192,6 +222,26 @@ fn shutdown_signal() -> impl std::future::Future<Output = ()> {
             tracing::info!("received Ctrl-C");
         }
     }
+}
+
+fn tenants(args: &Args) -> Result<Vec<TenantToken>, String> {
+    let Some(p) = &args.tenants_file else {
+        return Ok(Vec::new());
+    };
+    let text = String::from_utf8(read("tenants-file", p)?)
+        .map_err(|_| format!("--tenants-file {}: not UTF-8", p.display()))?;
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let line = line.split('#').next().unwrap_or("").trim();
+        if line.is_empty() {
+            continue;
+        }
+        out.push(
+            TenantToken::parse_line(line)
+                .map_err(|e| format!("--tenants-file {} line {}: {e}", p.display(), i + 1))?,
+        );
+    }
+    Ok(out)
 }
 
 fn read(flag: &str, path: &Path) -> Result<Vec<u8>, String> {
@@ -335,6 +385,19 @@ async fn run(cli: Cli) -> std::process::ExitCode {
             max_concurrent_rpcs_per_connection: args.max_rpcs_per_connection.max(1),
             max_streams_per_connection: args.max_streams_per_connection.max(1),
             token: token(&args)?,
+            admin_token: args
+                .admin_token
+                .as_deref()
+                .map(BearerToken::new)
+                .transpose()
+                .map_err(|e| format!("--admin-token: {e}"))?,
+            tenants: tenants(&args)?,
+            default_quota: (args.quota_sessions, args.quota_worlds),
+            max_connections: args.max_connections.max(1),
+            handshake_timeout: seconds("handshake-timeout", args.handshake_timeout)?,
+            reader_timeout: seconds("reader-timeout", args.reader_timeout)?,
+            reply_budget_per_connection: args.reply_budget_per_connection,
+            reply_budget_total: args.reply_budget_total,
             tls: tls(&args)?,
             metrics_listen: args.metrics_listen,
             ..ServerConfig::default()
@@ -362,6 +425,8 @@ async fn run(cli: Cli) -> std::process::ExitCode {
         max_worlds = config.max_worlds_per_session,
         barrier_deadline_ms = config.barrier_deadline.as_millis() as u64,
         token = config.token.is_some(),
+        tenants = config.tenants.len(),
+        admin_token = config.admin_token.is_some(),
         tls = config.tls.is_some(),
         mutual_tls = config
             .tls

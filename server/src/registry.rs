@@ -1,17 +1,19 @@
 //! The live sessions, the caps on them and idle-session reaping.
 
-use std::collections::HashMap;
+use std::collections::BTreeMap;
+use std::ops::Bound;
 use std::sync::{Arc, RwLock};
 use std::time::Duration;
 
 use uavsim::{Batch, BatchOptions, SimConfig};
 use uavsim_proto::v1 as pb;
 
+use crate::auth::Tenant;
 use crate::convert;
 use crate::error::{Error, Result};
 use crate::ids::show;
 use crate::metrics::Metrics;
-use crate::session::{Session, SessionOptions};
+use crate::session::{Ownership, Session, SessionOptions, TickHook};
 
 /// Bytes a step reply takes per world at most (13 observations and 13 final
 /// observations as F64LE, reward, dt_min, final dt_min, the U8 flags and the
@@ -23,6 +25,10 @@ const REPLY_OVERHEAD_BYTES: usize = 1024;
 pub const MAX_LABEL_BYTES: usize = 1024;
 /// Most settings overrides in one CreateSession.
 pub const MAX_SETTINGS: usize = 256;
+/// ListSessions' page size when the request names none.
+pub const DEFAULT_PAGE_SIZE: usize = 100;
+/// ListSessions' largest page.
+pub const MAX_PAGE_SIZE: usize = 1000;
 
 /// Caps and behaviour of the registry.
 #[derive(Clone, Copy, Debug)]
@@ -42,29 +48,43 @@ pub struct RegistryLimits {
 }
 
 /// The live sessions by id.
-#[derive(Debug)]
 pub struct Registry {
     limits: RegistryLimits,
-    sessions: RwLock<HashMap<String, Arc<Session>>>,
+    // Ordered, so that ListSessions pages by id.
+    sessions: RwLock<BTreeMap<String, Arc<Session>>>,
     metrics: Option<Arc<Metrics>>,
+    tick_hook: RwLock<Option<TickHook>>,
     /// Set by [`Registry::close_all`]: from then on every request gets UNAVAILABLE.
     shutting_down: std::sync::atomic::AtomicBool,
 }
 
-impl Registry {
-    /// An empty registry with `limits`.
-    pub fn new(limits: RegistryLimits) -> Self {
-        Self::with_metrics(limits, None)
+impl std::fmt::Debug for Registry {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Registry")
+            .field("limits", &self.limits)
+            .field("sessions", &self.len())
+            .finish_non_exhaustive()
     }
+}
 
+impl Registry {
     /// An empty registry with `limits` that counts into `metrics`.
     pub fn with_metrics(limits: RegistryLimits, metrics: Option<Arc<Metrics>>) -> Self {
         Self {
             limits,
-            sessions: RwLock::new(HashMap::new()),
+            sessions: RwLock::new(BTreeMap::new()),
             metrics,
+            tick_hook: RwLock::new(None),
             shutting_down: std::sync::atomic::AtomicBool::new(false),
         }
+    }
+
+    /// Sessions created from now on call `hook` with their label before
+    /// each tick's simulation work (in-process tests make a session panic or
+    /// stall with it; nothing on the network can set it).
+    #[doc(hidden)]
+    pub fn set_tick_hook(&self, hook: Option<TickHook>) {
+        *self.tick_hook.write().unwrap_or_else(|e| e.into_inner()) = hook;
     }
 
     /// Worlds over all live sessions.
@@ -95,8 +115,9 @@ impl Registry {
         self.len() == 0
     }
 
-    /// Validates `req`, builds its batch and registers the new session.
-    pub fn create(&self, req: &pb::CreateSessionRequest) -> Result<Arc<Session>> {
+    /// Validates `req`, builds its batch and registers the new session as
+    /// `tenant`'s.
+    pub fn create(&self, req: &pb::CreateSessionRequest, tenant: &Tenant) -> Result<Arc<Session>> {
         self.check_serving()?;
         let scenario = convert::scenario_from_pb(req.scenario)?;
         let autoreset = convert::autoreset_from_pb(req.autoreset)?;
@@ -170,12 +191,24 @@ impl Registry {
         if self.total_worlds() + n > self.limits.max_total_worlds {
             return Err(self.too_many_worlds(n));
         }
+        self.check_quota(
+            &self.sessions.read().unwrap_or_else(|e| e.into_inner()),
+            tenant,
+            n,
+        )?;
         let batch = Batch::new(cfg, opts)?;
-        let session = Arc::new(Session::with_metrics(
+        let hook = self
+            .tick_hook
+            .read()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone();
+        let session = Arc::new(Session::owned(
             batch,
             req.label.clone(),
             self.limits.session,
             self.metrics.clone(),
+            Ownership::new(Arc::clone(&tenant.name)),
+            hook,
         ));
         let mut map = self.sessions.write().unwrap_or_else(|e| e.into_inner());
         if map.len() >= self.limits.max_sessions {
@@ -185,11 +218,44 @@ impl Registry {
         if live + n > self.limits.max_total_worlds {
             return Err(self.too_many_worlds(n));
         }
+        // Checked again under the write lock: two creates may race.
+        self.check_quota(&map, tenant, n)?;
         map.insert(session.id().to_string(), Arc::clone(&session));
         if let Some(m) = &self.metrics {
             m.sessions_created.inc();
         }
         Ok(session)
+    }
+
+    /// Refuses `n` more worlds, or one more session, over `tenant`'s quota.
+    fn check_quota(
+        &self,
+        map: &BTreeMap<String, Arc<Session>>,
+        tenant: &Tenant,
+        n: usize,
+    ) -> Result<()> {
+        if tenant.max_sessions.is_none() && tenant.max_worlds.is_none() {
+            return Ok(());
+        }
+        let own = map
+            .values()
+            .filter(|s| *s.ownership().tenant == *tenant.name);
+        let (sessions, worlds) = own.fold((0, 0), |(c, w), s| (c + 1, w + s.num_worlds()));
+        if tenant.max_sessions.is_some_and(|m| sessions >= m) {
+            return Err(Error::ResourceExhausted(format!(
+                "tenant {:?} already holds its quota of {} sessions",
+                &*tenant.name,
+                tenant.max_sessions.unwrap_or(0)
+            )));
+        }
+        if tenant.max_worlds.is_some_and(|m| worlds + n > m) {
+            return Err(Error::ResourceExhausted(format!(
+                "num_worlds: {n} more worlds would exceed tenant {:?}'s quota of {} worlds ({worlds} in use)",
+                &*tenant.name,
+                tenant.max_worlds.unwrap_or(0)
+            )));
+        }
+        Ok(())
     }
 
     fn too_many_worlds(&self, n: usize) -> Error {
@@ -232,17 +298,68 @@ impl Registry {
             .ok_or_else(|| Error::NotFound(format!("no session {}", show(id))))
     }
 
-    /// Every live session.
+    /// Every live session, in id order.
     pub fn list(&self) -> Vec<Arc<Session>> {
-        let mut v: Vec<Arc<Session>> = self
-            .sessions
+        self.sessions
             .read()
             .unwrap_or_else(|e| e.into_inner())
             .values()
             .cloned()
-            .collect();
-        v.sort_by(|a, b| a.id().cmp(b.id()));
-        v
+            .collect()
+    }
+
+    /// One page of the sessions `tenant` may see (all for an admin), in id
+    /// order after `page_token`, and the token of the next page (empty on
+    /// the last). `page_size` 0 means [`DEFAULT_PAGE_SIZE`].
+    pub fn list_page(
+        &self,
+        tenant: &Tenant,
+        page_size: usize,
+        page_token: &str,
+    ) -> Result<(Vec<Arc<Session>>, String)> {
+        let size = match page_size {
+            0 => DEFAULT_PAGE_SIZE,
+            n if n > MAX_PAGE_SIZE => {
+                return Err(Error::invalid(
+                    "page_size",
+                    format!("{n} is more than {MAX_PAGE_SIZE}"),
+                ))
+            }
+            n => n,
+        };
+        let start = if page_token.is_empty() {
+            Bound::Unbounded
+        } else {
+            Bound::Excluded(page_token)
+        };
+        let map = self.sessions.read().unwrap_or_else(|e| e.into_inner());
+        let mut visible = map
+            .range::<str, _>((start, Bound::Unbounded))
+            .map(|(_, s)| s)
+            .filter(|s| !s.is_closed())
+            .filter(|s| tenant.admin || *s.ownership().tenant == *tenant.name);
+        let page: Vec<Arc<Session>> = visible.by_ref().take(size).cloned().collect();
+        let next = match (visible.next(), page.last()) {
+            (Some(_), Some(last)) => last.id().to_string(),
+            _ => String::new(),
+        };
+        Ok((page, next))
+    }
+
+    /// Removes and closes session `id` for a caller holding `owner_token`
+    /// (any caller with an admin token).
+    pub fn close_owned(
+        &self,
+        id: &str,
+        owner_token: &str,
+        tenant: &Tenant,
+        why: &str,
+    ) -> Result<()> {
+        let session = self.get(id)?;
+        if !tenant.admin {
+            session.check_owner(owner_token)?;
+        }
+        self.close(id, why)
     }
 
     /// Removes and closes session `id`.
@@ -256,6 +373,7 @@ impl Registry {
             .unwrap_or_else(|e| e.into_inner())
             .remove(id)
             .ok_or_else(|| Error::NotFound(format!("no session {}", show(id))))?;
+        // Outside the registry's lock: closing takes the session's.
         session.close(why);
         Ok(())
     }
@@ -264,13 +382,10 @@ impl Registry {
     pub fn close_all(&self, why: &str) {
         self.shutting_down
             .store(true, std::sync::atomic::Ordering::Release);
-        let all: Vec<Arc<Session>> = self
-            .sessions
-            .write()
-            .unwrap_or_else(|e| e.into_inner())
-            .drain()
-            .map(|(_, s)| s)
-            .collect();
+        let all: Vec<Arc<Session>> =
+            std::mem::take(&mut *self.sessions.write().unwrap_or_else(|e| e.into_inner()))
+                .into_values()
+                .collect();
         for s in all {
             s.close(why);
         }
@@ -281,24 +396,38 @@ impl Registry {
     /// listed (a tick that panicked closes its session in place), without
     /// counting them as reaped.
     ///
-    /// Under the registry's write lock, each idle check and close happens
-    /// under the session's own lock ([`Session::close_if_idle`]) and the
-    /// session leaves the map at once: a request that arrives in between
-    /// keeps its session, and no closed session stays visible.
+    /// Never waits for a session: the candidates are copied out of the map
+    /// (idle times are read without locks), each is closed only if its lock
+    /// is free ([`Session::close_if_idle`] decides and closes under it), and
+    /// the closed ones leave the map afterwards. A busy session is simply
+    /// not idle.
     pub fn reap_idle(&self, ttl: Duration) -> Vec<String> {
-        // Lock order: registry, then session. Nothing takes the registry's
-        // lock while holding a session's.
+        let candidates: Vec<Arc<Session>> = self
+            .sessions
+            .read()
+            .unwrap_or_else(|e| e.into_inner())
+            .values()
+            .filter(|s| s.is_closed() || s.idle_for() > ttl)
+            .cloned()
+            .collect();
         let mut reaped = Vec::new();
-        let mut map = self.sessions.write().unwrap_or_else(|e| e.into_inner());
-        map.retain(|id, s| {
+        let mut gone = Vec::new();
+        for s in candidates {
             if s.close_if_idle(ttl, "was closed by the server after being idle") {
-                reaped.push(id.clone());
-                false
-            } else {
-                !s.is_closed()
+                reaped.push(s.id().to_string());
+                gone.push(s);
+            } else if s.is_closed() {
+                gone.push(s);
             }
-        });
-        drop(map);
+        }
+        if !gone.is_empty() {
+            let mut map = self.sessions.write().unwrap_or_else(|e| e.into_inner());
+            for s in &gone {
+                if map.get(s.id()).is_some_and(|m| Arc::ptr_eq(m, s)) {
+                    map.remove(s.id());
+                }
+            }
+        }
         if let Some(m) = &self.metrics {
             m.sessions_reaped.inc_by(reaped.len() as u64);
         }

@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use tokio::sync::mpsc;
 use tokio_stream::wrappers::ReceiverStream;
-use tokio_stream::Stream;
+use tokio_stream::{Stream, StreamExt};
 use tokio_util::sync::CancellationToken;
 use tonic::{Request, Response, Status, Streaming};
 use tracing::Instrument;
@@ -15,15 +15,46 @@ use uavsim::{SimConfig, ACTION_SIZE};
 use uavsim_proto::v1 as pb;
 use uavsim_proto::v1::simulator_server::Simulator;
 
+use crate::admission::{conn_of, reserve, Reservation};
+use crate::auth::Tenant;
 use crate::conn::ConnInfo;
 use crate::convert;
 use crate::error::{Error, Result};
 use crate::metrics::Metrics;
-use crate::registry::Registry;
+use crate::registry::{Registry, REPLY_BYTES_PER_WORLD};
 use crate::session::{Reply, Session, TickKind};
 
 /// Responses a StepStream keeps queued before it stops reading requests.
 const STREAM_QUEUE: usize = 16;
+/// Bytes a reply takes beyond its per-world arrays, at most.
+const REPLY_OVERHEAD: usize = 256;
+
+/// Reply bytes a Step or Reset of `session` takes at most, reserved on the
+/// connection before the tick (so a refusal advances nothing).
+fn tick_reply_bytes(session: &Session) -> usize {
+    session.num_worlds() * REPLY_BYTES_PER_WORLD + REPLY_OVERHEAD
+}
+
+/// Reserves `bytes` on the request's connection (nothing without one, as
+/// when the fuzzing harness calls the service directly).
+fn reserve_on(conn: Option<&ConnInfo>, bytes: usize) -> Result<Option<Arc<Reservation>>> {
+    conn.map(|c| reserve(c, bytes)).transpose()
+}
+
+/// `reply` as a response whose bytes are counted on the connection, or
+/// RESOURCE_EXHAUSTED when its budget is spent.
+fn budgeted<T: prost::Message>(conn: Option<&ConnInfo>, reply: T) -> Result<Response<T>> {
+    let reservation = reserve_on(conn, reply.encoded_len())?;
+    Ok(with_reservation(reply, reservation))
+}
+
+fn with_reservation<T>(reply: T, reservation: Option<Arc<Reservation>>) -> Response<T> {
+    let mut resp = Response::new(reply);
+    if let Some(r) = reservation {
+        resp.extensions_mut().insert(r);
+    }
+    resp
+}
 
 /// The service's state, shared by every RPC.
 #[derive(Clone, Debug)]
@@ -55,22 +86,31 @@ impl SimulatorService {
         self
     }
 
-    async fn reset_inner(&self, req: pb::ResetRequest) -> Result<pb::ResetResponse> {
+    async fn reset_inner(
+        &self,
+        req: pb::ResetRequest,
+        conn: Option<&ConnInfo>,
+    ) -> Result<(pb::ResetResponse, Option<Arc<Reservation>>)> {
         let session = self.registry.get(&req.session_id)?;
+        let reservation = reserve_on(conn, tick_reply_bytes(&session))?;
         let mask = convert::decode_mask(&req.mask, session.num_worlds())?;
         let kind = TickKind::Reset {
             mask,
             seed: req.seed,
         };
         match session.submit(&req.agent_id, kind, Vec::new()).await? {
-            Reply::Reset(r) => Ok(r),
+            Reply::Reset(r) => Ok((r, reservation)),
             Reply::Step(_) => Err(Error::Internal("a reset got a step reply".into())),
         }
     }
 
-    async fn step_inner(&self, req: pb::StepRequest) -> Result<pb::StepResponse> {
+    async fn step_inner(
+        &self,
+        req: pb::StepRequest,
+        conn: Option<&ConnInfo>,
+    ) -> Result<(pb::StepResponse, Option<Arc<Reservation>>)> {
         let t0 = std::time::Instant::now();
-        let r = self.step_once(req).await;
+        let r = self.step_once(req, conn).await;
         if let Some(m) = &self.metrics {
             if r.is_ok() {
                 m.step_seconds.observe(t0.elapsed().as_secs_f64());
@@ -79,10 +119,15 @@ impl SimulatorService {
         r
     }
 
-    async fn step_once(&self, req: pb::StepRequest) -> Result<pb::StepResponse> {
+    async fn step_once(
+        &self,
+        req: pb::StepRequest,
+        conn: Option<&ConnInfo>,
+    ) -> Result<(pb::StepResponse, Option<Arc<Reservation>>)> {
         let session = self.registry.get(&req.session_id)?;
+        let reservation = reserve_on(conn, tick_reply_bytes(&session))?;
         if let Some(reply) = session.step_single(&req.agent_id, &req.actions) {
-            return reply;
+            return reply.map(|r| (r, reservation));
         }
         let actions =
             convert::decode_f64le("actions", &req.actions, session.num_worlds() * ACTION_SIZE)?;
@@ -90,30 +135,43 @@ impl SimulatorService {
             .submit(&req.agent_id, TickKind::Step, actions)
             .await?
         {
-            Reply::Step(r) => Ok(r),
+            Reply::Step(r) => Ok((r, reservation)),
             Reply::Reset(_) => Err(Error::Internal("a step got a reset reply".into())),
         }
     }
 
-    async fn stream_one(&self, req: pb::StreamRequest) -> pb::StreamResponse {
+    /// Answers one stream request; the reply's bytes stay reserved on the
+    /// connection until the stream hands it to the encoder.
+    async fn stream_one(&self, req: pb::StreamRequest, conn: Option<ConnInfo>) -> StreamOut {
         use pb::stream_response::Kind as Out;
+        let conn = conn.as_ref();
         let kind = match req.kind {
             Some(pb::stream_request::Kind::Step(s)) => {
                 let span = tracing::debug_span!("stream_step", session_id = %s.session_id);
-                self.step_inner(s).instrument(span).await.map(Out::Step)
+                let r = self.step_inner(s, conn).instrument(span).await;
+                r.map(|(r, res)| (Out::Step(r), res))
             }
             Some(pb::stream_request::Kind::Reset(r)) => {
                 let span = tracing::debug_span!("stream_reset", session_id = %r.session_id);
-                self.reset_inner(r).instrument(span).await.map(Out::Reset)
+                let r = self.reset_inner(r, conn).instrument(span).await;
+                r.map(|(r, res)| (Out::Reset(r), res))
             }
             None => Err(Error::invalid("kind", "a step or a reset is required")),
         };
         match kind {
-            Ok(kind) => pb::StreamResponse {
-                request_id: req.request_id,
-                kind: Some(kind),
-            },
-            Err(e) => self.refusal(req.request_id, e),
+            Ok((kind, reservation)) => {
+                if let Some(r) = &reservation {
+                    r.mark_ready();
+                }
+                (
+                    pb::StreamResponse {
+                        request_id: req.request_id,
+                        kind: Some(kind),
+                    },
+                    reservation,
+                )
+            }
+            Err(e) => (self.refusal(req.request_id, e), None),
         }
     }
 
@@ -132,6 +190,9 @@ impl SimulatorService {
         }
     }
 }
+
+/// A stream reply and the reservation of its bytes.
+type StreamOut = (pb::StreamResponse, Option<Arc<Reservation>>);
 
 /// Why streams end, and requests read but not begun are refused, at shutdown.
 const SHUTTING_DOWN: &str = "the server is shutting down";
@@ -162,8 +223,8 @@ struct Slot {
 // would cost an allocation per request to save a few hundred bytes.
 #[allow(clippy::large_enum_variant)]
 enum Answer {
-    Pending(Pin<Box<dyn std::future::Future<Output = pb::StreamResponse> + Send>>),
-    Ready(pb::StreamResponse),
+    Pending(Pin<Box<dyn std::future::Future<Output = StreamOut> + Send>>),
+    Ready(StreamOut),
 }
 
 /// Requests a stream holds at once, running or answered and waiting their
@@ -204,7 +265,7 @@ impl Pipeline {
         self.slots.push_back(Slot {
             session_id: String::new(),
             agent_id: String::new(),
-            answer: Answer::Ready(resp),
+            answer: Answer::Ready((resp, None)),
         });
     }
 
@@ -212,7 +273,7 @@ impl Pipeline {
         &mut self,
         session_id: String,
         agent_id: String,
-        answer: Pin<Box<dyn std::future::Future<Output = pb::StreamResponse> + Send>>,
+        answer: Pin<Box<dyn std::future::Future<Output = StreamOut> + Send>>,
     ) {
         self.slots.push_back(Slot {
             session_id,
@@ -228,7 +289,7 @@ impl Pipeline {
     fn poll_oldest(
         &mut self,
         cx: &mut std::task::Context<'_>,
-    ) -> std::task::Poll<Option<pb::StreamResponse>> {
+    ) -> std::task::Poll<Option<StreamOut>> {
         let mut finished = false;
         for slot in &mut self.slots {
             if let Answer::Pending(fut) = &mut slot.answer {
@@ -283,6 +344,16 @@ fn watch_connection(
     });
 }
 
+/// The caller's tenant, as the auth interceptor found it (the unnamed one
+/// when the service is called without it, as the fuzzing harness does).
+fn tenant_of<T>(request: &Request<T>) -> Arc<Tenant> {
+    request
+        .extensions()
+        .get::<Arc<Tenant>>()
+        .cloned()
+        .unwrap_or_default()
+}
+
 fn log_result<T>(r: &Result<T>) {
     if let Err(e) = r {
         tracing::debug!(code = ?e.code(), "refused: {e}");
@@ -326,54 +397,83 @@ impl Simulator for SimulatorService {
         &self,
         request: Request<pb::CreateSessionRequest>,
     ) -> Result<Response<pb::CreateSessionResponse>, Status> {
+        let tenant = tenant_of(&request);
+        let conn = conn_of(request.extensions()).cloned();
         let req = request.into_inner();
         let span = tracing::info_span!("CreateSession", session_id = tracing::field::Empty);
         let _e = span.enter();
-        let r = self.registry.create(&req).map(|s| {
+        let r = self.registry.create(&req, &tenant).and_then(|s| {
             span.record("session_id", s.id());
             tracing::info!(
                 num_worlds = s.num_worlds(),
                 label = %s.label(),
+                tenant = %s.ownership().tenant,
                 "session created"
             );
-            pb::CreateSessionResponse {
+            let reply = pb::CreateSessionResponse {
                 session_id: s.id().to_string(),
                 spec: Some(s.spec().clone()),
-            }
+                owner_token: s.ownership().owner_token().to_string(),
+                join_secret: s.ownership().join_secret().to_string(),
+            };
+            budgeted(conn.as_ref(), reply).inspect_err(|_| {
+                // Nobody will learn its credentials: it must not linger.
+                let _ = self
+                    .registry
+                    .close(s.id(), "was closed: its reply could not be sent");
+            })
         });
         log_result(&r);
-        Ok(Response::new(r?))
+        Ok(r?)
     }
 
     async fn get_session(
         &self,
         request: Request<pb::GetSessionRequest>,
     ) -> Result<Response<pb::SessionInfo>, Status> {
+        let conn = conn_of(request.extensions()).cloned();
         let req = request.into_inner();
         let _e = tracing::debug_span!("GetSession", session_id = %req.session_id).entered();
-        let r = self.registry.get(&req.session_id).map(|s| s.info());
+        let r = self
+            .registry
+            .get(&req.session_id)
+            .and_then(|s| budgeted(conn.as_ref(), s.info()));
         log_result(&r);
-        Ok(Response::new(r?))
+        Ok(r?)
     }
 
     async fn list_sessions(
         &self,
-        _request: Request<pb::ListSessionsRequest>,
+        request: Request<pb::ListSessionsRequest>,
     ) -> Result<Response<pb::ListSessionsResponse>, Status> {
+        let tenant = tenant_of(&request);
+        let conn = conn_of(request.extensions()).cloned();
+        let req = request.into_inner();
         let _e = tracing::debug_span!("ListSessions").entered();
-        let sessions = self.registry.list().iter().map(|s| s.info()).collect();
-        Ok(Response::new(pb::ListSessionsResponse { sessions }))
+        let r = self
+            .registry
+            .list_page(&tenant, req.page_size as usize, &req.page_token)
+            .and_then(|(page, next_page_token)| {
+                let reply = pb::ListSessionsResponse {
+                    sessions: page.iter().map(|s| s.info()).collect(),
+                    next_page_token,
+                };
+                budgeted(conn.as_ref(), reply)
+            });
+        log_result(&r);
+        Ok(r?)
     }
 
     async fn close_session(
         &self,
         request: Request<pb::CloseSessionRequest>,
     ) -> Result<Response<pb::CloseSessionResponse>, Status> {
+        let tenant = tenant_of(&request);
         let req = request.into_inner();
         let _e = tracing::info_span!("CloseSession", session_id = %req.session_id).entered();
         let r = self
             .registry
-            .close(&req.session_id, "was closed")
+            .close_owned(&req.session_id, &req.owner_token, &tenant, "was closed")
             .map(|()| pb::CloseSessionResponse {});
         if r.is_ok() {
             tracing::info!("session closed");
@@ -386,29 +486,30 @@ impl Simulator for SimulatorService {
         &self,
         request: Request<pb::JoinSessionRequest>,
     ) -> Result<Response<pb::JoinSessionResponse>, Status> {
-        let conn = request.extensions().get::<ConnInfo>().cloned().or_else(|| {
-            request
-                .extensions()
-                .get::<tonic::transport::server::TlsConnectInfo<ConnInfo>>()
-                .map(|t| t.get_ref().clone())
-        });
+        let conn = conn_of(request.extensions()).cloned();
         let req = request.into_inner();
         let _e = tracing::info_span!("JoinSession", session_id = %req.session_id).entered();
         let r = (|| {
             let session = self.registry.get(&req.session_id)?;
             let role = convert::role_from_pb("role", req.role)?;
-            let (agent_id, left) = session.join(role)?;
+            let reply = pb::JoinSessionResponse {
+                agent_id: String::new(),
+                spec: Some(session.spec().clone()),
+            };
+            // Reserved before joining, so that a refusal takes no role.
+            let reservation = reserve_on(conn.as_ref(), prost::Message::encoded_len(&reply) + 64)?;
+            let (agent_id, left) = session.join(role, &req.credential)?;
             if let Some(conn) = &conn {
                 watch_connection(&session, agent_id.clone(), left, conn);
             }
             tracing::info!(%role, %agent_id, conn = conn.as_ref().map(|c| c.id), "agent joined");
-            Ok(pb::JoinSessionResponse {
-                agent_id,
-                spec: Some(session.spec().clone()),
-            })
+            Ok(with_reservation(
+                pb::JoinSessionResponse { agent_id, ..reply },
+                reservation,
+            ))
         })();
         log_result(&r);
-        Ok(Response::new(r?))
+        Ok(r?)
     }
 
     async fn leave_session(
@@ -433,22 +534,32 @@ impl Simulator for SimulatorService {
         &self,
         request: Request<pb::ResetRequest>,
     ) -> Result<Response<pb::ResetResponse>, Status> {
+        let conn = conn_of(request.extensions()).cloned();
         let req = request.into_inner();
         let span = tracing::debug_span!("Reset", session_id = %req.session_id);
-        let r = self.reset_inner(req).instrument(span.clone()).await;
+        let r = self
+            .reset_inner(req, conn.as_ref())
+            .instrument(span.clone())
+            .await;
         span.in_scope(|| log_result(&r));
-        Ok(Response::new(r?))
+        let (reply, reservation) = r?;
+        Ok(with_reservation(reply, reservation))
     }
 
     async fn step(
         &self,
         request: Request<pb::StepRequest>,
     ) -> Result<Response<pb::StepResponse>, Status> {
+        let conn = conn_of(request.extensions()).cloned();
         let req = request.into_inner();
         let span = tracing::debug_span!("Step", session_id = %req.session_id);
-        let r = self.step_inner(req).instrument(span.clone()).await;
+        let r = self
+            .step_inner(req, conn.as_ref())
+            .instrument(span.clone())
+            .await;
         span.in_scope(|| log_result(&r));
-        Ok(Response::new(r?))
+        let (reply, reservation) = r?;
+        Ok(with_reservation(reply, reservation))
     }
 
     type StepStreamStream =
@@ -458,11 +569,13 @@ impl Simulator for SimulatorService {
         &self,
         request: Request<Streaming<pb::StreamRequest>>,
     ) -> Result<Response<Self::StepStreamStream>, Status> {
+        let conn = conn_of(request.extensions()).cloned();
         let mut inbound = request.into_inner();
-        let (tx, rx) = mpsc::channel(STREAM_QUEUE);
+        let (tx, rx) = mpsc::channel::<Result<StreamOut, Status>>(STREAM_QUEUE);
         let svc = self.clone();
         let span = tracing::debug_span!("StepStream");
-        tokio::spawn(
+        let guard_tx = tx.clone();
+        let task = tokio::spawn(
             async move {
                 let mut pipeline = Pipeline::default();
                 // Read, not started yet: it waits for a conflicting request.
@@ -477,10 +590,11 @@ impl Simulator for SimulatorService {
                             let (session, agent) = request_agent(&req);
                             let (session, agent) = (session.to_owned(), agent.to_owned());
                             let svc = svc.clone();
+                            let conn = conn.clone();
                             pipeline.push(
                                 session,
                                 agent,
-                                Box::pin(async move { svc.stream_one(req).await }),
+                                Box::pin(async move { svc.stream_one(req, conn).await }),
                             );
                         } else {
                             held = Some(req);
@@ -527,6 +641,21 @@ impl Simulator for SimulatorService {
             }
             .instrument(span),
         );
-        Ok(Response::new(Box::pin(ReceiverStream::new(rx))))
+        // A panic in the stream's task ends the stream with INTERNAL, not
+        // with the clean end a dropped sender would look like.
+        tokio::spawn(async move {
+            if task.await.is_err_and(|e| e.is_panic()) {
+                tracing::error!("a StepStream task panicked; ending the stream with INTERNAL");
+                let _ = guard_tx
+                    .send(Err(Status::internal(
+                        "the server failed on this stream (a bug); it goes on serving",
+                    )))
+                    .await;
+            }
+        });
+        // The reservation is released as the encoder takes the reply (its
+        // bytes are then counted by the admission layer's body).
+        let out = ReceiverStream::new(rx).map(|r| r.map(|(reply, _reservation)| reply));
+        Ok(Response::new(Box::pin(out)))
     }
 }

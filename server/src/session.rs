@@ -18,7 +18,9 @@
 //! with the same checks and errors, without the barrier's channel and from
 //! reused buffers (the zero-allocation hot path).
 
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicU8, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard, TryLockError};
 use std::time::{Duration, Instant};
 
 use tokio::sync::oneshot;
@@ -26,10 +28,16 @@ use tokio_util::sync::CancellationToken;
 use uavsim::{Batch, Role};
 use uavsim_proto::v1 as pb;
 
+use crate::auth::constant_time_eq;
 use crate::convert;
 use crate::error::{Error, Result};
-use crate::ids::new_id;
+use crate::ids::{new_id, new_secret};
 use crate::metrics::Metrics;
+
+/// Called with the session's label before each tick's simulation work, on
+/// the thread that runs it: lets in-process tests make a session panic or
+/// stall. Not reachable from the network.
+pub type TickHook = Arc<dyn Fn(&str) + Send + Sync>;
 
 /// What one agent receives when its tick completes.
 // Not boxed: a reply is built once and moved once, and a Box would cost an
@@ -90,10 +98,10 @@ struct State {
     /// `None` only while a tick runs on the blocking pool.
     batch: Option<Batch>,
     agents: [Option<Agent>; 2],
+    /// Set when a role's agent left or disconnected, cleared when one joins
+    /// it again: a tick cannot complete until then, so arrivals fail at once.
+    departed: [bool; 2],
     pending: Option<PendingTick>,
-    ticks: u64,
-    last_used: Instant,
-    closed: bool,
     next_ticket: u64,
     /// Reused buffers of [`Session::step_single`].
     scratch: Scratch,
@@ -116,10 +124,89 @@ pub struct SessionOptions {
     pub inline_step_max_worlds: usize,
 }
 
+/// What the registry, the reaper and List/GetSession read without taking
+/// the session's lock (written under it), so that a busy session never
+/// blocks them.
+#[derive(Debug)]
+struct Meta {
+    created: Instant,
+    /// Milliseconds after `created` of the last use.
+    last_used_ms: AtomicU64,
+    ticks: AtomicU64,
+    /// Bit [`Role::index`] set while that role has an agent.
+    joined: AtomicU8,
+    closed: AtomicBool,
+}
+
+impl Meta {
+    fn touch(&self) {
+        let ms = self.created.elapsed().as_millis() as u64;
+        self.last_used_ms.store(ms, Ordering::Release);
+    }
+    fn idle_for(&self) -> Duration {
+        let now = self.created.elapsed();
+        now.saturating_sub(Duration::from_millis(
+            self.last_used_ms.load(Ordering::Acquire),
+        ))
+    }
+    fn ticks(&self) -> u64 {
+        self.ticks.load(Ordering::Acquire)
+    }
+    fn set_joined(&self, role: Role, on: bool) {
+        let bit = 1u8 << role.index();
+        if on {
+            self.joined.fetch_or(bit, Ordering::AcqRel);
+        } else {
+            self.joined.fetch_and(!bit, Ordering::AcqRel);
+        }
+    }
+}
+
+/// Who may do what with a session: the tenant that created it (the bearer
+/// token's name), the owner's token and the partner's join secret.
+#[derive(Clone, Debug)]
+pub struct Ownership {
+    /// The creating tenant's name.
+    pub tenant: Arc<str>,
+    owner_token: String,
+    join_secret: String,
+}
+
+impl Ownership {
+    /// Fresh credentials for a session of `tenant`.
+    pub fn new(tenant: Arc<str>) -> Self {
+        Self {
+            tenant,
+            owner_token: new_secret("o"),
+            join_secret: new_secret("j"),
+        }
+    }
+    /// The owner's credential (CloseSession, JoinSession).
+    pub fn owner_token(&self) -> &str {
+        &self.owner_token
+    }
+    /// The partner's credential (JoinSession only).
+    pub fn join_secret(&self) -> &str {
+        &self.join_secret
+    }
+    fn is_owner(&self, token: &str) -> bool {
+        constant_time_eq(token.as_bytes(), self.owner_token.as_bytes())
+    }
+    fn may_join(&self, credential: &str) -> bool {
+        // Both compared, so the time taken does not tell which one matched.
+        let owner = self.is_owner(credential);
+        let partner = constant_time_eq(credential.as_bytes(), self.join_secret.as_bytes());
+        owner | partner
+    }
+}
+
 /// A session of N worlds and up to two agents.
 pub struct Session {
     id: String,
     label: String,
+    ownership: Ownership,
+    meta: Meta,
+    hook: Option<TickHook>,
     spec: pb::SessionSpec,
     agent_roles: Vec<Role>,
     num_worlds: usize,
@@ -158,7 +245,8 @@ impl Drop for ArrivalGuard<'_> {
 }
 
 impl Session {
-    /// A new session around `batch`; every world awaits its first reset.
+    /// A new session around `batch` of the unnamed tenant; every world
+    /// awaits its first reset.
     pub fn new(batch: Batch, label: String, opts: SessionOptions) -> Self {
         Self::with_metrics(batch, label, opts, None)
     }
@@ -170,10 +258,32 @@ impl Session {
         opts: SessionOptions,
         metrics: Option<Arc<Metrics>>,
     ) -> Self {
+        Self::owned(batch, label, opts, metrics, Ownership::new("".into()), None)
+    }
+
+    /// A session owned by `ownership`'s tenant, counting into `metrics` and
+    /// calling `hook` before each tick.
+    pub fn owned(
+        batch: Batch,
+        label: String,
+        opts: SessionOptions,
+        metrics: Option<Arc<Metrics>>,
+        ownership: Ownership,
+        hook: Option<TickHook>,
+    ) -> Self {
         let spec = convert::session_spec(&batch);
         Self {
             id: new_id("s"),
             label,
+            ownership,
+            meta: Meta {
+                created: Instant::now(),
+                last_used_ms: AtomicU64::new(0),
+                ticks: AtomicU64::new(0),
+                joined: AtomicU8::new(0),
+                closed: AtomicBool::new(false),
+            },
+            hook,
             spec,
             agent_roles: batch.agent_roles().to_vec(),
             num_worlds: batch.num_worlds(),
@@ -182,10 +292,8 @@ impl Session {
             state: Mutex::new(State {
                 batch: Some(batch),
                 agents: [None, None],
+                departed: [false; 2],
                 pending: None,
-                ticks: 0,
-                last_used: Instant::now(),
-                closed: false,
                 next_ticket: 0,
                 scratch: Scratch::default(),
             }),
@@ -207,6 +315,25 @@ impl Session {
     pub fn label(&self) -> &str {
         &self.label
     }
+    /// The session's owner and credentials.
+    pub fn ownership(&self) -> &Ownership {
+        &self.ownership
+    }
+    /// Refuses `token` unless it is the owner's.
+    pub fn check_owner(&self, token: &str) -> Result<()> {
+        if self.ownership.is_owner(token) {
+            return Ok(());
+        }
+        Err(Error::PermissionDenied(format!(
+            "owner_token: {} for session {}; only the session's creator may close it",
+            if token.is_empty() {
+                "is required"
+            } else {
+                "is not the owner's"
+            },
+            self.id
+        )))
+    }
     /// The session's spec.
     pub fn spec(&self) -> &pb::SessionSpec {
         &self.spec
@@ -220,14 +347,19 @@ impl Session {
         &self.agent_roles
     }
 
-    /// How long since the session was last used.
+    /// How long since the session was last used (no lock taken).
     pub fn idle_for(&self) -> Duration {
-        self.lock().last_used.elapsed()
+        self.meta.idle_for()
     }
 
-    /// True while a tick is being collected or run.
+    /// True while a tick is being collected or run, or the session's lock
+    /// is held (never waits for it).
     pub fn busy(&self) -> bool {
-        Self::in_tick(&self.lock())
+        match self.state.try_lock() {
+            Ok(st) => Self::in_tick(&st),
+            Err(TryLockError::Poisoned(e)) => Self::in_tick(&e.into_inner()),
+            Err(TryLockError::WouldBlock) => true,
+        }
     }
 
     fn in_tick(st: &State) -> bool {
@@ -237,24 +369,24 @@ impl Session {
     /// True once the session was closed (by a client, the reaper, shutdown
     /// or a failed tick).
     pub fn is_closed(&self) -> bool {
-        self.lock().closed
+        self.meta.closed.load(Ordering::Acquire)
     }
 
-    /// The session's description.
+    /// The session's description, read without the session's lock.
     pub fn info(&self) -> pb::SessionInfo {
-        let st = self.lock();
+        let joined = self.meta.joined.load(Ordering::Acquire);
         let joined_roles = self
             .spec_roles()
-            .filter(|r| st.agents[r.index()].is_some())
+            .filter(|r| joined & (1 << r.index()) != 0)
             .map(|r| convert::role_to_pb(r) as i32)
             .collect();
         pb::SessionInfo {
             session_id: self.id.clone(),
             spec: Some(self.spec.clone()),
             joined_roles,
-            ticks: st.ticks,
+            ticks: self.meta.ticks(),
             label: self.label.clone(),
-            idle_ms: st.last_used.elapsed().as_millis() as u64,
+            idle_ms: self.meta.idle_for().as_millis() as u64,
         }
     }
 
@@ -264,15 +396,28 @@ impl Session {
             .filter(|r| self.agent_roles.contains(r))
     }
 
-    fn check_open(&self, st: &State) -> Result<()> {
-        if st.closed {
+    fn check_open(&self, _st: &State) -> Result<()> {
+        if self.is_closed() {
             return Err(Error::NotFound(format!("session {} is closed", self.id)));
         }
         Ok(())
     }
 
-    /// Takes `role` and returns the new agent's id and a token fired when it leaves.
-    pub fn join(&self, role: Role) -> Result<(String, CancellationToken)> {
+    /// Takes `role` for a caller holding `credential` (the owner token or
+    /// the join secret) and returns the new agent's id and a token fired
+    /// when it leaves.
+    pub fn join(&self, role: Role, credential: &str) -> Result<(String, CancellationToken)> {
+        if !self.ownership.may_join(credential) {
+            return Err(Error::PermissionDenied(format!(
+                "credential: {} for session {}; pass its owner_token or join_secret",
+                if credential.is_empty() {
+                    "is required"
+                } else {
+                    "is neither the owner token nor the join secret"
+                },
+                self.id
+            )));
+        }
         let mut st = self.lock();
         self.check_open(&st)?;
         if !self.agent_roles.contains(&role) {
@@ -297,7 +442,9 @@ impl Session {
             id: id.clone(),
             left: left.clone(),
         });
-        st.last_used = Instant::now();
+        st.departed[role.index()] = false;
+        self.meta.set_joined(role, true);
+        self.meta.touch();
         Ok((id, left))
     }
 
@@ -326,14 +473,14 @@ impl Session {
         self.check_open(&st)?;
         let role = self.role_of(&st, agent_id)?;
         self.remove_agent(&mut st, role, "left the session");
-        st.last_used = Instant::now();
+        self.meta.touch();
         Ok(())
     }
 
     /// Treats `agent_id` as having left because its connection closed.
     pub fn disconnected(&self, agent_id: &str) {
         let mut st = self.lock();
-        if st.closed {
+        if self.is_closed() {
             return;
         }
         if let Ok(role) = self.role_of(&st, agent_id) {
@@ -345,6 +492,8 @@ impl Session {
     fn remove_agent(&self, st: &mut State, role: Role, why: &str) {
         if let Some(agent) = st.agents[role.index()].take() {
             agent.left.cancel();
+            st.departed[role.index()] = true;
+            self.meta.set_joined(role, false);
         }
         if let Some(tick) = st.pending.take() {
             for (i, arrival) in tick.arrivals.into_iter().enumerate() {
@@ -365,10 +514,18 @@ impl Session {
 
     /// Closes the session if it has been idle for longer than `ttl` and no
     /// tick is being collected or run, deciding and closing under one lock;
-    /// true when it closed it.
+    /// true when it closed it. Never waits: a session whose lock is held is
+    /// in use, so not idle.
     pub fn close_if_idle(&self, ttl: Duration, why: &str) -> bool {
-        let mut st = self.lock();
-        if st.closed || st.last_used.elapsed() <= ttl || Self::in_tick(&st) {
+        if self.is_closed() || self.meta.idle_for() <= ttl {
+            return false;
+        }
+        let mut st = match self.state.try_lock() {
+            Ok(st) => st,
+            Err(TryLockError::Poisoned(e)) => e.into_inner(),
+            Err(TryLockError::WouldBlock) => return false,
+        };
+        if self.is_closed() || self.meta.idle_for() <= ttl || Self::in_tick(&st) {
             return false;
         }
         self.close_locked(&mut st, why);
@@ -377,12 +534,15 @@ impl Session {
 
     /// Closes the session: pending arrivals get ABORTED with `why`.
     pub fn close(&self, why: &str) {
+        // Marked first, so that requests refuse it while the lock is busy.
+        self.meta.closed.store(true, Ordering::Release);
         let mut st = self.lock();
         self.close_locked(&mut st, why);
     }
 
     fn close_locked(&self, st: &mut State, why: &str) {
-        st.closed = true;
+        self.meta.closed.store(true, Ordering::Release);
+        self.meta.joined.store(0, Ordering::Release);
         for agent in st.agents.iter_mut().filter_map(Option::take) {
             agent.left.cancel();
         }
@@ -406,6 +566,9 @@ impl Session {
             if tick.arrivals.iter().all(Option::is_none) {
                 st.pending = None;
             }
+            // Waiting was use: the idle clock starts again now, so a retry
+            // finds its session.
+            self.meta.touch();
             true
         } else {
             false
@@ -423,16 +586,25 @@ impl Session {
         let (role, ticket, rx) = {
             let mut st = self.lock();
             self.check_open(&st)?;
-            st.last_used = Instant::now();
+            self.meta.touch();
             let role = self.role_of(&st, agent_id)?;
-            let next_tick = st.ticks + 1;
+            let next_tick = self.meta.ticks() + 1;
             let Some(batch) = st.batch.as_ref() else {
                 // The tick this agent took part in is still running.
                 return Err(Error::FailedPrecondition(format!(
-                    "{role} already took part in tick {}, which is still running",
-                    st.ticks + 1
+                    "{role} already took part in tick {next_tick}, which is still running"
                 )));
             };
+            if let Some(gone) = self
+                .agent_roles
+                .iter()
+                .find(|r| **r != role && st.departed[r.index()])
+            {
+                // Waiting would only run out the barrier deadline.
+                return Err(Error::Aborted(format!(
+                    "partner {gone} left or disconnected; tick {next_tick} cannot complete until an agent joins {gone} again"
+                )));
+            }
             if kind == TickKind::Step {
                 batch.validate_actions(&actions)?;
                 batch.check_steppable()?;
@@ -530,27 +702,46 @@ impl Session {
         expected: usize,
     ) -> Result<pb::StepResponse> {
         self.check_open(st)?;
-        st.last_used = Instant::now();
+        self.meta.touch();
         let role = self.role_of(st, agent_id)?;
-        let State {
-            batch,
-            scratch,
-            ticks,
-            ..
-        } = st;
-        let batch = batch.as_mut().ok_or_else(|| {
-            Error::FailedPrecondition(format!(
-                "{role} already took part in tick {}, which is still running",
-                *ticks + 1
-            ))
-        })?;
+        let tick_no = self.meta.ticks() + 1;
+        let State { batch, scratch, .. } = st;
+        let Some(batch_ref) = batch.as_mut() else {
+            return Err(Error::FailedPrecondition(format!(
+                "{role} already took part in tick {tick_no}, which is still running"
+            )));
+        };
         convert::decode_f64le_into("actions", actions_le, expected, &mut scratch.actions)?;
-        batch.validate_actions(&scratch.actions)?;
-        // step_prevalidated checks the resets itself, before anything changes.
-        batch.step_prevalidated(&[scratch.actions.as_slice()])?;
-        *ticks += 1;
-        self.count(&TickKind::Step);
-        Ok(scratch.encoder.step_response(batch, role, *ticks))
+        batch_ref.validate_actions(&scratch.actions)?;
+        let hook = self.hook.as_deref();
+        let label = self.label.as_str();
+        let stepped = catch_unwind(AssertUnwindSafe(|| {
+            if let Some(h) = hook {
+                h(label);
+            }
+            // step_prevalidated checks the resets itself, before anything changes.
+            batch_ref.step_prevalidated(&[scratch.actions.as_slice()])?;
+            Ok(scratch.encoder.step_response(batch_ref, role, tick_no))
+        }));
+        match stepped {
+            Ok(Ok(reply)) => {
+                self.meta.ticks.store(tick_no, Ordering::Release);
+                self.count(&TickKind::Step);
+                Ok(reply)
+            }
+            Ok(Err(e)) => Err(e),
+            Err(_) => Err(self.panicked(st)),
+        }
+    }
+
+    /// Closes the session after its simulation panicked: the batch may be
+    /// half-stepped, so nothing more may be read from it. The server and
+    /// its other sessions go on.
+    fn panicked(&self, st: &mut State) -> Error {
+        tracing::error!(session_id = %self.id, "the simulation panicked; closing the session");
+        let why = "failed: the simulation panicked";
+        self.close_locked(st, why);
+        Error::Internal(format!("session {} {why} and was closed", self.id))
     }
 
     /// Names the roles a pending tick still waits for.
@@ -631,16 +822,38 @@ impl Session {
         }
     }
 
+    /// Runs the tick's simulation work, a panic caught and reported as
+    /// `None` (the hook runs first, inside the same guard).
+    fn execute_guarded(
+        &self,
+        batch: &mut Batch,
+        tick: &PendingTick,
+        tick_no: u64,
+    ) -> Option<Result<Replies>> {
+        catch_unwind(AssertUnwindSafe(|| {
+            if let Some(h) = &self.hook {
+                h(&self.label);
+            }
+            execute(batch, &self.agent_roles, tick, tick_no, &self.encoders)
+        }))
+        .ok()
+    }
+
     /// Runs a complete tick: inline for small batches, else on the blocking pool.
     fn run_tick(self: &Arc<Self>, st: &mut MutexGuard<'_, State>, tick: PendingTick) {
-        let tick_no = st.ticks + 1;
+        let tick_no = self.meta.ticks() + 1;
         if self.num_worlds <= self.opts.inline_step_max_worlds {
             let batch = st.batch.as_mut().expect("batch present");
-            let replies = execute(batch, &self.agent_roles, &tick, tick_no, &self.encoders);
+            let replies = match self.execute_guarded(batch, &tick, tick_no) {
+                Some(r) => r,
+                None => Err(self.panicked(st)),
+            };
             if replies.is_ok() {
-                st.ticks = tick_no;
+                self.meta.ticks.store(tick_no, Ordering::Release);
                 self.count(&tick.kind);
             }
+            // A long tick is use to its end: the idle clock starts now.
+            self.meta.touch();
             deliver(tick, replies);
             return;
         }
@@ -651,34 +864,30 @@ impl Session {
         tokio::spawn(async move {
             let worker = Arc::clone(&session);
             let joined = tokio::task::spawn_blocking(move || {
-                let replies = execute(
-                    &mut batch,
-                    &worker.agent_roles,
-                    &tick,
-                    tick_no,
-                    &worker.encoders,
-                );
+                let replies = worker.execute_guarded(&mut batch, &tick, tick_no);
                 (batch, tick, replies)
             })
             .await;
-            match joined {
-                Ok((batch, tick, replies)) => {
-                    {
-                        let mut st = session.lock();
-                        st.batch = Some(batch);
-                        if replies.is_ok() {
-                            st.ticks = tick_no;
-                            session.count(&tick.kind);
-                        }
-                        st.last_used = Instant::now();
-                    }
-                    deliver(tick, replies);
+            let Ok((batch, tick, replies)) = joined else {
+                // Only a cancelled runtime gets here (panics are caught).
+                session.close("failed: its tick was lost");
+                return;
+            };
+            let replies = {
+                let mut st = session.lock();
+                st.batch = Some(batch);
+                let replies = match replies {
+                    Some(r) => r,
+                    None => Err(session.panicked(&mut st)),
+                };
+                if replies.is_ok() {
+                    session.meta.ticks.store(tick_no, Ordering::Release);
+                    session.count(&tick.kind);
                 }
-                Err(e) => {
-                    tracing::error!(session_id = %session.id, "tick panicked: {e}; closing the session");
-                    session.close("failed: the simulation panicked");
-                }
-            }
+                session.meta.touch();
+                replies
+            };
+            deliver(tick, replies);
         });
     }
 }

@@ -60,14 +60,16 @@ async fn health(channel: Channel) -> Result<i32, Status> {
 
 /// Create, join, reset, two steps, a stream step: the whole path works.
 async fn exercise(c: &mut TClient) {
-    let s = c
+    let created = c
         .create_session(create_req(pb::Scenario::FlyToPoint, 2, 1))
         .await
         .unwrap()
-        .into_inner()
-        .session_id;
+        .into_inner();
+    common::remember(&created);
+    let s = created.session_id;
     let a = c
         .join_session(pb::JoinSessionRequest {
+            credential: common::cred(&s),
             session_id: s.clone(),
             role: pb::Role::Evader as i32,
         })
@@ -100,9 +102,7 @@ async fn exercise(c: &mut TClient) {
     let r = out.message().await.unwrap().unwrap();
     assert_eq!(r.request_id, 7);
     assert!(matches!(r.kind, Some(pb::stream_response::Kind::Step(_))));
-    c.close_session(pb::CloseSessionRequest { session_id: s })
-        .await
-        .unwrap();
+    c.close_session(common::close_req(&s)).await.unwrap();
 }
 
 #[tokio::test]
@@ -135,13 +135,13 @@ async fn bearer_token_is_required_except_for_health() {
     // Another token, or another scheme.
     let mut wrong = sim(ch.clone(), Some("s3cret-t0kem"));
     assert_status(
-        wrong.list_sessions(pb::ListSessionsRequest {}).await,
+        wrong.list_sessions(common::list_req()).await,
         Code::Unauthenticated,
         "invalid bearer token",
     );
     let mut longer = sim(ch.clone(), Some("s3cret-t0ken-and-more"));
     assert_status(
-        longer.list_sessions(pb::ListSessionsRequest {}).await,
+        longer.list_sessions(common::list_req()).await,
         Code::Unauthenticated,
         "invalid bearer token",
     );
@@ -151,7 +151,7 @@ async fn bearer_token_is_required_except_for_health() {
         Ok(r)
     });
     assert_status(
-        basic.list_sessions(pb::ListSessionsRequest {}).await,
+        basic.list_sessions(common::list_req()).await,
         Code::Unauthenticated,
         "Bearer",
     );
@@ -292,13 +292,15 @@ async fn partner_disconnect_is_seen_behind_tls() {
     };
     let mut ce = connect().await;
     let mut ci = connect().await;
-    let s = ce
+    let created = ce
         .create_session(create_req(pb::Scenario::Intercept, 1, 3))
         .await
         .unwrap()
-        .into_inner()
-        .session_id;
+        .into_inner();
+    common::remember(&created);
+    let s = created.session_id;
     let join = |role: pb::Role| pb::JoinSessionRequest {
+        credential: common::cred(&s),
         session_id: s.clone(),
         role: role as i32,
     };

@@ -215,18 +215,14 @@ async fn ids_of_every_request() {
         }
         assert_eq!(code_of(r), *code, "GetSession {what}");
         assert_eq!(
-            code_of(
-                c.close_session(pb::CloseSessionRequest {
-                    session_id: id.clone()
-                })
-                .await
-            ),
+            code_of(c.close_session(close_req(&id)).await),
             *code,
             "CloseSession {what}"
         );
         assert_eq!(
             code_of(
                 c.join_session(pb::JoinSessionRequest {
+                    credential: cred(&id),
                     session_id: id.clone(),
                     role: pb::Role::Evader as i32
                 })
@@ -302,6 +298,7 @@ async fn ids_of_every_request() {
     ] {
         let r = c
             .join_session(pb::JoinSessionRequest {
+                credential: cred(&p.s),
                 session_id: p.s.clone(),
                 role,
             })
@@ -535,8 +532,9 @@ async fn malformed_protobuf_and_unknown_methods() {
         .await
         .unwrap();
     // Bytes that are not a protobuf message of the method's request type:
-    // prost refuses them and tonic answers INTERNAL (its mapping of decode
-    // errors), before any handler runs.
+    // prost refuses them and the server's codec answers INVALID_ARGUMENT
+    // (the client's fault; tonic's own mapping would say INTERNAL), before
+    // any handler runs.
     let garbage: [&[u8]; 5] = [
         &[0xff, 0xff, 0xff, 0xff],
         &[0x0a, 0x05, b'a'],       // a string field cut short
@@ -553,7 +551,7 @@ async fn malformed_protobuf_and_unknown_methods() {
             // parse as unknown fields are ignored.
             match r {
                 Ok(_) => {}
-                Err(s) => assert_eq!(s.code(), Code::Internal, "{m} {g:?}: {s:?}"),
+                Err(s) => assert_eq!(s.code(), Code::InvalidArgument, "{m} {g:?}: {s:?}"),
             }
         }
         p.alive(m).await;

@@ -224,14 +224,16 @@ async fn metrics_endpoint_after_steps_and_json_logs() {
             .insert("authorization", "Bearer tok-from-file".parse().unwrap());
         Ok(r)
     });
-    let s = c
+    let created = c
         .create_session(common::create_req(pb::Scenario::FlyToPoint, 4, 1))
         .await
         .unwrap()
-        .into_inner()
-        .session_id;
+        .into_inner();
+    common::remember(&created);
+    let s = created.session_id;
     let a = c
         .join_session(pb::JoinSessionRequest {
+            credential: common::cred(&s),
             session_id: s.clone(),
             role: pb::Role::Evader as i32,
         })
@@ -277,7 +279,7 @@ async fn metrics_endpoint_after_steps_and_json_logs() {
         .await
         .unwrap();
     assert_eq!(
-        anon.list_sessions(pb::ListSessionsRequest {})
+        anon.list_sessions(common::list_req())
             .await
             .unwrap_err()
             .code(),

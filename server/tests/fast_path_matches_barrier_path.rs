@@ -53,8 +53,12 @@ fn outcome(r: Result<pb::StepResponse, Error>) -> Result<pb::StepResponse, (toni
 async fn same_replies_and_same_errors_on_both_paths() {
     let fast = session(64);
     let slow = session(0);
-    let (fa, _l1) = fast.join(Role::Evader).unwrap();
-    let (sa, _l2) = slow.join(Role::Evader).unwrap();
+    let (fa, _l1) = fast
+        .join(Role::Evader, fast.ownership().owner_token())
+        .unwrap();
+    let (sa, _l2) = slow
+        .join(Role::Evader, slow.ownership().owner_token())
+        .unwrap();
     assert!(fast
         .step_single(&fa, &le(&[0.5; N * ACTION_SIZE]))
         .is_some());

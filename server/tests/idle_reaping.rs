@@ -27,11 +27,7 @@ async fn idle_sessions_are_reaped() {
         Code::NotFound,
         "no session",
     );
-    let listed = c
-        .list_sessions(pb::ListSessionsRequest {})
-        .await
-        .unwrap()
-        .into_inner();
+    let listed = c.list_sessions(list_req()).await.unwrap().into_inner();
     assert_eq!(listed.sessions.len(), 1);
     assert_eq!(listed.sessions[0].session_id, busy);
     assert!(listed.sessions[0].idle_ms < 400);
@@ -59,8 +55,10 @@ async fn close_if_idle_spares_busy_and_recent_sessions() {
             inline_step_max_worlds: 64,
         },
     ));
-    let (evader, _l1) = s.join(Role::Evader).unwrap();
-    let (_interceptor, _l2) = s.join(Role::Interceptor).unwrap();
+    let (evader, _l1) = s.join(Role::Evader, s.ownership().owner_token()).unwrap();
+    let (_interceptor, _l2) = s
+        .join(Role::Interceptor, s.ownership().owner_token())
+        .unwrap();
     assert!(
         !s.close_if_idle(Duration::from_secs(60), "idle"),
         "just used"
@@ -114,10 +112,10 @@ fn reap_idle_removes_closed_and_idle_sessions() {
         Some(Arc::clone(&metrics)),
     );
     let req = create_req(pb::Scenario::FlyToPoint, 1, 0);
-    let idle = registry.create(&req).unwrap();
-    let broken = registry.create(&req).unwrap();
+    let idle = registry.create(&req, &Default::default()).unwrap();
+    let broken = registry.create(&req, &Default::default()).unwrap();
     std::thread::sleep(Duration::from_millis(60));
-    let fresh = registry.create(&req).unwrap();
+    let fresh = registry.create(&req, &Default::default()).unwrap();
     broken.close("failed: the simulation panicked");
     let reaped = registry.reap_idle(Duration::from_millis(40));
     assert_eq!(reaped, vec![idle.id().to_string()]);

@@ -98,17 +98,14 @@ async fn server_wide_limit_sheds_with_resource_exhausted_and_counts_it() {
     // A third RPC on any connection is shed.
     let mut c3 = client(&server).await;
     let t0 = Instant::now();
-    let r = c3
-        .list_sessions(pb::ListSessionsRequest {})
-        .await
-        .map(|_| ());
+    let r = c3.list_sessions(list_req()).await.map(|_| ());
     assert_eq!(r.unwrap_err().code(), Code::ResourceExhausted);
     assert!(t0.elapsed() < Duration::from_millis(500));
     assert!(server.metrics().errors_with(Code::ResourceExhausted) >= 1);
     for h in held {
         assert_eq!(h.await.unwrap().unwrap_err().code(), Code::DeadlineExceeded);
     }
-    c3.list_sessions(pb::ListSessionsRequest {}).await.unwrap();
+    c3.list_sessions(list_req()).await.unwrap();
     server.shutdown().await;
 }
 
@@ -127,9 +124,7 @@ async fn total_worlds_cap_bounds_all_sessions() {
     );
     let s2 = create(&mut c, create_req(pb::Scenario::FlyToPoint, 4, 0)).await;
     assert_eq!(server.registry().total_worlds(), 10);
-    c.close_session(pb::CloseSessionRequest { session_id: s1 })
-        .await
-        .unwrap();
+    c.close_session(close_req(&s1)).await.unwrap();
     create(&mut c, create_req(pb::Scenario::FlyToPoint, 5, 0)).await;
     assert_eq!(server.registry().total_worlds(), 9);
     // The existing sessions keep working.

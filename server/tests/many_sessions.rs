@@ -6,7 +6,6 @@ mod common;
 use std::time::Instant;
 
 use common::*;
-use uavsim_proto::v1 as pb;
 
 const SESSIONS: usize = 1000;
 const STEPS: usize = 10;
@@ -43,7 +42,7 @@ async fn a_thousand_concurrent_sessions() {
     let elapsed = t0.elapsed();
     assert_eq!(results.len(), SESSIONS);
     let listed = clients[0]
-        .list_sessions(pb::ListSessionsRequest {})
+        .list_sessions(list_req())
         .await
         .unwrap()
         .into_inner();

@@ -75,11 +75,7 @@ async fn closing_the_session_aborts_the_waiter() {
     let mut ce2 = ce.clone();
     let waiter = tokio::spawn(async move { reset(&mut ce2, &s2, &e2).await });
     tokio::time::sleep(Duration::from_millis(150)).await;
-    ci.close_session(pb::CloseSessionRequest {
-        session_id: s.clone(),
-    })
-    .await
-    .unwrap();
+    ci.close_session(close_req(&s)).await.unwrap();
     assert_status(waiter.await.unwrap(), Code::Aborted, "closed");
     assert_status(reset(&mut ce, &s, &e).await, Code::NotFound, "no session");
     server.shutdown().await;

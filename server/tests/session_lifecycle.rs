@@ -37,11 +37,7 @@ async fn session_lifecycle() {
     assert!(spec.roles[0].agent_controlled);
     assert_eq!(spec.roles[0].observation.as_ref().unwrap().names.len(), 13);
 
-    let listed = c
-        .list_sessions(pb::ListSessionsRequest {})
-        .await
-        .unwrap()
-        .into_inner();
+    let listed = c.list_sessions(list_req()).await.unwrap().into_inner();
     assert_eq!(listed.sessions.len(), 1);
     assert_eq!(listed.sessions[0].label, "lifecycle");
 
@@ -97,11 +93,7 @@ async fn session_lifecycle() {
     let a2 = join(&mut c, &s, pb::Role::Evader).await;
     assert_ne!(a, a2);
 
-    c.close_session(pb::CloseSessionRequest {
-        session_id: s.clone(),
-    })
-    .await
-    .unwrap();
+    c.close_session(close_req(&s)).await.unwrap();
     assert_status(
         c.get_session(pb::GetSessionRequest {
             session_id: s.clone(),
@@ -110,11 +102,7 @@ async fn session_lifecycle() {
         Code::NotFound,
         "no session",
     );
-    let listed = c
-        .list_sessions(pb::ListSessionsRequest {})
-        .await
-        .unwrap()
-        .into_inner();
+    let listed = c.list_sessions(list_req()).await.unwrap().into_inner();
     assert!(listed.sessions.is_empty());
     server.shutdown().await;
 }

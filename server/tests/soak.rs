@@ -18,7 +18,6 @@ use std::time::{Duration, Instant};
 use common::proc::Running;
 use common::*;
 use tonic::transport::Endpoint;
-use uavsim_proto::v1 as pb;
 use uavsim_proto::v1::simulator_client::SimulatorClient;
 
 fn median(v: &mut [u64]) -> u64 {
@@ -65,10 +64,7 @@ async fn soak(secs: f64, sessions: u64, worlds: u32) {
                         errors.fetch_add(1, Ordering::Relaxed);
                     }
                 }
-                if c.close_session(pb::CloseSessionRequest { session_id: s })
-                    .await
-                    .is_err()
-                {
+                if c.close_session(close_req(&s)).await.is_err() {
                     errors.fetch_add(1, Ordering::Relaxed);
                 }
                 k += 1;

@@ -15,6 +15,7 @@ async fn a_taken_role_cannot_be_joined_twice() {
     join(&mut c, &s, pb::Role::Evader).await;
     let r = other
         .join_session(pb::JoinSessionRequest {
+            credential: cred(&s),
             session_id: s.clone(),
             role: pb::Role::Evader as i32,
         })
@@ -24,6 +25,7 @@ async fn a_taken_role_cannot_be_joined_twice() {
     join(&mut other, &s, pb::Role::Interceptor).await;
     let r = c
         .join_session(pb::JoinSessionRequest {
+            credential: cred(&s),
             session_id: s.clone(),
             role: pb::Role::Interceptor as i32,
         })

@@ -147,6 +147,7 @@ async fn invalid_arguments_name_the_field() {
     // Joining with an unknown role value, or a pilot-flown role.
     assert_status(
         c.join_session(pb::JoinSessionRequest {
+            credential: cred(&s),
             session_id: s.clone(),
             role: 7,
         })
@@ -159,6 +160,7 @@ async fn invalid_arguments_name_the_field() {
     let s2 = create(&mut c, req).await;
     assert_status(
         c.join_session(pb::JoinSessionRequest {
+            credential: cred(&s2),
             session_id: s2,
             role: pb::Role::Interceptor as i32,
         })

@@ -31,15 +31,13 @@ async fn unknown_sessions_and_agents_are_not_found() {
         "no session",
     );
     assert_status(
-        c.close_session(pb::CloseSessionRequest {
-            session_id: "s-nope".into(),
-        })
-        .await,
+        c.close_session(close_req("s-nope")).await,
         Code::NotFound,
         "no session",
     );
     assert_status(
         c.join_session(pb::JoinSessionRequest {
+            credential: String::new(),
             session_id: "s-nope".into(),
             role: pb::Role::Evader as i32,
         })

@@ -30,9 +30,7 @@ async fn caps_give_resource_exhausted() {
         "maximum of 2 sessions",
     );
     // Closing one frees a slot.
-    c.close_session(pb::CloseSessionRequest { session_id: s1 })
-        .await
-        .unwrap();
+    c.close_session(close_req(&s1)).await.unwrap();
     create(&mut c, create_req(pb::Scenario::FlyToPoint, 1, 0)).await;
     server.shutdown().await;
 

@@ -85,7 +85,7 @@ async fn warm_single_agent_steps_allocate_nothing() {
     ] {
         let n = 16;
         let s = session(scenario, n, autoreset);
-        let (agent, _left) = s.join(Role::Evader).unwrap();
+        let (agent, _left) = s.join(Role::Evader, s.ownership().owner_token()).unwrap();
         let reset = TickKind::Reset {
             mask: None,
             seed: None,
@@ -119,7 +119,7 @@ async fn warm_single_agent_steps_allocate_nothing() {
 async fn a_reply_kept_alive_costs_a_fresh_buffer_not_a_wrong_reply() {
     let n = 4;
     let s = session(Scenario::FlyToPoint, n, AutoresetMode::NextStep);
-    let (agent, _left) = s.join(Role::Evader).unwrap();
+    let (agent, _left) = s.join(Role::Evader, s.ownership().owner_token()).unwrap();
     let reset = TickKind::Reset {
         mask: None,
         seed: None,
@@ -152,10 +152,12 @@ async fn a_reply_kept_alive_costs_a_fresh_buffer_not_a_wrong_reply() {
 #[tokio::test(flavor = "current_thread")]
 async fn two_agent_and_large_sessions_take_the_barrier_path() {
     let s = session(Scenario::Intercept, 2, AutoresetMode::NextStep);
-    let (agent, _left) = s.join(Role::Evader).unwrap();
+    let (agent, _left) = s.join(Role::Evader, s.ownership().owner_token()).unwrap();
     assert!(s.step_single(&agent, &[0u8; 2 * ACTION_SIZE * 8]).is_none());
     let big = session(Scenario::FlyToPoint, 65, AutoresetMode::NextStep);
-    let (agent, _left) = big.join(Role::Evader).unwrap();
+    let (agent, _left) = big
+        .join(Role::Evader, big.ownership().owner_token())
+        .unwrap();
     assert!(big
         .step_single(&agent, &[0u8; 65 * ACTION_SIZE * 8])
         .is_none());

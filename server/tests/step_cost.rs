@@ -22,7 +22,9 @@ async fn per_step(n: usize, inline_max: usize, steps: usize) -> Duration {
             inline_step_max_worlds: inline_max,
         },
     ));
-    let (agent, _left) = s.join(uavsim::Role::Evader).unwrap();
+    let (agent, _left) = s
+        .join(uavsim::Role::Evader, s.ownership().owner_token())
+        .unwrap();
     s.submit(
         &agent,
         TickKind::Reset {

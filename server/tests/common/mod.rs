@@ -3,6 +3,7 @@
 #![allow(dead_code)]
 
 pub mod certs;
+pub mod hostile;
 pub mod proc;
 pub mod raw;
 
@@ -101,13 +102,50 @@ pub fn settings(pairs: &[(&str, &str)]) -> HashMap<String, String> {
         .collect()
 }
 
-/// Creates a session, returning its id.
+/// The owner tokens of the sessions [`create`] made, by session id.
+static OWNERS: std::sync::Mutex<Option<HashMap<String, String>>> = std::sync::Mutex::new(None);
+
+/// Remembers the owner token of a session created without [`create`].
+#[allow(dead_code)]
+pub fn remember(created: &pb::CreateSessionResponse) {
+    OWNERS
+        .lock()
+        .unwrap()
+        .get_or_insert_with(HashMap::new)
+        .insert(created.session_id.clone(), created.owner_token.clone());
+}
+
+/// The owner token of a session [`create`] made ("" for any other id).
+#[allow(dead_code)]
+pub fn cred(session: &str) -> String {
+    OWNERS
+        .lock()
+        .unwrap()
+        .as_ref()
+        .and_then(|m| m.get(session).cloned())
+        .unwrap_or_default()
+}
+
+/// A close request with the session's owner token.
+#[allow(dead_code)]
+pub fn close_req(session: &str) -> pb::CloseSessionRequest {
+    pb::CloseSessionRequest {
+        session_id: session.to_string(),
+        owner_token: cred(session),
+    }
+}
+
+/// The first page of sessions.
+#[allow(dead_code)]
+pub fn list_req() -> pb::ListSessionsRequest {
+    pb::ListSessionsRequest::default()
+}
+
+/// Creates a session, returning its id (its owner token is kept for [`cred`]).
 pub async fn create(c: &mut Client, req: pb::CreateSessionRequest) -> String {
-    c.create_session(req)
-        .await
-        .expect("create")
-        .into_inner()
-        .session_id
+    let created = c.create_session(req).await.expect("create").into_inner();
+    remember(&created);
+    created.session_id
 }
 
 /// Joins `role` of `session`, returning the agent id.
@@ -115,6 +153,7 @@ pub async fn join(c: &mut Client, session: &str, role: pb::Role) -> String {
     c.join_session(pb::JoinSessionRequest {
         session_id: session.to_string(),
         role: role as i32,
+        credential: cred(session),
     })
     .await
     .expect("join")

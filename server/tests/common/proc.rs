@@ -24,7 +24,23 @@ pub struct Running {
 impl Running {
     /// Starts the binary listening on `listen` (e.g. "127.0.0.1:0") with `args`.
     pub fn start(listen: &str, args: &[&str]) -> Running {
-        let mut child = Command::new(server_bin())
+        Self::spawn(Command::new(server_bin()), listen, args)
+    }
+
+    /// Like [`Running::start`], with at most `nofile` open file descriptors
+    /// (`ulimit -n`, then exec: the pid is the server's).
+    pub fn start_with_fd_limit(nofile: u32, listen: &str, args: &[&str]) -> Running {
+        let mut sh = Command::new("sh");
+        sh.args([
+            "-c",
+            &format!("ulimit -n {nofile} && exec \"$0\" \"$@\""),
+            &server_bin(),
+        ]);
+        Self::spawn(sh, listen, args)
+    }
+
+    fn spawn(mut command: Command, listen: &str, args: &[&str]) -> Running {
+        let mut child = command
             .args(["--listen", listen])
             .args(args)
             .env_remove("RUST_LOG")
@@ -126,6 +142,21 @@ pub fn rss_kib(pid: u32) -> u64 {
         .find_map(|l| l.strip_prefix("VmRSS:"))
         .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
         .expect("VmRSS in /proc/PID/status")
+}
+
+/// CPU time `pid` has used so far, user and system (from /proc/PID/stat).
+pub fn cpu_time(pid: u32) -> Duration {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap();
+    // Fields after the command name, which is in parentheses.
+    let rest = &s[s.rfind(')').unwrap() + 2..];
+    let f: Vec<u64> = rest
+        .split_whitespace()
+        .skip(11)
+        .take(2)
+        .map(|v| v.parse().unwrap())
+        .collect();
+    // Clock ticks of 1/100 s (USER_HZ on Linux).
+    Duration::from_millis((f[0] + f[1]) * 10)
 }
 
 /// A free TCP port on 127.0.0.1 (free when this returns).

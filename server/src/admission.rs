@@ -1,0 +1,347 @@
+//! The admission layer: the outermost middleware of every RPC.
+//!
+//! - It admits an RPC only with a server-wide and a per-connection slot
+//!   (RESOURCE_EXHAUSTED at once otherwise, never queued). The slots are
+//!   held until the response body ends, so a StepStream counts for its
+//!   whole life.
+//! - A panic in a handler becomes INTERNAL for that request; the server goes
+//!   on.
+//! - Reply bytes are budgeted per connection and server-wide: handlers
+//!   [`reserve`] a reply's size before doing the work (refused with
+//!   RESOURCE_EXHAUSTED, nothing done), and this layer hands a reply to
+//!   HTTP/2 in chunks of [`CHUNK_BYTES`] only as the client's flow-control
+//!   window takes them, so an unread reply stays counted here until read.
+//!   [`crate::conn::Connections::close_stalled`] closes a connection whose
+//!   ready replies go unread for the reader timeout.
+
+use std::future::Future;
+use std::panic::AssertUnwindSafe;
+use std::pin::Pin;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::task::{Context, Poll};
+
+use bytes::Bytes;
+use futures_util::future::CatchUnwind;
+use futures_util::FutureExt;
+use http_body::{Body, Frame, SizeHint};
+use tokio::sync::{OwnedSemaphorePermit, Semaphore};
+use tonic::codegen::http;
+use tonic::Status;
+
+use crate::conn::{ConnInfo, ConnState};
+use crate::error::Error;
+
+/// Largest piece of a reply handed to HTTP/2 at once.
+pub const CHUNK_BYTES: usize = 16 * 1024;
+
+/// The connection a request came on (plain or behind TLS).
+pub fn conn_of(ext: &http::Extensions) -> Option<&ConnInfo> {
+    ext.get::<ConnInfo>().or_else(|| {
+        ext.get::<tonic::transport::server::TlsConnectInfo<ConnInfo>>()
+            .map(|t| t.get_ref())
+    })
+}
+
+/// Reply bytes set aside on a connection; released when dropped. Cloned
+/// into a response's extensions, from which the admission layer takes it.
+#[derive(Debug)]
+pub struct Reservation {
+    conn: Arc<ConnState>,
+    bytes: usize,
+    ready: AtomicBool,
+}
+
+impl Reservation {
+    /// Marks the reply as ready to send: from now on the connection counts
+    /// as stalled if its client does not take it.
+    pub fn mark_ready(&self) {
+        if !self.ready.swap(true, Ordering::AcqRel) {
+            self.conn.unread.fetch_add(self.bytes, Ordering::AcqRel);
+            self.conn.progress();
+        }
+    }
+}
+
+impl Drop for Reservation {
+    fn drop(&mut self) {
+        if self.ready.load(Ordering::Acquire) {
+            self.conn.unread.fetch_sub(self.bytes, Ordering::AcqRel);
+            self.conn.progress();
+        }
+        self.conn.reserved.fetch_sub(self.bytes, Ordering::AcqRel);
+        self.conn
+            .conns
+            .held_total
+            .fetch_sub(self.bytes, Ordering::AcqRel);
+    }
+}
+
+/// Sets `bytes` aside on `conn`, or RESOURCE_EXHAUSTED when that would
+/// exceed the connection's or the server's reply budget.
+pub fn reserve(conn: &ConnInfo, bytes: usize) -> Result<Arc<Reservation>, Error> {
+    let state = &conn.state;
+    let limits = &state.conns.limits;
+    let mine = state.reserved.fetch_add(bytes, Ordering::AcqRel) + bytes;
+    let all = state.conns.held_total.fetch_add(bytes, Ordering::AcqRel) + bytes;
+    let reservation = Arc::new(Reservation {
+        conn: Arc::clone(state),
+        bytes,
+        ready: AtomicBool::new(false),
+    });
+    let buffered = state.buffered.load(Ordering::Acquire);
+    if mine + buffered > limits.reply_budget_per_connection {
+        return Err(Error::ResourceExhausted(format!(
+            "this connection holds {} bytes of replies not yet read; a reply of {bytes} more would exceed its budget of {} bytes (read the replies, or use more connections)",
+            mine + buffered - bytes,
+            limits.reply_budget_per_connection
+        )));
+    }
+    if all > limits.reply_budget_total {
+        return Err(Error::ResourceExhausted(format!(
+            "the server holds its budget of {} bytes of unread replies; retry later",
+            limits.reply_budget_total
+        )));
+    }
+    Ok(reservation)
+}
+
+/// The layer (see the module docs).
+#[derive(Clone, Debug)]
+pub struct AdmissionLayer {
+    rpcs: Arc<Semaphore>,
+}
+
+impl AdmissionLayer {
+    /// Admits at most `max_rpcs` RPCs at once server-wide.
+    pub fn new(max_rpcs: usize) -> Self {
+        Self {
+            rpcs: Arc::new(Semaphore::new(max_rpcs.max(1))),
+        }
+    }
+}
+
+impl<S> tower::Layer<S> for AdmissionLayer {
+    type Service = Admission<S>;
+    fn layer(&self, inner: S) -> Admission<S> {
+        Admission {
+            inner,
+            rpcs: Arc::clone(&self.rpcs),
+        }
+    }
+}
+
+/// The service of [`AdmissionLayer`].
+#[derive(Clone, Debug)]
+pub struct Admission<S> {
+    inner: S,
+    rpcs: Arc<Semaphore>,
+}
+
+/// An RPC's slots: server-wide and on its connection.
+type Slots = (OwnedSemaphorePermit, Option<OwnedSemaphorePermit>);
+
+type BoxError = Box<dyn std::error::Error + Send + Sync>;
+
+fn refusal(status: Status) -> http::Response<tonic::body::Body> {
+    status.into_http()
+}
+
+impl<S, ReqB> tower::Service<http::Request<ReqB>> for Admission<S>
+where
+    S: tower::Service<http::Request<ReqB>, Response = http::Response<tonic::body::Body>>,
+    S::Error: Into<BoxError>,
+{
+    type Response = http::Response<tonic::body::Body>;
+    type Error = BoxError;
+    type Future = AdmissionFuture<S::Future>;
+
+    fn poll_ready(&mut self, cx: &mut Context<'_>) -> Poll<Result<(), BoxError>> {
+        self.inner.poll_ready(cx).map_err(Into::into)
+    }
+
+    fn call(&mut self, req: http::Request<ReqB>) -> Self::Future {
+        let conn = conn_of(req.extensions()).map(|c| Arc::clone(&c.state));
+        let Ok(global) = Arc::clone(&self.rpcs).try_acquire_owned() else {
+            return AdmissionFuture::Refused {
+                status: Some(Status::resource_exhausted(
+                    "the server is at its limit of RPCs in flight; retry later",
+                )),
+            };
+        };
+        let local = match &conn {
+            Some(c) => match Arc::clone(&c.rpcs).try_acquire_owned() {
+                Ok(p) => Some(p),
+                Err(_) => {
+                    return AdmissionFuture::Refused {
+                        status: Some(Status::resource_exhausted(
+                            "this connection is at its limit of RPCs and streams in flight",
+                        )),
+                    }
+                }
+            },
+            None => None,
+        };
+        AdmissionFuture::Admitted {
+            inner: AssertUnwindSafe(self.inner.call(req)).catch_unwind(),
+            slots: Some((global, local)),
+            conn,
+        }
+    }
+}
+
+pin_project_lite::pin_project! {
+    /// The response future of [`Admission`] (a named future: no Box per RPC):
+    /// a refusal, or the handler (its panics caught) with the RPC's slots
+    /// and connection, which move into the response body.
+    #[allow(missing_docs)]
+    #[project = AdmissionProj]
+    pub enum AdmissionFuture<F> {
+        /// Refused before the handler ran.
+        Refused {
+            status: Option<Status>,
+        },
+        /// Running the handler.
+        Admitted {
+            #[pin]
+            inner: CatchUnwind<AssertUnwindSafe<F>>,
+            slots: Option<Slots>,
+            conn: Option<Arc<ConnState>>,
+        },
+    }
+}
+
+impl<F, E> Future for AdmissionFuture<F>
+where
+    F: Future<Output = Result<http::Response<tonic::body::Body>, E>>,
+    E: Into<BoxError>,
+{
+    type Output = Result<http::Response<tonic::body::Body>, BoxError>;
+
+    fn poll(self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<Self::Output> {
+        match self.project() {
+            AdmissionProj::Refused { status } => Poll::Ready(Ok(refusal(
+                status
+                    .take()
+                    .unwrap_or_else(|| Status::internal("polled twice")),
+            ))),
+            AdmissionProj::Admitted { inner, slots, conn } => {
+                let out = std::task::ready!(inner.poll(cx));
+                let resp = match out {
+                    Ok(Ok(resp)) => resp,
+                    Ok(Err(e)) => return Poll::Ready(Err(e.into())),
+                    Err(_) => {
+                        tracing::error!("a request handler panicked; answered INTERNAL");
+                        return Poll::Ready(Ok(refusal(Status::internal(
+                            "the server failed on this request (a bug); it goes on serving",
+                        ))));
+                    }
+                };
+                let (mut parts, body) = resp.into_parts();
+                let reservation = parts.extensions.remove::<Arc<Reservation>>();
+                if let Some(r) = &reservation {
+                    r.mark_ready();
+                }
+                let body = MeteredBody {
+                    inner: body,
+                    rest: Bytes::new(),
+                    reservation,
+                    conn: conn.take(),
+                    _slots: slots.take(),
+                };
+                Poll::Ready(Ok(http::Response::from_parts(
+                    parts,
+                    tonic::body::Body::new(body),
+                )))
+            }
+        }
+    }
+}
+
+/// A response body that holds its RPC's slots until it ends and hands its
+/// data to HTTP/2 in chunks, counting what it still holds on its connection.
+struct MeteredBody {
+    inner: tonic::body::Body,
+    /// The part of the last data frame not yet handed on.
+    rest: Bytes,
+    /// A unary reply's reservation, released once it is encoded (its bytes
+    /// are then counted as `rest`).
+    reservation: Option<Arc<Reservation>>,
+    conn: Option<Arc<ConnState>>,
+    _slots: Option<Slots>,
+}
+
+impl MeteredBody {
+    fn take_chunk(&mut self) -> Bytes {
+        let n = self.rest.len().min(CHUNK_BYTES);
+        let chunk = self.rest.split_to(n);
+        if let Some(c) = &self.conn {
+            c.buffered.fetch_sub(n, Ordering::AcqRel);
+            c.conns.held_total.fetch_sub(n, Ordering::AcqRel);
+            c.progress();
+        }
+        chunk
+    }
+}
+
+impl Drop for MeteredBody {
+    fn drop(&mut self) {
+        let n = self.rest.len();
+        if let (Some(c), true) = (&self.conn, n > 0) {
+            c.buffered.fetch_sub(n, Ordering::AcqRel);
+            c.conns.held_total.fetch_sub(n, Ordering::AcqRel);
+        }
+    }
+}
+
+impl Body for MeteredBody {
+    type Data = Bytes;
+    type Error = Status;
+
+    fn poll_frame(
+        self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+    ) -> Poll<Option<Result<Frame<Bytes>, Status>>> {
+        let this = self.get_mut();
+        if !this.rest.is_empty() {
+            return Poll::Ready(Some(Ok(Frame::data(this.take_chunk()))));
+        }
+        let frame = match std::task::ready!(Pin::new(&mut this.inner).poll_frame(cx)) {
+            Some(Ok(frame)) => frame,
+            other => {
+                this.reservation = None;
+                return Poll::Ready(other);
+            }
+        };
+        match frame.into_data() {
+            Ok(data) => {
+                if let Some(c) = &this.conn {
+                    c.buffered.fetch_add(data.len(), Ordering::AcqRel);
+                    c.conns.held_total.fetch_add(data.len(), Ordering::AcqRel);
+                }
+                this.rest = data;
+                // Encoded: its bytes are counted in `buffered` from now on.
+                this.reservation = None;
+                Poll::Ready(Some(Ok(Frame::data(this.take_chunk()))))
+            }
+            Err(frame) => {
+                this.reservation = None;
+                Poll::Ready(Some(Ok(frame)))
+            }
+        }
+    }
+
+    fn is_end_stream(&self) -> bool {
+        self.rest.is_empty() && self.inner.is_end_stream()
+    }
+
+    fn size_hint(&self) -> SizeHint {
+        let inner = self.inner.size_hint();
+        let mut hint = SizeHint::new();
+        hint.set_lower(inner.lower() + self.rest.len() as u64);
+        if let Some(u) = inner.upper() {
+            hint.set_upper(u + self.rest.len() as u64);
+        }
+        hint
+    }
+}
