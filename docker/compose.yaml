@@ -9,13 +9,14 @@
 # How the two trainers meet: the evader runs
 # `python -m uavsim.train --role evader --create-session`, which creates the
 # intercept session (the interceptor role left to an agent) and prints
-# `session: <id>`; `uavsim-selfplay-session publish` relays its output and
-# writes the id to /run/uavsim/session-id on the shared `selfplay` volume.
-# The interceptor's `uavsim-selfplay-session await` waits until that id names
-# a live session whose interceptor role is free, then the interceptor trainer
-# joins it with `--session <id>`. Both pass the same --num-worlds and --seed
-# (as uavsim.train asks) and step in lockstep
-# through the server's tick barrier.
+# `session: <ticket>`, the session's join ticket (`<session_id>:<join_secret>`;
+# the server lets no one join by the bare id); `uavsim-selfplay-session
+# publish` relays its output and writes the ticket to /run/uavsim/session-id
+# on the shared `selfplay` volume. The interceptor's `uavsim-selfplay-session
+# await` waits until that ticket names a live session whose interceptor role
+# is free, then the interceptor trainer joins it with `--session <ticket>`.
+# Both pass the same --num-worlds and --seed (as uavsim.train asks) and step
+# in lockstep through the server's tick barrier.
 #
 # Each `up` starts a new run: the trainers pass --overwrite, so the previous
 # run's files in the `results` volume are replaced (copy them out first to
@@ -89,10 +90,10 @@ services:
       - sh
       - -c
       - >-
-        id=$$(uavsim-selfplay-session await --file /run/uavsim/session-id --role interceptor --timeout 900) || exit 1;
-        echo "joining session $$id";
+        ticket=$$(uavsim-selfplay-session await --file /run/uavsim/session-id --role interceptor --timeout 900) || exit 1;
+        echo "joining session $${ticket%%:*}";
         exec python -m uavsim.train
-        --algo "$$ALGO" --scenario intercept --role interceptor --session "$$id"
+        --algo "$$ALGO" --scenario intercept --role interceptor --session "$$ticket"
         --num-worlds "$$NUM_WORLDS" --seed "$$SEED" --max-episodes "$$MAX_EPISODES"
         --address "$$UAVSIM_ADDRESS" --out /results/interceptor --no-progress --overwrite
 

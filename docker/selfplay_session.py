@@ -3,24 +3,27 @@
 
 docker/compose.yaml runs the evader and the interceptor trainers in separate
 containers that share a small volume. ``python -m uavsim.train --create-session``
-prints ``session: <id>`` on stdout; the two subcommands here carry that id
-across (installed in the trainer image as ``uavsim-selfplay-session``):
+prints ``session: <ticket>`` on stdout, the session's join ticket
+(``<session_id>:<join_secret>``: the session id alone lets no other process
+join); the two subcommands here carry that ticket across (installed in the
+trainer image as ``uavsim-selfplay-session``):
 
 ``publish --file PATH -- CMD...``
     Run CMD (the evader's trainer), relay its stdout, and when it prints
-    ``session: <id>`` write the id to PATH (atomically). SIGTERM, SIGINT and
-    SIGHUP are forwarded to CMD; the exit status is CMD's. PATH is removed
-    before CMD starts and after it ends.
+    ``session: <ticket>`` write the ticket to PATH (atomically, readable by
+    its owner only). SIGTERM, SIGINT and SIGHUP are forwarded to CMD; the
+    exit status is CMD's. PATH is removed before CMD starts and after it
+    ends.
 
-``await (--file PATH | --label LABEL) [--role interceptor]``
-    Wait until PATH names a session that is live on the server and whose
-    ``--role`` is still free (or, with ``--label``, find the most recently
-    used such session with that label through ``ListSessions``), print its id
-    on stdout (nothing else goes to stdout) and exit 0; exit 1 when
-    ``--timeout`` passes first.
+``await --file PATH [--role interceptor]``
+    Wait until PATH holds the join ticket of a session that is live on the
+    server and whose ``--role`` is still free, print the ticket on stdout
+    (nothing else goes to stdout) and exit 0; exit 1 when ``--timeout``
+    passes first. (A session found through ``ListSessions`` comes without
+    its join secret, so there is no look-up by label.)
 
-    id=$(uavsim-selfplay-session await --file /run/uavsim/session-id) || exit 1
-    exec python -m uavsim.train --role interceptor --session "$id" ...
+    ticket=$(uavsim-selfplay-session await --file /run/uavsim/session-id) || exit 1
+    exec python -m uavsim.train --role interceptor --session "$ticket" ...
 """
 
 from __future__ import annotations
@@ -73,11 +76,14 @@ def publish(args) -> int:
             m = SESSION_LINE.match(raw.decode(errors="replace"))
             if m and not published:
                 tmp = f"{args.file}.tmp"
-                with open(tmp, "w", encoding="utf-8") as f:
+                _remove(tmp)
+                fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+                with os.fdopen(fd, "w", encoding="utf-8") as f:
                     f.write(m.group(1) + "\n")
                 os.replace(tmp, args.file)
                 published = True
-                _log(f"published session {m.group(1)} to {args.file}")
+                # The log names the session, not its join secret.
+                _log(f"published the join ticket of session {m.group(1).split(':', 1)[0]} to {args.file}")
         rc = child.wait()
     finally:
         if child.poll() is None:
@@ -88,33 +94,31 @@ def publish(args) -> int:
 
 
 def _candidate(client, args) -> Optional[str]:
-    from uavsim import Role
+    from uavsim import Role, parse_join_ticket
     from uavsim.errors import NotFound
 
     role = Role.parse(args.role)
-    if args.file:
-        try:
-            with open(args.file, encoding="utf-8") as f:
-                sid = f.read().strip()
-        except FileNotFoundError:
-            return None
-        if not sid:
-            return None
-        try:
-            info = client.get_session(sid)
-        except NotFound:
-            return None  # a stale id from an earlier run
-        if role in info.joined_roles or role not in info.spec.agent_roles:
-            return None
-        return sid
-    live = [
-        s
-        for s in client.list_sessions()
-        if s.label == args.label and role in s.spec.agent_roles and role not in s.joined_roles
-    ]
-    if not live:
+    try:
+        with open(args.file, encoding="utf-8") as f:
+            ticket = f.read().strip()
+    except FileNotFoundError:
         return None
-    return min(live, key=lambda s: s.idle_ms).session_id
+    if not ticket:
+        return None
+    try:
+        sid, secret = parse_join_ticket(ticket)
+    except ValueError:
+        return None
+    if secret is None:
+        _log(f"{args.file} holds a bare session id, not a join ticket: the session cannot be joined with it")
+        return None
+    try:
+        info = client.get_session(sid)
+    except NotFound:
+        return None  # a stale ticket from an earlier run
+    if role in info.joined_roles or role not in info.spec.agent_roles:
+        return None
+    return ticket
 
 
 def await_session(args) -> int:
@@ -132,9 +136,9 @@ def await_session(args) -> int:
             try:
                 if client is None:
                     client = Client(args.address, timeout=5.0)
-                sid = _candidate(client, args)
-                if sid:
-                    print(sid, flush=True)
+                ticket = _candidate(client, args)
+                if ticket:
+                    print(ticket, flush=True)
                     return 0
             except UavsimError as e:  # the server is not up yet, restarting, ...
                 if client is not None:
@@ -147,23 +151,20 @@ def await_session(args) -> int:
     finally:
         if client is not None:
             client.close()
-    where = f"file {args.file}" if args.file else f"label {args.label!r}"
-    _log(f"no session with a free {args.role} role after {args.timeout:g} s ({where})")
+    _log(f"no session with a free {args.role} role after {args.timeout:g} s (file {args.file})")
     return 1
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="uavsim-selfplay-session", description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
-    pub = sub.add_parser("publish", help="run the creating trainer and publish its session id")
-    pub.add_argument("--file", required=True, help="where to write the session id")
+    pub = sub.add_parser("publish", help="run the creating trainer and publish its session's join ticket")
+    pub.add_argument("--file", required=True, help="where to write the join ticket")
     pub.add_argument("cmd", nargs=argparse.REMAINDER, help="-- then the command to run")
-    aw = sub.add_parser("await", help="wait for a session and print its id")
+    aw = sub.add_parser("await", help="wait for a joinable session and print its join ticket")
     aw.add_argument("--address", default=os.environ.get("UAVSIM_ADDRESS"),
                     help="host:port of the server (default $UAVSIM_ADDRESS)")
-    src = aw.add_mutually_exclusive_group(required=True)
-    src.add_argument("--file", help="file the creating trainer's id is published to")
-    src.add_argument("--label", help="find the session by its label through ListSessions")
+    aw.add_argument("--file", required=True, help="file the creating trainer's join ticket is published to")
     aw.add_argument("--role", default="interceptor", help="the role that will be joined (default interceptor)")
     aw.add_argument("--timeout", type=float, default=600.0, help="seconds to wait (default 600)")
     aw.add_argument("--poll", type=float, default=1.0, help="seconds between looks (default 1)")

@@ -1,5 +1,6 @@
 """Helper process of test_py_two_processes: joins one role of an intercept
-session with the gymnasium env and steps it N ticks, then prints a JSON summary."""
+session (by its join ticket) with the gymnasium env and steps it N ticks, then
+prints a JSON summary."""
 
 import json
 import sys
@@ -11,8 +12,8 @@ import uavsim  # noqa: F401  (registers the ids)
 
 
 def main():
-    address, session, role, ticks = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
-    env = gym.make("uavsim/Intercept-v0", address=address, session=session, role=role)
+    address, ticket, role, ticks = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
+    env = gym.make("uavsim/Intercept-v0", address=address, session=ticket, role=role)
     agent = env.unwrapped.agent
     rng = np.random.default_rng(0 if role == "evader" else 1)
     env.reset(seed=21)

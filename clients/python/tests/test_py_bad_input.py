@@ -39,8 +39,10 @@ class Probe:
 
     def __init__(self, stub):
         self.stub = stub
-        self.s = stub.CreateSession(pb.CreateSessionRequest(scenario=pb.SCENARIO_FLY_TO_POINT, num_worlds=N, seed=5)).session_id
-        self.a = stub.JoinSession(pb.JoinSessionRequest(session_id=self.s, role=pb.ROLE_EVADER)).agent_id
+        created = stub.CreateSession(pb.CreateSessionRequest(scenario=pb.SCENARIO_FLY_TO_POINT, num_worlds=N, seed=5))
+        self.s, self.owner = created.session_id, created.owner_token
+        self.a = stub.JoinSession(pb.JoinSessionRequest(session_id=self.s, role=pb.ROLE_EVADER,
+                                                        credential=self.owner)).agent_id
         self.tick = stub.Reset(pb.ResetRequest(session_id=self.s, agent_id=self.a)).tick
 
     def alive(self, after):
@@ -105,7 +107,8 @@ def test_ids_of_every_request(stub):
         expect(code, stub.LeaveSession, pb.LeaveSessionRequest(session_id=p.s, agent_id=aid), what=w)
         p.alive(w)
     for role, code in [(0, IA), (3, IA), (-1, IA), (pb.ROLE_INTERCEPTOR, IA), (pb.ROLE_EVADER, AE)]:
-        expect(code, stub.JoinSession, pb.JoinSessionRequest(session_id=p.s, role=role), what=f"role {role}")
+        expect(code, stub.JoinSession, pb.JoinSessionRequest(session_id=p.s, role=role, credential=p.owner),
+               what=f"role {role}")
         p.alive(f"role {role}")
 
 

@@ -81,10 +81,18 @@ def test_float32_and_clip_actions(address):
         env.close()
 
 
-def test_intercept_join_by_session_id(address):
-    """One env creates the session (opponent="agent"), the other joins it by id."""
+def test_intercept_join_by_ticket(address):
+    """One env creates the session (opponent="agent"), the other joins it with
+    its join ticket; the bare session id is refused."""
     ev = gym.make("uavsim/Intercept-v0", address=address, role="evader", opponent="agent", seed=5)
-    ic = gym.make("uavsim/Intercept-v0", address=address, role="interceptor", session=ev.unwrapped.session_id)
+    ticket = ev.unwrapped.join_ticket
+    assert ticket.startswith(ev.unwrapped.session_id + ":"), ticket
+    with pytest.raises(uavsim.PermissionDenied):
+        gym.make("uavsim/Intercept-v0", address=address, role="interceptor", session=ev.unwrapped.session_id)
+    ic = gym.make("uavsim/Intercept-v0", address=address, role="interceptor", session=ticket)
+    # The joiner names the session by its id and hands on the same ticket.
+    assert ic.unwrapped.session_id == ev.unwrapped.session_id
+    assert ic.unwrapped.join_ticket == ticket
     out = {}
 
     def run(name, env):

@@ -264,7 +264,7 @@ def test_closing_the_client_releases_its_roles(address):
     role go as it does for a closed grpcio channel."""
     with uavsim.Client(address) as owner, owner.create_session("fly_to_point", num_worlds=1, seed=6) as s:
         c = uavsim.Client(address, transport="native")
-        c.join(s.session_id, "evader").reset()
+        c.join(s.join_ticket, "evader").reset()
         c.close()
         deadline = time.monotonic() + 5
         while True:
@@ -412,7 +412,7 @@ def test_ctrl_c_interrupts_a_blocked_call(address, sigint_after):
         _assert_interrupted(sigint_after, lambda: ev.reset(timeout=20.0))
         assert c.server_info().protocol_version == "uavsim.v1"
         with uavsim.Client(address) as other:
-            ic = other.join(s.session_id, "interceptor")
+            ic = other.join(s.join_ticket, "interceptor")
             done = ic.reset_async(seed=9)
             obs, _ = ev.reset(seed=9, timeout=10)
             assert obs.shape == (1, 13) and done.result(timeout=10).observations.shape == (1, 13)

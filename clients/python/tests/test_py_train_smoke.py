@@ -519,8 +519,9 @@ def test_self_play_two_processes(tmp_path, uavsim_server):  # noqa: F811
     try:
         line = a.stdout.readline()
         assert line.startswith("session: "), line
-        sid = line.split()[1]
-        b = subprocess.run([sys.executable, "-m", "uavsim.train", *common, "--role", "interceptor", "--session", sid,
+        ticket = line.split()[1]  # the join ticket "<session_id>:<join_secret>"
+        assert ":" in ticket, line
+        b = subprocess.run([sys.executable, "-m", "uavsim.train", *common, "--role", "interceptor", "--session", ticket,
                             "--out", str(tmp_path / "in")], capture_output=True, text=True, timeout=150)
         assert b.returncode == 0, b.stderr[-2000:]
         assert a.wait(timeout=60) == 0
@@ -531,6 +532,9 @@ def test_self_play_two_processes(tmp_path, uavsim_server):  # noqa: F811
         s = json.loads((tmp_path / d / "summary.json").read_text())
         assert s["losses_finite"] and role in s["losses"]
         assert (tmp_path / d / f"policy_{role}.pt").is_file()
+    # The joiner's saved config names the session but keeps the join secret out.
+    saved = (tmp_path / "in" / "config.json").read_text()
+    assert ticket.split(":", 1)[0] in saved and ticket.split(":", 1)[1] not in saved
     # Both sides saw the same episodes end (they share the worlds).
     ev = list(csv.DictReader(open(tmp_path / "ev" / "episodes.csv")))
     inn = list(csv.DictReader(open(tmp_path / "in" / "episodes.csv")))

@@ -1,4 +1,5 @@
-"""Two Python processes play one intercept session, one role each, for 1,000 ticks."""
+"""Two Python processes play one intercept session, one role each, for 1,000
+ticks, joining with the session's join ticket (the creating client hands it on)."""
 
 import json
 import subprocess
@@ -15,7 +16,7 @@ def test_evader_and_interceptor_in_two_processes(client, address):
     with client.create_session("intercept", num_worlds=1, seed=21, autoreset="disabled", label="two-processes") as s:
         procs = [
             subprocess.Popen(
-                [sys.executable, str(WORKER), address, s.session_id, role, str(TICKS)],
+                [sys.executable, str(WORKER), address, s.join_ticket, role, str(TICKS)],
                 stdout=subprocess.PIPE,
                 stderr=subprocess.PIPE,
                 text=True,

@@ -1,11 +1,15 @@
 //! Cross-process self-play on scenario 3 (intercept). Run it twice:
 //!
 //! ```text
-//! # terminal 1: creates the session, prints its id, plays the evader
+//! # terminal 1: creates the session, prints its join ticket, plays the evader
 //! cargo run --release -p uavsim-client --example self_play -- --create
 //! # terminal 2: joins that session as the interceptor
-//! cargo run --release -p uavsim-client --example self_play -- --join <SESSION_ID>
+//! cargo run --release -p uavsim-client --example self_play -- --join <JOIN_TICKET>
 //! ```
+//!
+//! The join ticket (`<session_id>:<join_secret>`) is what lets the second
+//! process in: the server refuses a join by bare session id from any client
+//! but the creator, and the ticket cannot close the session.
 //!
 //! Both sides fly the sim crate's baseline pilot: the evader towards its
 //! target point, the interceptor towards its own target, which the server
@@ -22,7 +26,7 @@ use uavsim_client::{
 };
 
 /// Two-process self-play on the intercept scenario: `--create` makes the
-/// session and plays the evader, `--join ID` plays the interceptor.
+/// session and plays the evader, `--join TICKET` plays the interceptor.
 #[derive(Parser, Debug)]
 #[command(version)]
 #[command(group(clap::ArgGroup::new("side").required(true).args(["create", "join"])))]
@@ -33,11 +37,13 @@ struct Args {
     /// Bearer token sent with every call.
     #[arg(long, env = "UAVSIM_TOKEN")]
     token: Option<String>,
-    /// Create an intercept session, print its id and play the evader.
+    /// Create an intercept session, print its join ticket and play the
+    /// evader.
     #[arg(long)]
     create: bool,
-    /// Join the session with this id as the interceptor.
-    #[arg(long, value_name = "SESSION_ID")]
+    /// Join the session of this join ticket (`<session_id>:<join_secret>`,
+    /// printed by `--create`) as the interceptor.
+    #[arg(long, value_name = "JOIN_TICKET")]
     join: Option<String>,
     /// Number of worlds (with --create).
     #[arg(long, default_value_t = 8)]
@@ -132,8 +138,8 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
     let client = Client::connect_with(&args.addr, opts).await?;
     let wait = Duration::from_secs(args.wait_secs);
     let started = Instant::now();
-    if let Some(id) = &args.join {
-        let session = client.open_session(id.clone()).await?;
+    if let Some(ticket) = &args.join {
+        let session = client.open_session(ticket).await?;
         let agent = session.join(Role::Interceptor).await?;
         println!("joined session {} as interceptor", session.id());
         let outcomes = play(&agent, args.ticks, wait).await?;
@@ -155,7 +161,12 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
                     .label("self_play"),
             )
             .await?;
-        // The first line is the id, for scripts: `--join $(head -1)`.
+        // The first line is the join ticket, for scripts:
+        // `--join $(head -1 | cut -d' ' -f2)`.
+        let ticket = session
+            .join_ticket()
+            .ok_or("the server returned no join secret (an older server?)")?;
+        println!("join_ticket: {ticket}");
         println!("session_id: {}", session.id());
         let agent = session.join(Role::Evader).await?;
         wait_for(&session, wait, "the interceptor to join", |r| {

@@ -1,5 +1,7 @@
 //! Connecting: [`ClientOptions`], the bearer-token interceptor and [`Client`].
 
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use tonic::metadata::{Ascii, MetadataValue};
@@ -10,8 +12,8 @@ use uavsim_proto::v1 as pb;
 use uavsim_proto::v1::simulator_client::SimulatorClient;
 
 use crate::error::{Error, Result};
-use crate::session::Session;
-use crate::types::{ServerInfo, SessionConfig, SessionInfo};
+use crate::session::{Agent, Session};
+use crate::types::{Role, ServerInfo, SessionConfig, SessionInfo};
 
 /// The tonic client type the crate wraps (a channel with the auth
 /// interceptor), for callers who need a raw RPC the typed API lacks.
@@ -140,9 +142,99 @@ impl tonic::service::Interceptor for AuthInterceptor {
     }
 }
 
+/// Splits a join ticket `"<session_id>:<join_secret>"` into the session id
+/// and the join secret; a bare session id (no `:`) gives `(id, None)`.
+/// Session ids never contain `:`.
+///
+/// ```
+/// use uavsim_client::parse_join_ticket;
+/// assert_eq!(parse_join_ticket("s1-00ff:abc").unwrap(), ("s1-00ff", Some("abc")));
+/// assert_eq!(parse_join_ticket("s1-00ff").unwrap(), ("s1-00ff", None));
+/// assert!(parse_join_ticket("s1-00ff:").is_err());
+/// assert!(parse_join_ticket(":abc").is_err());
+/// ```
+pub fn parse_join_ticket(ticket: &str) -> Result<(&str, Option<&str>)> {
+    let ticket = ticket.trim();
+    let (id, secret) = match ticket.split_once(':') {
+        Some((id, secret)) => (id, Some(secret)),
+        None => (ticket, None),
+    };
+    if id.is_empty() {
+        return Err(Error::InvalidArgument(format!(
+            "not a session id or join ticket: {ticket:?}"
+        )));
+    }
+    if secret.is_some_and(str::is_empty) {
+        return Err(Error::InvalidArgument(format!(
+            "join ticket for session {id:?} has an empty join secret"
+        )));
+    }
+    Ok((id, secret))
+}
+
+/// `"<session_id>:<join_secret>"`.
+pub(crate) fn make_ticket(session_id: &str, join_secret: &str) -> String {
+    format!("{session_id}:{join_secret}")
+}
+
+/// The credentials a [`Client`] knows for one session.
+#[derive(Clone, Default)]
+pub(crate) struct Credentials {
+    pub(crate) owner_token: Option<Arc<str>>,
+    pub(crate) join_secret: Option<Arc<str>>,
+}
+
+/// Session id -> credentials, shared by a client's clones. Its `Debug`
+/// shows how many sessions it holds, never a secret.
+#[derive(Clone, Default)]
+struct CredentialStore(Arc<Mutex<HashMap<String, Credentials>>>);
+
+impl std::fmt::Debug for CredentialStore {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let n = self.0.lock().map(|m| m.len()).unwrap_or(0);
+        write!(f, "CredentialStore({n} sessions)")
+    }
+}
+
+impl CredentialStore {
+    fn get(&self, id: &str) -> Credentials {
+        self.0
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .get(id)
+            .cloned()
+            .unwrap_or_default()
+    }
+    fn update(&self, id: &str, f: impl FnOnce(&mut Credentials)) {
+        let mut map = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        f(map.entry(id.to_string()).or_default());
+    }
+    fn forget(&self, id: &str) {
+        self.0.lock().unwrap_or_else(|e| e.into_inner()).remove(id);
+    }
+}
+
+/// One page of `ListSessions` ([`Client::list_sessions_page`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SessionPage {
+    /// The sessions of this page, in session-id order.
+    pub sessions: Vec<SessionInfo>,
+    /// The `page_token` of the next page; empty on the last page.
+    pub next_page_token: String,
+}
+
 /// A connection to a uavsim server. Cheap to clone: clones share one HTTP/2
 /// connection, and every handle ([`Session`], [`Agent`](crate::Agent)) holds
 /// one.
+///
+/// Session credentials: [`Client::create_session`] returns the session's
+/// owner token (which [`Client::close_session`] needs) and join secret, and
+/// the client (with its clones) remembers both, so joining and closing by
+/// bare session id keep working for the sessions it created. Another process
+/// joins with the session's join ticket ([`Session::join_ticket`],
+/// `"<session_id>:<join_secret>"`): [`Client::open_session`] or
+/// [`Client::join`] take it. Without the right credential the server answers
+/// PERMISSION_DENIED; a join ticket cannot close the session.
 ///
 /// ```no_run
 /// # async fn demo() -> uavsim_client::Result<()> {
@@ -160,6 +252,7 @@ impl tonic::service::Interceptor for AuthInterceptor {
 pub struct Client {
     raw: RawClient,
     options: ClientOptions,
+    credentials: CredentialStore,
 }
 
 /// Turns `host:port` into `http://host:port` (or `https://` with TLS);
@@ -207,7 +300,11 @@ impl Client {
         let raw = SimulatorClient::with_interceptor(channel, interceptor)
             .max_decoding_message_size(options.max_decoding_message_size)
             .max_encoding_message_size(options.max_encoding_message_size);
-        Ok(Self { raw, options })
+        Ok(Self {
+            raw,
+            options,
+            credentials: CredentialStore::default(),
+        })
     }
 
     /// The underlying tonic client.
@@ -230,7 +327,8 @@ impl Client {
     }
 
     /// Creates a session. Every world awaits its first reset: join, then
-    /// reset, then step.
+    /// reset, then step. The session's owner token and join secret are kept
+    /// in the returned [`Session`] and in this client.
     pub async fn create_session(&self, config: SessionConfig) -> Result<Session> {
         let r = self
             .raw()
@@ -238,45 +336,164 @@ impl Client {
             .await?
             .into_inner();
         let spec = crate::types::spec_required(r.spec, "create session")?;
-        Ok(Session::new(self.clone(), r.session_id, spec))
+        let creds = Credentials {
+            owner_token: (!r.owner_token.is_empty()).then(|| r.owner_token.into()),
+            join_secret: (!r.join_secret.is_empty()).then(|| r.join_secret.into()),
+        };
+        self.credentials
+            .update(&r.session_id, |c| *c = creds.clone());
+        Ok(Session::new(self.clone(), r.session_id, spec, creds))
     }
 
-    /// A handle on an existing session (e.g. one another process created),
-    /// fetching its spec. NOT_FOUND when there is no such session.
-    pub async fn open_session(&self, session_id: impl Into<String>) -> Result<Session> {
-        let id = session_id.into();
-        let info = self.get_session(&id).await?;
-        Ok(Session::new(self.clone(), id, info.spec))
+    /// A handle on an existing session, fetching its spec: `session` is a
+    /// join ticket `"<session_id>:<join_secret>"` (what another process's
+    /// [`Session::join_ticket`] gave), or the bare id of a session this
+    /// client created (or opened with a ticket before). NOT_FOUND when there
+    /// is no such session; joining it without the right credential is
+    /// PERMISSION_DENIED.
+    pub async fn open_session(&self, session: impl AsRef<str>) -> Result<Session> {
+        let (id, secret) = parse_join_ticket(session.as_ref())?;
+        let info = self.get_session(id).await?;
+        let mut creds = self.credentials.get(id);
+        if let Some(secret) = secret {
+            creds.join_secret = Some(secret.into());
+        }
+        Ok(Session::new(self.clone(), id.to_string(), info.spec, creds))
     }
 
-    /// Describes one session.
+    /// Takes `role` of a session by join ticket (or by the bare id of a
+    /// session this client created): [`Client::open_session`], then
+    /// [`Session::join`].
+    pub async fn join(&self, session: impl AsRef<str>, role: Role) -> Result<Agent> {
+        self.open_session(session).await?.join(role).await
+    }
+
+    /// Describes one session (takes a session id or a join ticket).
     pub async fn get_session(&self, session_id: &str) -> Result<SessionInfo> {
+        let (id, _) = parse_join_ticket(session_id)?;
         let r = self
             .raw()
             .get_session(pb::GetSessionRequest {
-                session_id: session_id.to_string(),
+                session_id: id.to_string(),
             })
             .await?;
         r.into_inner().try_into()
     }
 
-    /// Lists the live sessions.
-    pub async fn list_sessions(&self) -> Result<Vec<SessionInfo>> {
-        let r = self.raw().list_sessions(pb::ListSessionsRequest {}).await?;
-        r.into_inner()
-            .sessions
-            .into_iter()
-            .map(TryInto::try_into)
-            .collect()
+    /// The owner token of a session this client created.
+    pub fn owner_token(&self, session_id: &str) -> Option<String> {
+        let (id, _) = parse_join_ticket(session_id).ok()?;
+        self.credentials.get(id).owner_token.map(|t| t.to_string())
     }
 
-    /// Closes a session by id. Agents waiting in a tick get ABORTED.
+    /// The join ticket of a session this client created or joined with a
+    /// ticket.
+    pub fn join_ticket(&self, session_id: &str) -> Option<String> {
+        let (id, secret) = parse_join_ticket(session_id).ok()?;
+        let secret = match secret {
+            Some(s) => s.to_string(),
+            None => self.credentials.get(id).join_secret?.to_string(),
+        };
+        Some(make_ticket(id, &secret))
+    }
+
+    /// Remembers a join secret that worked for `session_id`.
+    pub(crate) fn remember_join_secret(&self, session_id: &str, secret: &Arc<str>) {
+        self.credentials
+            .update(session_id, |c| c.join_secret = Some(secret.clone()));
+    }
+
+    /// The credentials this client knows for `session_id`.
+    pub(crate) fn credentials_of(&self, session_id: &str) -> Credentials {
+        self.credentials.get(session_id)
+    }
+
+    /// Lists the caller's live sessions (those of its bearer token's tenant;
+    /// every session for an admin token), following the pages to the last.
+    pub async fn list_sessions(&self) -> Result<Vec<SessionInfo>> {
+        self.list_sessions_with_page_size(0).await
+    }
+
+    /// Like [`Client::list_sessions`], asking for `page_size` sessions per
+    /// page (1 to 1000; 0 for the server's default, 100).
+    pub async fn list_sessions_with_page_size(&self, page_size: u32) -> Result<Vec<SessionInfo>> {
+        let mut all = Vec::new();
+        let mut token = String::new();
+        let mut seen = std::collections::HashSet::new();
+        loop {
+            let page = self.list_sessions_page(page_size, &token).await?;
+            all.extend(page.sessions);
+            if page.next_page_token.is_empty() {
+                return Ok(all);
+            }
+            if !seen.insert(page.next_page_token.clone()) {
+                return Err(Error::protocol(format!(
+                    "list sessions: the server repeated page token {:?}",
+                    page.next_page_token
+                )));
+            }
+            token = page.next_page_token;
+        }
+    }
+
+    /// One page of `ListSessions`: `page_size` sessions at most (0 for the
+    /// server's default, 100; more than 1000 is INVALID_ARGUMENT), starting
+    /// after the page whose `next_page_token` is `page_token` (empty for the
+    /// first page).
+    pub async fn list_sessions_page(
+        &self,
+        page_size: u32,
+        page_token: &str,
+    ) -> Result<SessionPage> {
+        let r = self
+            .raw()
+            .list_sessions(pb::ListSessionsRequest {
+                page_size,
+                page_token: page_token.to_string(),
+            })
+            .await?
+            .into_inner();
+        Ok(SessionPage {
+            sessions: r
+                .sessions
+                .into_iter()
+                .map(TryInto::try_into)
+                .collect::<Result<_>>()?,
+            next_page_token: r.next_page_token,
+        })
+    }
+
+    /// Closes a session by id, with the owner token this client got when it
+    /// created the session (none otherwise: then only an admin token may
+    /// close it). Agents waiting in a tick get ABORTED. PERMISSION_DENIED
+    /// without the right owner token; a join ticket is read as its session
+    /// id (its secret cannot close the session).
     pub async fn close_session(&self, session_id: &str) -> Result<()> {
+        let (id, _) = parse_join_ticket(session_id)?;
+        let token = self.credentials.get(id).owner_token;
+        self.close_session_inner(id, token.as_deref().unwrap_or(""))
+            .await
+    }
+
+    /// Closes a session with the owner token given (e.g. one handed over
+    /// from the process that created it).
+    pub async fn close_session_with_token(
+        &self,
+        session_id: &str,
+        owner_token: &str,
+    ) -> Result<()> {
+        let (id, _) = parse_join_ticket(session_id)?;
+        self.close_session_inner(id, owner_token).await
+    }
+
+    async fn close_session_inner(&self, id: &str, owner_token: &str) -> Result<()> {
         self.raw()
             .close_session(pb::CloseSessionRequest {
-                session_id: session_id.to_string(),
+                session_id: id.to_string(),
+                owner_token: owner_token.to_string(),
             })
             .await?;
+        self.credentials.forget(id);
         Ok(())
     }
 }

@@ -23,7 +23,10 @@
 //!   default, a bearer token sent as `authorization: Bearer <token>`, and
 //!   TLS behind the `tls` cargo feature (rustls/ring via tonic's
 //!   `tls-ring`).
-//! - [`Session`] and [`Agent`] handles; [`StepOutput`] and [`ResetOutput`]
+//! - [`Session`] and [`Agent`] handles; a session's owner token closes it,
+//!   its join ticket ([`Session::join_ticket`], `"<session_id>:<join_secret>"`)
+//!   lets another process join it ([`Client::join`]).
+//! - [`StepOutput`] and [`ResetOutput`]
 //!   decode the protocol's packed little-endian arrays ([`codec`]) into
 //!   `Vec`s, with [`Outcome`] values per world.
 //! - [`AgentStream`]: pipelined stepping over `StepStream`.
@@ -42,7 +45,9 @@ mod session;
 mod stream;
 mod types;
 
-pub use client::{AuthInterceptor, Client, ClientOptions, RawClient, TlsOptions};
+pub use client::{
+    parse_join_ticket, AuthInterceptor, Client, ClientOptions, RawClient, SessionPage, TlsOptions,
+};
 pub use error::{is_graceful_go_away, Error, Result};
 pub use output::{ResetOutput, StepOutput};
 pub use session::{Agent, Session};

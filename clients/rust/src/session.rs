@@ -4,7 +4,7 @@ use std::sync::Arc;
 
 use uavsim_proto::v1 as pb;
 
-use crate::client::Client;
+use crate::client::{make_ticket, Client, Credentials};
 use crate::codec;
 use crate::error::{Error, Result};
 use crate::output::{ResetOutput, StepOutput};
@@ -13,25 +13,66 @@ use crate::types::{Role, RoleSpec, SessionInfo, SessionSpec};
 
 /// A session of N worlds on the server. Dropping the handle does not close
 /// the session: call [`Session::close`] (or let the server's idle TTL do it).
-#[derive(Clone, Debug)]
+///
+/// Its `Debug` output names the credentials it holds but not their values.
+#[derive(Clone)]
 pub struct Session {
     client: Client,
     id: Arc<str>,
     spec: Arc<SessionSpec>,
+    owner_token: Option<Arc<str>>,
+    join_secret: Option<Arc<str>>,
+}
+
+impl std::fmt::Debug for Session {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let hidden = |v: &Option<Arc<str>>| v.as_ref().map(|_| "<hidden>");
+        f.debug_struct("Session")
+            .field("client", &self.client)
+            .field("id", &self.id)
+            .field("spec", &self.spec)
+            .field("owner_token", &hidden(&self.owner_token))
+            .field("join_secret", &hidden(&self.join_secret))
+            .finish()
+    }
 }
 
 impl Session {
-    pub(crate) fn new(client: Client, id: String, spec: SessionSpec) -> Self {
+    pub(crate) fn new(client: Client, id: String, spec: SessionSpec, creds: Credentials) -> Self {
         Self {
             client,
             id: id.into(),
             spec: Arc::new(spec),
+            owner_token: creds.owner_token,
+            join_secret: creds.join_secret,
         }
     }
 
-    /// The session's id (give it to another process to join).
+    /// The session's id. It names the session but is no credential: give
+    /// another process [`Session::join_ticket`] to join.
     pub fn id(&self) -> &str {
         &self.id
+    }
+
+    /// The owner token (closes the session, and joins it): known to the
+    /// client that created the session.
+    pub fn owner_token(&self) -> Option<&str> {
+        self.owner_token.as_deref()
+    }
+
+    /// The join secret (joins the session but cannot close it): known when
+    /// this client created the session or opened it with a join ticket.
+    pub fn join_secret(&self) -> Option<&str> {
+        self.join_secret.as_deref()
+    }
+
+    /// The join ticket `"<session_id>:<join_secret>"`: what a partner
+    /// process passes to [`Client::open_session`] or [`Client::join`] to
+    /// take a role. `None` when the join secret is unknown here.
+    pub fn join_ticket(&self) -> Option<String> {
+        self.join_secret
+            .as_deref()
+            .map(|s| make_ticket(&self.id, s))
     }
 
     /// The session's spec.
@@ -49,19 +90,34 @@ impl Session {
         &self.client
     }
 
-    /// Takes `role` and returns its agent handle. ALREADY_EXISTS when the
-    /// role is taken; INVALID_ARGUMENT when the session does not hand it to
-    /// agents.
+    /// Takes `role` and returns its agent handle, sending the owner token or
+    /// join secret this handle (or its client) knows. PERMISSION_DENIED
+    /// without a right one; ALREADY_EXISTS when the role is taken;
+    /// INVALID_ARGUMENT when the session does not hand it to agents.
     pub async fn join(&self, role: Role) -> Result<Agent> {
+        let known = self.client.credentials_of(&self.id);
+        let credential = self
+            .owner_token
+            .clone()
+            .or(known.owner_token)
+            .or_else(|| self.join_secret.clone())
+            .or(known.join_secret);
         let r = self
             .client
             .raw()
             .join_session(pb::JoinSessionRequest {
                 session_id: self.id.to_string(),
                 role: role as i32,
+                credential: credential.as_deref().unwrap_or("").to_string(),
             })
             .await?
             .into_inner();
+        if let Some(secret) = &self.join_secret {
+            if credential.as_ref() == Some(secret) {
+                // It worked: later joins by bare id may reuse it.
+                self.client.remember_join_secret(&self.id, secret);
+            }
+        }
         let spec = match r.spec {
             Some(s) => Arc::new(SessionSpec::try_from(s)?),
             None => self.spec.clone(),
@@ -80,9 +136,14 @@ impl Session {
         self.client.get_session(&self.id).await
     }
 
-    /// Closes the session. Agents waiting in a tick get ABORTED.
+    /// Closes the session with its owner token (this handle's, else its
+    /// client's). Agents waiting in a tick get ABORTED. PERMISSION_DENIED
+    /// without the owner token (e.g. a handle opened with a join ticket).
     pub async fn close(self) -> Result<()> {
-        self.client.close_session(&self.id).await
+        match &self.owner_token {
+            Some(token) => self.client.close_session_with_token(&self.id, token).await,
+            None => self.client.close_session(&self.id).await,
+        }
     }
 }
 

@@ -99,14 +99,31 @@ async fn self_play_across_two_processes() {
         let mut reader = BufReader::new(create.stdout.take().unwrap());
         let mut first = String::new();
         reader.read_line(&mut first).unwrap();
-        let id = first
+        let ticket = first
             .trim()
-            .strip_prefix("session_id: ")
+            .strip_prefix("join_ticket: ")
             .unwrap_or_else(|| panic!("first line: {first:?}"))
             .to_string();
+        let (id, secret) = ticket
+            .split_once(':')
+            .unwrap_or_else(|| panic!("not a join ticket: {ticket:?}"));
+        assert!(!id.is_empty() && !secret.is_empty(), "{ticket:?}");
+        // The bare id lets no other process in.
+        let bare = example(
+            "self_play",
+            &["--join", id, "--addr", &addr, "--ticks", "150"],
+        )
+        .output()
+        .expect("run joiner with the bare id");
+        assert!(!bare.status.success(), "joined with a bare id");
+        let why = String::from_utf8_lossy(&bare.stderr);
+        assert!(
+            why.contains("PermissionDenied") || why.contains("PERMISSION_DENIED"),
+            "{why}"
+        );
         let join = example(
             "self_play",
-            &["--join", &id, "--addr", &addr, "--ticks", "150"],
+            &["--join", &ticket, "--addr", &addr, "--ticks", "150"],
         )
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -210,8 +227,9 @@ async fn rust_interceptor_vs_python_evader() {
     let interceptor = session.join(Role::Interceptor).await.unwrap();
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/py_evader.py");
     let ticks = 120u64;
+    let ticket = session.join_ticket().expect("a join ticket");
     let mut cmd = std::process::Command::new(py);
-    cmd.args([script, &srv.addr, session.id(), &ticks.to_string()])
+    cmd.args([script, &srv.addr, &ticket, &ticks.to_string()])
         .stdin(Stdio::null());
     let python = tokio::task::spawn_blocking(move || {
         let child = cmd

@@ -1,8 +1,8 @@
 """The Python evader of `rust_interceptor_vs_python_evader` (tests/examples.rs).
 
-Usage: py_evader.py ADDR SESSION_ID TICKS
+Usage: py_evader.py ADDR JOIN_TICKET TICKS
 
-Joins the session as the evader, resets it together with the Rust
+Joins the session of the join ticket (``<session_id>:<join_secret>``) as the evader, resets it together with the Rust
 interceptor and steps TICKS ticks at roughly hover thrust, then prints
 `python evader: TICKS ticks, E episodes ended`.
 """
@@ -14,9 +14,9 @@ import uavsim
 
 
 def main() -> None:
-    addr, session_id, ticks = sys.argv[1], sys.argv[2], int(sys.argv[3])
+    addr, ticket, ticks = sys.argv[1], sys.argv[2], int(sys.argv[3])
     client = uavsim.Client(addr)
-    agent = client.join(session_id, uavsim.Role.EVADER)
+    agent = client.join(ticket, uavsim.Role.EVADER)
     n = agent.spec.num_worlds
     agent.reset()
     actions = np.full((n, 2), 0.6)

@@ -29,6 +29,7 @@ from .client import (
     StepResult,
     StepStream,
     TlsConfig,
+    parse_join_ticket,
     reset_together,
     step_together,
 )
@@ -81,6 +82,7 @@ __all__ = [
     "StepFuture",
     "StepResult",
     "StepStream",
+    "parse_join_ticket",
     "reset_together",
     "step_together",
     "UavsimError",

@@ -66,6 +66,7 @@ __all__ = [
     "Limits",
     "step_together",
     "reset_together",
+    "parse_join_ticket",
 ]
 
 RoleLike = Union[Role, str, int]
@@ -446,6 +447,34 @@ def _random_seed() -> int:
     return secrets.randbits(63)
 
 
+#: Separates a join ticket's session id from its join secret (session ids
+#: never contain it).
+_TICKET_SEP = ":"
+
+
+def parse_join_ticket(ticket: str) -> Tuple[str, Optional[str]]:
+    """Split a join ticket ``"<session_id>:<join_secret>"`` into its parts.
+
+    A bare session id (no ``":"``) gives ``(session_id, None)``.
+
+    Raises:
+        ValueError: an empty id, or a ticket with an empty secret.
+    """
+    text = str(ticket).strip()
+    sid, sep, secret = text.partition(_TICKET_SEP)
+    if not sid:
+        raise ValueError(f"not a session id or join ticket: {ticket!r}")
+    if not sep:
+        return sid, None
+    if not secret:
+        raise ValueError(f"join ticket {ticket!r} has an empty join secret")
+    return sid, secret
+
+
+def _make_ticket(session_id: str, join_secret: Optional[str]) -> Optional[str]:
+    return f"{session_id}{_TICKET_SEP}{join_secret}" if join_secret else None
+
+
 class Client:
     """A connection to one uavsim server.
 
@@ -472,6 +501,15 @@ class Client:
             (tonic; several times less client CPU per call; plain text only),
             while the ``*_async`` futures stay on grpcio. Same messages, same
             errors, same results.
+
+    Sessions and credentials: :meth:`create_session` returns a
+    :class:`Session` with the session's ``owner_token`` (which
+    :meth:`close_session` needs) and ``join_secret``; the client remembers
+    both, so that :meth:`join` and :meth:`close_session` by bare session id
+    keep working for the sessions it created. Another process joins with the
+    session's *join ticket* (``session.join_ticket``,
+    ``"<session_id>:<join_secret>"``): ``Client(addr).join(ticket, role)``.
+    A join ticket does not let its holder close the session.
 
     Use as a context manager, or call :meth:`close`.
     """
@@ -528,6 +566,12 @@ class Client:
         self._metadata = (("authorization", f"Bearer {token}"),) if token else None
         self._info: Optional[ServerInfo] = None
         self._closed = False
+        #: session id -> owner_token of the sessions this client created.
+        self._owner_tokens: Dict[str, str] = {}
+        #: session id -> join_secret of the sessions this client created or
+        #: was handed a join ticket of.
+        self._join_secrets: Dict[str, str] = {}
+        self._credentials_lock = threading.Lock()
         if check:
             self.server_info(timeout=self.connect_timeout)
 
@@ -669,42 +713,156 @@ class Client:
             first_world_index=int(first_world_index),
         )
         resp = self._call("CreateSession", req)
-        return Session(self, resp.session_id, SessionSpec.from_proto(resp.spec), owned=True)
+        sid = resp.session_id
+        with self._credentials_lock:
+            if resp.owner_token:
+                self._owner_tokens[sid] = resp.owner_token
+            if resp.join_secret:
+                self._join_secrets[sid] = resp.join_secret
+        return Session(
+            self,
+            sid,
+            SessionSpec.from_proto(resp.spec),
+            owned=True,
+            owner_token=resp.owner_token or None,
+            join_secret=resp.join_secret or None,
+        )
 
-    def session(self, session_id: str) -> "Session":
-        """A :class:`Session` handle of an existing session (not owned: its
-        context manager does not close the server session)."""
-        info = self.get_session(session_id)
-        return Session(self, session_id, info.spec, owned=False)
+    def _resolve(self, session: str) -> Tuple[str, Optional[str], bool]:
+        """Parse a session id or join ticket into ``(session_id, join_secret
+        or None, whether the secret came from the ticket)``; a bare id gets
+        the secret this client remembers for it."""
+        sid, secret = parse_join_ticket(session)
+        if secret is not None:
+            return sid, secret, True
+        with self._credentials_lock:
+            return sid, self._join_secrets.get(sid), False
+
+    def _remember_secret(self, session_id: str, join_secret: str) -> None:
+        with self._credentials_lock:
+            self._join_secrets[session_id] = join_secret
+
+    def owner_token(self, session_id: str) -> Optional[str]:
+        """The owner token of a session this client created (else ``None``)."""
+        sid, _ = parse_join_ticket(session_id)
+        with self._credentials_lock:
+            return self._owner_tokens.get(sid)
+
+    def join_ticket(self, session_id: str) -> Optional[str]:
+        """The join ticket (``"<session_id>:<join_secret>"``) of a session this
+        client created or was handed a ticket of (else ``None``)."""
+        sid, secret = parse_join_ticket(session_id)
+        if secret is None:
+            with self._credentials_lock:
+                secret = self._join_secrets.get(sid)
+        return _make_ticket(sid, secret)
+
+    def session(self, session: str) -> "Session":
+        """A :class:`Session` handle of an existing session, by id or join
+        ticket (not owned: its context manager does not close the server
+        session). A ticket's secret is kept for :meth:`Session.join`."""
+        sid, secret, from_ticket = self._resolve(session)
+        info = self.get_session(sid)
+        if from_ticket:
+            self._remember_secret(sid, secret)
+        return Session(self, sid, info.spec, owned=False, owner_token=self.owner_token(sid), join_secret=secret)
 
     def get_session(self, session_id: str) -> SessionInfo:
-        """Describe one session (``GetSession``)."""
-        return SessionInfo.from_proto(self._call("GetSession", pb.GetSessionRequest(session_id=session_id)))
+        """Describe one session (``GetSession``); takes a session id or a join ticket."""
+        sid, _ = parse_join_ticket(session_id)
+        return SessionInfo.from_proto(self._call("GetSession", pb.GetSessionRequest(session_id=sid)))
 
-    def list_sessions(self) -> List[SessionInfo]:
-        """The live sessions (``ListSessions``)."""
-        resp = self._call("ListSessions", pb.ListSessionsRequest())
-        return [SessionInfo.from_proto(s) for s in resp.sessions]
+    def list_sessions(self, page_size: Optional[int] = None) -> List[SessionInfo]:
+        """The live sessions of this client's tenant (every session for an
+        admin token), following ``ListSessions`` pages to the last one.
 
-    def close_session(self, session_id: str) -> None:
-        """Close a session (``CloseSession``); agents waiting in a tick get ABORTED."""
-        self._call("CloseSession", pb.CloseSessionRequest(session_id=session_id))
+        Args:
+            page_size: sessions asked for per page (1 to 1000; default the
+                server's, 100).
+        """
+        size = 0 if page_size is None else int(page_size)
+        out: List[SessionInfo] = []
+        token = ""
+        seen = set()
+        while True:
+            resp = self._call("ListSessions", pb.ListSessionsRequest(page_size=size, page_token=token))
+            out.extend(SessionInfo.from_proto(s) for s in resp.sessions)
+            token = resp.next_page_token
+            if not token:
+                return out
+            if token in seen:
+                raise error_for_code(
+                    grpc.StatusCode.INTERNAL, f"the server repeated page token {token!r}", "ListSessions"
+                )
+            seen.add(token)
 
-    def join(self, session_id: str, role: RoleLike = Role.EVADER, *, clip: bool = False) -> "Agent":
+    def close_session(self, session_id: str, owner_token: Optional[str] = None) -> None:
+        """Close a session (``CloseSession``); agents waiting in a tick get ABORTED.
+
+        Args:
+            session_id: the session's id (a join ticket is read as its id:
+                its secret cannot close the session).
+            owner_token: the session's owner token; default the one this
+                client got when it created the session. Not needed with an
+                admin bearer token.
+
+        Raises:
+            PermissionDenied: without the session's owner token.
+            NotFound: no such session.
+        """
+        sid, _ = parse_join_ticket(session_id)
+        if owner_token is None:
+            with self._credentials_lock:
+                owner_token = self._owner_tokens.get(sid)
+        self._call("CloseSession", pb.CloseSessionRequest(session_id=sid, owner_token=owner_token or ""))
+        self._forget(sid)
+
+    def _forget(self, session_id: str) -> None:
+        with self._credentials_lock:
+            self._owner_tokens.pop(session_id, None)
+            self._join_secrets.pop(session_id, None)
+
+    def join(
+        self,
+        session: str,
+        role: RoleLike = Role.EVADER,
+        *,
+        clip: bool = False,
+        credential: Optional[str] = None,
+    ) -> "Agent":
         """Take ``role`` of a session and return an :class:`Agent` (``JoinSession``).
 
         Args:
+            session: a join ticket ``"<session_id>:<join_secret>"`` (what a
+                partner process is handed, :attr:`Session.join_ticket`), or
+                the bare id of a session this client created (or was handed
+                a ticket of before).
+            role: the role to take.
             clip: when True the agent clips finite actions into [0, 1] before
                 sending instead of raising :class:`ValueError`.
+            credential: the session's owner token or join secret, overriding
+                what the ticket or this client knows.
 
         Raises:
+            PermissionDenied: no right credential (a bare id of a session
+                another client created).
             AlreadyExists: the role is taken.
             InvalidArgument: the session does not hand this role to agents.
             NotFound: no such session.
         """
         r = Role.parse(role)
-        resp = self._call("JoinSession", pb.JoinSessionRequest(session_id=session_id, role=r))
-        return Agent(self, session_id, resp.agent_id, r, SessionSpec.from_proto(resp.spec), clip=clip)
+        sid, secret, from_ticket = self._resolve(session)
+        if credential is None:
+            with self._credentials_lock:
+                credential = self._owner_tokens.get(sid)
+            if credential is None:
+                credential = secret
+        req = pb.JoinSessionRequest(session_id=sid, role=r, credential=credential or "")
+        resp = self._call("JoinSession", req)
+        if from_ticket and credential == secret:
+            # The ticket worked: later joins by bare id may reuse its secret.
+            self._remember_secret(sid, secret)
+        return Agent(self, sid, resp.agent_id, r, SessionSpec.from_proto(resp.spec), clip=clip)
 
     def leave(self, session_id: str, agent_id: str) -> None:
         """Give a role back (``LeaveSession``)."""
@@ -745,19 +903,42 @@ class Session:
 
     Attributes:
         client: the :class:`Client` it belongs to.
-        session_id: the server's opaque id (give it to another process to join).
+        session_id: the server's opaque id. It names the session but is no
+            credential: give another process :attr:`join_ticket` instead.
         spec: the :class:`SessionSpec`.
         owned: True when this handle created the session; then leaving the
             ``with`` block closes it on the server.
+        owner_token: the credential that closes the session (and joins it),
+            known to the client that created it; else ``None``. Keep it.
+        join_secret: the credential that joins the session but cannot close
+            it, known when this client created the session or was handed its
+            ticket; else ``None``.
     """
 
-    def __init__(self, client: Client, session_id: str, spec: SessionSpec, owned: bool = False):
-        """Wrap an existing session id."""
+    def __init__(
+        self,
+        client: Client,
+        session_id: str,
+        spec: SessionSpec,
+        owned: bool = False,
+        owner_token: Optional[str] = None,
+        join_secret: Optional[str] = None,
+    ):
+        """Wrap an existing session id (and the credentials known for it)."""
         self.client = client
         self.session_id = session_id
         self.spec = spec
         self.owned = owned
+        self.owner_token = owner_token
+        self.join_secret = join_secret
         self._closed = False
+
+    @property
+    def join_ticket(self) -> Optional[str]:
+        """``"<session_id>:<join_secret>"``: what a partner process passes to
+        :meth:`Client.join` (or ``session=`` of the environments) to take a
+        role. ``None`` when the join secret is unknown here."""
+        return _make_ticket(self.session_id, self.join_secret)
 
     @property
     def num_worlds(self) -> int:
@@ -766,7 +947,7 @@ class Session:
 
     def join(self, role: RoleLike = Role.EVADER, *, clip: bool = False) -> "Agent":
         """Take ``role`` of this session (see :meth:`Client.join`)."""
-        return self.client.join(self.session_id, role, clip=clip)
+        return self.client.join(self.session_id, role, clip=clip, credential=self.owner_token or self.join_secret)
 
     def info(self) -> SessionInfo:
         """The session's current :class:`SessionInfo`."""
@@ -778,7 +959,7 @@ class Session:
             return
         self._closed = True
         try:
-            self.client.close_session(self.session_id)
+            self.client.close_session(self.session_id, owner_token=self.owner_token)
         except UavsimError as exc:
             if exc.code not in (grpc.StatusCode.NOT_FOUND, grpc.StatusCode.UNAVAILABLE):
                 raise

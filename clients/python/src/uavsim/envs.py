@@ -24,10 +24,13 @@ clips finite values into [0, 1] before sending. ``info`` carries ``dt_min``
 ``episode_steps``.
 
 Intercept across processes: one process creates the session with both roles
-flown by agents (``opponent="agent"``) and hands ``env.unwrapped.session_id``
-to the other, which passes ``session=<id>`` and its ``role``. Both then call
-``reset`` with the same seed (or both without one) and step in lockstep (the
-server's tick barrier waits for both).
+flown by agents (``opponent="agent"``) and hands ``env.unwrapped.join_ticket``
+(``"<session_id>:<join_secret>"``) to the other, which passes
+``session=<ticket>`` and its ``role``. Both then call ``reset`` with the same
+seed (or both without one) and step in lockstep (the server's tick barrier
+waits for both). The bare session id is no credential: a process without the
+ticket cannot join (:class:`uavsim.PermissionDenied`), and the ticket cannot
+close the session.
 """
 
 from __future__ import annotations
@@ -123,12 +126,14 @@ class UavEnv(gymnasium.Env):
         address: ``"host:port"`` of the server (default ``$UAVSIM_ADDRESS``).
         scenario: ``"fly_to_point"``, ``"evade"`` or ``"intercept"``.
         role: the role this env plays (``"evader"``; ``"interceptor"`` in intercept).
-        session: join this existing session instead of creating one (the
-            session must have one world and hand ``role`` to agents).
+        session: the join ticket (``"<session_id>:<join_secret>"``, another
+            env's ``env.unwrapped.join_ticket``) of an existing session to
+            join instead of creating one (the session must have one world
+            and hand ``role`` to agents).
         opponent: intercept only, for a session this env creates:
             ``"baseline"`` (default) lets the server's baseline pilot fly the
             other role; ``"agent"`` leaves it to another env/process, which
-            joins with ``session=env.unwrapped.session_id``.
+            joins with ``session=env.unwrapped.join_ticket``.
         seed: the session seed when this env creates it (else random);
             ``reset(seed=...)`` re-seeds as usual.
         settings: simulation overrides by dotted path (see the proto).
@@ -147,6 +152,8 @@ class UavEnv(gymnasium.Env):
 
     Attributes:
         session_id: the server session's id (``env.unwrapped.session_id``).
+        join_ticket: what a partner env passes as ``session=`` to join this
+            session (``env.unwrapped.join_ticket``).
         spec_info: the :class:`uavsim.SessionSpec` of the session.
     """
 
@@ -204,8 +211,11 @@ class UavEnv(gymnasium.Env):
             self._agent.partner_wait = float(partner_wait)
         if spec.num_worlds != 1:
             self.close()
-            raise ValueError(f"session {session} has {spec.num_worlds} worlds; UavEnv needs 1 (use make_vec)")
-        self.session_id = session
+            raise ValueError(
+                f"session {self._agent.session_id} has {spec.num_worlds} worlds; UavEnv needs 1 (use make_vec)"
+            )
+        self.session_id = self._agent.session_id
+        self.join_ticket = self._client.join_ticket(self.session_id)
         self.spec_info = spec
         self.scenario = spec.scenario
         self._dtype = np.dtype(dtype)
@@ -300,7 +310,8 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
             as possible (shard j's seed is derived from ``(seed, j)``).
         scenario, role, opponent, settings, observation_scaling, dtype,
         clip_actions, timeout, partner_wait, label: as for :class:`UavEnv`.
-        session: join an existing session (single address only).
+        session: the join ticket of an existing session to join (single
+            address only).
         seed: session seed (else random).
         autoreset_mode: ``"next_step"`` (default, gymnasium's default),
             ``"same_step"`` or ``"disabled"``; declared as
@@ -314,6 +325,10 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
     the ``_key`` masks of gymnasium's convention); in SAME_STEP mode also
     ``final_obs`` (object array, ``None`` where no episode ended) and
     ``final_info``.
+
+    ``session_id``/``session_ids`` name the session(s); ``join_ticket``
+    (``join_tickets``, one per shard) is what a partner process passes as
+    ``session=`` to join the other role.
     """
 
     def __init__(
@@ -396,11 +411,13 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
         spec = self._agent.spec
         if session is not None and spec.num_worlds != num_envs:
             self.close_extras()
-            raise ValueError(f"session {session} has {spec.num_worlds} worlds, not num_envs={num_envs}")
+            raise ValueError(f"session {agents[0].session_id} has {spec.num_worlds} worlds, not num_envs={num_envs}")
         self.spec_info = spec
         self.scenario = spec.scenario
         self.session_id = agents[0].session_id
         self.session_ids = [a.session_id for a in agents]
+        self.join_tickets = [c.join_ticket(a.session_id) for c, a in zip(self._clients, agents)]
+        self.join_ticket = self.join_tickets[0]
         self.autoreset = spec.autoreset
         self.num_envs = spec.num_worlds
         self._dtype = np.dtype(dtype)

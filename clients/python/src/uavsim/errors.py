@@ -8,7 +8,8 @@ the offending field, e.g. ``"actions[7]: 1.5 is outside [0, 1]"``).
 The subclasses also derive from the closest built-in exception, so generic
 handlers work: :class:`InvalidArgument` is a :class:`ValueError`,
 :class:`NotFound` a :class:`LookupError`, :class:`DeadlineExceeded` a
-:class:`TimeoutError` and :class:`Unavailable` a :class:`ConnectionError`.
+:class:`TimeoutError`, :class:`PermissionDenied` a :class:`PermissionError`
+and :class:`Unavailable` a :class:`ConnectionError`.
 
 Invalid actions caught on the client side (wrong shape, not finite, outside
 [0, 1]) raise a plain :class:`ValueError` before anything is sent.
@@ -113,8 +114,9 @@ class AlreadyExists(UavsimError):
     status_code = grpc.StatusCode.ALREADY_EXISTS
 
 
-class PermissionDenied(UavsimError):
-    """PERMISSION_DENIED."""
+class PermissionDenied(UavsimError, PermissionError):
+    """PERMISSION_DENIED: no right credential for the session (joining
+    without its join ticket, or closing without its owner token)."""
 
     status_code = grpc.StatusCode.PERMISSION_DENIED
 

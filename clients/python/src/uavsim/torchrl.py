@@ -93,10 +93,13 @@ class UavEnv(EnvBase):
         scenario: ``"fly_to_point"``, ``"evade"`` or ``"intercept"``.
         num_envs: number of worlds N (the env's batch size).
         role: the role this env plays (``"interceptor"`` only in intercept).
-        session: join an existing session (e.g. created by another process
-            with ``opponent="agent"``) instead of creating one.
+        session: the join ticket (``"<session_id>:<join_secret>"``) of an
+            existing session to join (e.g. another process's
+            ``env.join_ticket``, created with ``opponent="agent"``) instead of
+            creating one.
         opponent: intercept only: ``"baseline"`` (default) or ``"agent"``
-            (another process joins the other role).
+            (another process joins the other role with this env's
+            ``join_ticket``).
         seed: session seed (else random).
         settings, observation_scaling, timeout, label: see :meth:`uavsim.Client.create_session`.
         dtype: floating dtype of observations, actions and rewards (default float32).
@@ -174,6 +177,8 @@ class UavEnv(EnvBase):
         spec = self._agent.spec
         self.num_envs = spec.num_worlds
         self.session_id = self._agents[0].session_id
+        #: What a partner process passes as ``session=`` (the first shard's).
+        self.join_ticket = self._clients[0].join_ticket(self.session_id)
         self.scenario = spec.scenario
         self.spec_info = spec
         self._dtype = dtype

@@ -17,8 +17,9 @@ about [-1, 1]); rewards are the server's, unscaled.
 Intercept (scenario 3):
   * ``--role evader|interceptor`` trains that role against the server's
     baseline pilot flying the other one, unless
-  * ``--create-session`` (prints ``session: <id>``; the other role is left to
-    an agent) and, in a second process, ``--session <id> --role <other>``:
+  * ``--create-session`` (prints ``session: <ticket>``, the session's join
+    ticket; the other role is left to an agent) and, in a second process,
+    ``--session <ticket> --role <other>``:
     self-play across processes, one learner per role, stepping in lockstep.
     Use the same ``--num-worlds``, ``--steps-per-batch`` and ``--seed`` in both.
   * ``--self-play single``: both roles learned in this process
@@ -139,7 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
             "Observations: the server's NORMALIZED scaling (each value / its spec scale). "
             "Actions: tanh-squashed policies mapped to [0, 1]. Networks: 400-300 ReLU. "
             "Self-play across processes: A: --scenario intercept --role evader --create-session; "
-            "B: --scenario intercept --role interceptor --session <id printed by A>."
+            "B: --scenario intercept --role interceptor --session <join ticket printed by A>."
         ),
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
@@ -152,8 +153,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--transport", choices=["grpcio", "native"],
                    help="how steps reach the server: uavsim.Client's transport (default $UAVSIM_TRANSPORT, else grpcio)")
     p.add_argument("--role", choices=["evader", "interceptor"], default="evader")
-    p.add_argument("--create-session", action="store_true", help="intercept: leave the other role to an agent and print the session id")
-    p.add_argument("--session", help="intercept: join this session (created by another process with --create-session)")
+    p.add_argument("--create-session", action="store_true", help="intercept: leave the other role to an agent and print the session's join ticket")
+    p.add_argument("--session", help="intercept: join the session of this join ticket (printed by another process's --create-session)")
     p.add_argument("--self-play", choices=["single"], help="intercept: train both roles in this process")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--num-worlds", type=int, default=128, help="worlds per session (the env's batch size)")
@@ -648,7 +649,8 @@ def train(args) -> dict:
                     else:
                         f.unlink()
         if args.create_session:
-            print(f"session: {env.session_id}", flush=True)
+            # The join ticket, not the bare id: the partner needs its secret.
+            print(f"session: {env.join_ticket}", flush=True)
         n = env.num_envs
         cfg = _algo_config(args)
         # Worlds where the baseline pilot stands in for a role (self-play only).
@@ -746,7 +748,13 @@ def train(args) -> dict:
         meta = {"scenario": scenario.short_name, "seed": args.seed, "config": asdict(cfg), "segment": segment,
                 "run_id": run_id}
         config = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()}
-        config.update(session_id=env.session_id, num_worlds=n, argv=sys.argv, torch=torch.__version__)
+        # A --session join ticket carries the session's join secret: the
+        # files keep only its session id.
+        argv = list(sys.argv)
+        if args.session:
+            config["session"] = env.session_id
+            argv = [a.replace(args.session, env.session_id) for a in argv]
+        config.update(session_id=env.session_id, num_worlds=n, argv=argv, torch=torch.__version__)
         name = f"config-resume-{segment}.json" if segment else "config.json"
         (out / name).write_text(json.dumps(config, indent=1))
 

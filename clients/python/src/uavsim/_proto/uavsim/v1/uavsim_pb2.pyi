@@ -131,12 +131,16 @@ class CreateSessionRequest(_message.Message):
     def __init__(self, scenario: _Optional[_Union[Scenario, str]] = ..., num_worlds: _Optional[int] = ..., seed: _Optional[int] = ..., settings: _Optional[_Mapping[str, str]] = ..., autoreset: _Optional[_Union[AutoresetMode, str]] = ..., observation_scaling: _Optional[_Union[ObservationScaling, str]] = ..., agent_roles: _Optional[_Iterable[_Union[Role, str]]] = ..., label: _Optional[str] = ..., first_world_index: _Optional[int] = ...) -> None: ...
 
 class CreateSessionResponse(_message.Message):
-    __slots__ = ("session_id", "spec")
+    __slots__ = ("session_id", "spec", "owner_token", "join_secret")
     SESSION_ID_FIELD_NUMBER: _ClassVar[int]
     SPEC_FIELD_NUMBER: _ClassVar[int]
+    OWNER_TOKEN_FIELD_NUMBER: _ClassVar[int]
+    JOIN_SECRET_FIELD_NUMBER: _ClassVar[int]
     session_id: str
     spec: SessionSpec
-    def __init__(self, session_id: _Optional[str] = ..., spec: _Optional[_Union[SessionSpec, _Mapping]] = ...) -> None: ...
+    owner_token: str
+    join_secret: str
+    def __init__(self, session_id: _Optional[str] = ..., spec: _Optional[_Union[SessionSpec, _Mapping]] = ..., owner_token: _Optional[str] = ..., join_secret: _Optional[str] = ...) -> None: ...
 
 class ArraySpec(_message.Message):
     __slots__ = ("names", "low", "high", "scale", "units")
@@ -213,32 +217,42 @@ class SessionInfo(_message.Message):
     def __init__(self, session_id: _Optional[str] = ..., spec: _Optional[_Union[SessionSpec, _Mapping]] = ..., joined_roles: _Optional[_Iterable[_Union[Role, str]]] = ..., ticks: _Optional[int] = ..., label: _Optional[str] = ..., idle_ms: _Optional[int] = ...) -> None: ...
 
 class ListSessionsRequest(_message.Message):
-    __slots__ = ()
-    def __init__(self) -> None: ...
+    __slots__ = ("page_size", "page_token")
+    PAGE_SIZE_FIELD_NUMBER: _ClassVar[int]
+    PAGE_TOKEN_FIELD_NUMBER: _ClassVar[int]
+    page_size: int
+    page_token: str
+    def __init__(self, page_size: _Optional[int] = ..., page_token: _Optional[str] = ...) -> None: ...
 
 class ListSessionsResponse(_message.Message):
-    __slots__ = ("sessions",)
+    __slots__ = ("sessions", "next_page_token")
     SESSIONS_FIELD_NUMBER: _ClassVar[int]
+    NEXT_PAGE_TOKEN_FIELD_NUMBER: _ClassVar[int]
     sessions: _containers.RepeatedCompositeFieldContainer[SessionInfo]
-    def __init__(self, sessions: _Optional[_Iterable[_Union[SessionInfo, _Mapping]]] = ...) -> None: ...
+    next_page_token: str
+    def __init__(self, sessions: _Optional[_Iterable[_Union[SessionInfo, _Mapping]]] = ..., next_page_token: _Optional[str] = ...) -> None: ...
 
 class CloseSessionRequest(_message.Message):
-    __slots__ = ("session_id",)
+    __slots__ = ("session_id", "owner_token")
     SESSION_ID_FIELD_NUMBER: _ClassVar[int]
+    OWNER_TOKEN_FIELD_NUMBER: _ClassVar[int]
     session_id: str
-    def __init__(self, session_id: _Optional[str] = ...) -> None: ...
+    owner_token: str
+    def __init__(self, session_id: _Optional[str] = ..., owner_token: _Optional[str] = ...) -> None: ...
 
 class CloseSessionResponse(_message.Message):
     __slots__ = ()
     def __init__(self) -> None: ...
 
 class JoinSessionRequest(_message.Message):
-    __slots__ = ("session_id", "role")
+    __slots__ = ("session_id", "role", "credential")
     SESSION_ID_FIELD_NUMBER: _ClassVar[int]
     ROLE_FIELD_NUMBER: _ClassVar[int]
+    CREDENTIAL_FIELD_NUMBER: _ClassVar[int]
     session_id: str
     role: Role
-    def __init__(self, session_id: _Optional[str] = ..., role: _Optional[_Union[Role, str]] = ...) -> None: ...
+    credential: str
+    def __init__(self, session_id: _Optional[str] = ..., role: _Optional[_Union[Role, str]] = ..., credential: _Optional[str] = ...) -> None: ...
 
 class JoinSessionResponse(_message.Message):
     __slots__ = ("agent_id", "spec")

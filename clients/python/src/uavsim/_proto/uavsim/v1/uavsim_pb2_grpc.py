@@ -117,23 +117,26 @@ class SimulatorServicer:
         raise NotImplementedError('Method not implemented!')
 
     def ListSessions(self, request, context):
-        """Lists the live sessions.
+        """Lists the caller's live sessions (every session for an admin token), a
+        page at a time in session-id order.
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')
         raise NotImplementedError('Method not implemented!')
 
     def CloseSession(self, request, context):
-        """Closes a session. Agents waiting in a tick get ABORTED.
+        """Closes a session; needs its owner_token (or an admin token). Agents
+        waiting in a tick get ABORTED.
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')
         raise NotImplementedError('Method not implemented!')
 
     def JoinSession(self, request, context):
-        """Takes one role of a session and returns an agent handle. A role already
-        taken gives ALREADY_EXISTS; a role the session does not hand to agents
-        gives INVALID_ARGUMENT.
+        """Takes one role of a session and returns an agent handle; needs the
+        session's owner_token or join_secret (PERMISSION_DENIED otherwise). A
+        role already taken gives ALREADY_EXISTS; a role the session does not
+        hand to agents gives INVALID_ARGUMENT.
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')
