@@ -98,3 +98,39 @@ def test_summary_cli_after_an_episode(tmp_path, capsys):
     assert plot.main(["--summary", "--csv", str(path)]) == 0
     out = capsys.readouterr().out
     assert "500 episodes;" in out and "all 60.0% vs 40.0%" in out and "arrivals ahead from episode 410" in out
+
+
+def test_gzip_logs_read_as_plain_ones(tmp_path, capsys):
+    """A ``.csv.gz`` log (as results/csv keeps them) gives the same rows, name, summary and
+    table row as the same log uncompressed."""
+    import gzip
+
+    fields = ["episode", "scenario", "role", "algo", "seed", "outcome", "frames", "wall_time_s",
+              "success", "intercepted", "crashed"]
+    lines = [",".join(fields)]
+    for i, o in enumerate(["intercepted"] * 300 + ["reached"] * 200):
+        lines.append(f"{i + 1},intercept,evader,td3,2,{o},{4096 * (i + 1)},{1.5 * (i + 1)},"
+                     f"{int(o == 'reached')},{int(o == 'intercepted')},0")
+    text = "\n".join(lines) + "\n"
+    plain = tmp_path / "plain" / "intercept-td3-single-evader-s2.csv"
+    packed = tmp_path / "packed" / "intercept-td3-single-evader-s2.csv.gz"
+    plain.parent.mkdir()
+    packed.parent.mkdir()
+    plain.write_text(text)
+    with gzip.open(packed, "wt", newline="") as fh:
+        fh.write(text)
+    assert plot.log_name(packed) == plot.log_name(plain) == "intercept-td3-single-evader-s2"
+    (kp, rp), = plot.read_csvs([str(plain)]).items()
+    (kz, rz), = plot.read_csvs([str(tmp_path / "packed" / "*.csv.gz")]).items()
+    assert kp[:4] == kz[:4] == ("intercept", "evader", "td3", "2") and kz[4] == str(packed)
+    assert rp == rz and len(rz) == 500
+    assert plot.training_row(str(packed), "evader", rz) == plot.training_row(str(plain), "evader", rp)
+    assert plot.training_row(str(packed), "evader", rz).startswith("| intercept-td3-single-evader-s2 (evader) | 500 |")
+    run = tmp_path / "runs" / "intercept-td3-single-s2"
+    run.mkdir(parents=True)
+    (run / "summary.json").write_text(json.dumps({"updates": {"evader": 777}, "wall_time_s": 60.0,
+                                                  "stop_reason": "max_episodes"}))
+    assert "| 777 | 1.0 |" in plot.training_row(str(packed), "evader", rz, tmp_path / "runs")
+    assert plot.main(["--summary", "--csv", str(packed)]) == 0
+    out = capsys.readouterr().out
+    assert "500 episodes;" in out and "all 60.0% vs 40.0%" in out and "arrivals ahead from episode 410" in out

@@ -18,6 +18,9 @@ training episodes, one curve per run, the best evaluation starred; the run's
 algorithm, scenario and seed come from the ``config.json`` beside each file.
 Files: ``eval_<scenario>.png``.
 
+Logs may be gzip-compressed (``--csv 'results/csv/*.csv.gz'``): a name ending in ``.gz``
+is read through gzip, and a log's name drops ``.csv.gz`` as it drops ``.csv``.
+
 Training tables (``--table --csv ... [--runs results/runs]``): a markdown row
 per log, the figures of ``results/README.md``'s training table; updates,
 wall time and the stop reason come from the run's ``summary.json`` where
@@ -37,6 +40,7 @@ from __future__ import annotations
 import argparse
 import csv
 import glob
+import gzip
 import json
 import sys
 from collections import defaultdict
@@ -74,6 +78,18 @@ def _files(patterns: List[str]) -> List[str]:
     return sorted({f for p in patterns for f in (glob.glob(p) or ([p] if Path(p).is_file() else []))})
 
 
+def _open_log(path):
+    """A text handle on a CSV log, read through gzip where its name ends in ``.gz``."""
+    if str(path).endswith(".gz"):
+        return gzip.open(path, "rt", newline="")
+    return open(path, newline="")
+
+
+def log_name(path) -> str:
+    """A log's name: its file name without ``.gz`` and ``.csv`` (``evade-td3-s0.csv.gz``: ``evade-td3-s0``)."""
+    return Path(path).name.removesuffix(".gz").removesuffix(".csv")
+
+
 def _by_scenario(groups: Dict[tuple, List[dict]]):
     """(scenario, {role: [(algo, seed, file, rows)]}, roles in panel order: the evader first) per scenario."""
     by_scen: Dict[str, Dict[str, list]] = defaultdict(lambda: defaultdict(list))
@@ -83,11 +99,11 @@ def _by_scenario(groups: Dict[tuple, List[dict]]):
 
 
 def read_csvs(patterns: List[str]) -> Dict[tuple, List[dict]]:
-    """Rows grouped by (scenario, role, algo, seed, file), in episode order."""
+    """Rows grouped by (scenario, role, algo, seed, file), in episode order (``.csv`` or ``.csv.gz``)."""
     groups: Dict[tuple, List[dict]] = defaultdict(list)
     files = _files(patterns)
     for f in files:
-        with open(f, newline="") as fh:
+        with _open_log(f) as fh:
             for row in csv.DictReader(fh):
                 groups[(row["scenario"], row["role"], row["algo"], row["seed"], f)].append(row)
     return groups
@@ -168,7 +184,7 @@ def run_summary(csv_path: str, role: str, runs: Optional[Path]) -> Optional[dict
     ``intercept-td3-single-evader-s2``); None where there is none."""
     if runs is None:
         return None
-    stem = Path(csv_path).stem
+    stem = log_name(csv_path)
     for name in (stem, stem.replace(f"-{role}", "", 1)):
         f = runs / name / "summary.json"
         if f.is_file():
@@ -191,7 +207,7 @@ def training_row(csv_path: str, role: str, rows: List[dict], runs: Optional[Path
         stop = str(s.get("stop_reason", "-"))
         if int(s.get("segment", 0)):
             stop += f" ({int(s['segment'])} resume{'s' if int(s['segment']) > 1 else ''})"
-    return (f"| {Path(csv_path).stem} ({role}) | {t['episodes']} | {t['frames']:,} | {updates} | {wall} | "
+    return (f"| {log_name(csv_path)} ({role}) | {t['episodes']} | {t['frames']:,} | {updates} | {wall} | "
             f"{t['success_last']:.3f} | {t['success_first']:.3f} | {t['intercepted_last']:.3f} | "
             f"{t['crashed_last']:.3f} | {stop} |")
 
@@ -372,7 +388,8 @@ def trajectory_plots(npz_path: Path, out: Path, prefix: Optional[str] = None) ->
 
 def main(argv: Optional[List[str]] = None) -> int:
     p = argparse.ArgumentParser(prog="python -m uavsim.plot", description=__doc__.split("\n\n")[0])
-    p.add_argument("--csv", nargs="*", default=[], help="episode CSVs (globs allowed) from uavsim.train")
+    p.add_argument("--csv", nargs="*", default=[], help="episode CSVs (globs allowed; .csv or .csv.gz) from "
+                                                        "uavsim.train")
     p.add_argument("--trajectories", nargs="*", default=[], help=".npz files from uavsim.evaluate --trajectories")
     p.add_argument("--evals", nargs="*", default=[], help="eval.csv files (globs allowed) from uavsim.train "
                                                           "--eval-every-episodes")
