@@ -6,6 +6,9 @@
 //!   whole life.
 //! - A panic in a handler becomes INTERNAL for that request; the server goes
 //!   on.
+//! - A call whose reply is not ready by its deadline (its `grpc-timeout`, at
+//!   most the server's request timeout) is answered DEADLINE_EXCEEDED with
+//!   reason CALL_DEADLINE, and its handler dropped.
 //! - Reply bytes are budgeted per connection and server-wide: handlers
 //!   [`reserve`] a reply's size before doing the work (refused with
 //!   RESOURCE_EXHAUSTED, nothing done), and this layer hands a reply to
@@ -20,6 +23,7 @@ use std::pin::Pin;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::task::{Context, Poll};
+use std::time::Duration;
 
 use bytes::Bytes;
 use futures_util::future::CatchUnwind;
@@ -30,7 +34,7 @@ use tonic::codegen::http;
 use tonic::Status;
 
 use crate::conn::{ConnInfo, ConnState};
-use crate::error::Error;
+use crate::error::{Error, Reason};
 
 /// Largest piece of a reply handed to HTTP/2 at once.
 pub const CHUNK_BYTES: usize = 16 * 1024;
@@ -91,32 +95,57 @@ pub fn reserve(conn: &ConnInfo, bytes: usize) -> Result<Arc<Reservation>, Error>
     });
     let buffered = state.buffered.load(Ordering::Acquire);
     if mine + buffered > limits.reply_budget_per_connection {
-        return Err(Error::ResourceExhausted(format!(
+        return Err(Error::refused(Reason::ReplyBudget, format!(
             "this connection holds {} bytes of replies not yet read; a reply of {bytes} more would exceed its budget of {} bytes (read the replies, or use more connections)",
             mine + buffered - bytes,
             limits.reply_budget_per_connection
         )));
     }
     if all > limits.reply_budget_total {
-        return Err(Error::ResourceExhausted(format!(
-            "the server holds its budget of {} bytes of unread replies; retry later",
-            limits.reply_budget_total
-        )));
+        return Err(Error::refused(
+            Reason::ReplyBudget,
+            format!(
+                "the server holds its budget of {} bytes of unread replies; retry later",
+                limits.reply_budget_total
+            ),
+        ));
     }
     Ok(reservation)
+}
+
+/// The `grpc-timeout` header's duration (`<digits><H|M|S|m|u|n>`), if valid.
+fn grpc_timeout(headers: &http::HeaderMap) -> Option<Duration> {
+    let v = headers.get("grpc-timeout")?.to_str().ok()?;
+    let (digits, unit) = v.split_at(v.len().checked_sub(1)?);
+    if digits.is_empty() || digits.len() > 8 {
+        return None;
+    }
+    let n: u64 = digits.parse().ok()?;
+    Some(match unit {
+        "H" => Duration::from_secs(n * 3600),
+        "M" => Duration::from_secs(n * 60),
+        "S" => Duration::from_secs(n),
+        "m" => Duration::from_millis(n),
+        "u" => Duration::from_micros(n),
+        "n" => Duration::from_nanos(n),
+        _ => return None,
+    })
 }
 
 /// The layer (see the module docs).
 #[derive(Clone, Debug)]
 pub struct AdmissionLayer {
     rpcs: Arc<Semaphore>,
+    request_timeout: Duration,
 }
 
 impl AdmissionLayer {
-    /// Admits at most `max_rpcs` RPCs at once server-wide.
-    pub fn new(max_rpcs: usize) -> Self {
+    /// Admits at most `max_rpcs` RPCs at once server-wide, each given at
+    /// most `request_timeout` to its reply's headers.
+    pub fn new(max_rpcs: usize, request_timeout: Duration) -> Self {
         Self {
             rpcs: Arc::new(Semaphore::new(max_rpcs.max(1))),
+            request_timeout,
         }
     }
 }
@@ -127,6 +156,7 @@ impl<S> tower::Layer<S> for AdmissionLayer {
         Admission {
             inner,
             rpcs: Arc::clone(&self.rpcs),
+            request_timeout: self.request_timeout,
         }
     }
 }
@@ -136,6 +166,7 @@ impl<S> tower::Layer<S> for AdmissionLayer {
 pub struct Admission<S> {
     inner: S,
     rpcs: Arc<Semaphore>,
+    request_timeout: Duration,
 }
 
 /// An RPC's slots: server-wide and on its connection.
@@ -143,8 +174,8 @@ type Slots = (OwnedSemaphorePermit, Option<OwnedSemaphorePermit>);
 
 type BoxError = Box<dyn std::error::Error + Send + Sync>;
 
-fn refusal(status: Status) -> http::Response<tonic::body::Body> {
-    status.into_http()
+fn refusal(e: Error) -> http::Response<tonic::body::Body> {
+    Status::from(e).into_http()
 }
 
 impl<S, ReqB> tower::Service<http::Request<ReqB>> for Admission<S>
@@ -164,7 +195,8 @@ where
         let conn = conn_of(req.extensions()).map(|c| Arc::clone(&c.state));
         let Ok(global) = Arc::clone(&self.rpcs).try_acquire_owned() else {
             return AdmissionFuture::Refused {
-                status: Some(Status::resource_exhausted(
+                error: Some(Error::refused(
+                    Reason::ServerLimit,
                     "the server is at its limit of RPCs in flight; retry later",
                 )),
             };
@@ -174,7 +206,8 @@ where
                 Ok(p) => Some(p),
                 Err(_) => {
                     return AdmissionFuture::Refused {
-                        status: Some(Status::resource_exhausted(
+                        error: Some(Error::refused(
+                            Reason::ServerLimit,
                             "this connection is at its limit of RPCs and streams in flight",
                         )),
                     }
@@ -182,8 +215,12 @@ where
             },
             None => None,
         };
+        let budget = grpc_timeout(req.headers())
+            .map_or(self.request_timeout, |t| t.min(self.request_timeout));
         AdmissionFuture::Admitted {
             inner: AssertUnwindSafe(self.inner.call(req)).catch_unwind(),
+            deadline: tokio::time::sleep(budget),
+            budget,
             slots: Some((global, local)),
             conn,
         }
@@ -192,19 +229,22 @@ where
 
 pin_project_lite::pin_project! {
     /// The response future of [`Admission`] (a named future: no Box per RPC):
-    /// a refusal, or the handler (its panics caught) with the RPC's slots
-    /// and connection, which move into the response body.
+    /// a refusal, or the handler (its panics caught, its deadline running)
+    /// with the RPC's slots and connection, which move into the response body.
     #[allow(missing_docs)]
     #[project = AdmissionProj]
     pub enum AdmissionFuture<F> {
         /// Refused before the handler ran.
         Refused {
-            status: Option<Status>,
+            error: Option<Error>,
         },
         /// Running the handler.
         Admitted {
             #[pin]
             inner: CatchUnwind<AssertUnwindSafe<F>>,
+            #[pin]
+            deadline: tokio::time::Sleep,
+            budget: Duration,
             slots: Option<Slots>,
             conn: Option<Arc<ConnState>>,
         },
@@ -220,19 +260,36 @@ where
 
     fn poll(self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<Self::Output> {
         match self.project() {
-            AdmissionProj::Refused { status } => Poll::Ready(Ok(refusal(
-                status
+            AdmissionProj::Refused { error } => {
+                let e = error
                     .take()
-                    .unwrap_or_else(|| Status::internal("polled twice")),
-            ))),
-            AdmissionProj::Admitted { inner, slots, conn } => {
-                let out = std::task::ready!(inner.poll(cx));
+                    .unwrap_or_else(|| Error::refused(Reason::Internal, "a refusal polled twice"));
+                Poll::Ready(Ok(refusal(e)))
+            }
+            AdmissionProj::Admitted {
+                inner,
+                deadline,
+                budget,
+                slots,
+                conn,
+            } => {
+                let out = match inner.poll(cx) {
+                    Poll::Ready(out) => out,
+                    Poll::Pending => {
+                        std::task::ready!(deadline.poll(cx));
+                        return Poll::Ready(Ok(refusal(Error::refused(
+                            Reason::CallDeadline,
+                            format!("the call's deadline of {budget:?} passed before its reply"),
+                        ))));
+                    }
+                };
                 let resp = match out {
                     Ok(Ok(resp)) => resp,
                     Ok(Err(e)) => return Poll::Ready(Err(e.into())),
                     Err(_) => {
                         tracing::error!("a request handler panicked; answered INTERNAL");
-                        return Poll::Ready(Ok(refusal(Status::internal(
+                        return Poll::Ready(Ok(refusal(Error::refused(
+                            Reason::Internal,
                             "the server failed on this request (a bug); it goes on serving",
                         ))));
                     }

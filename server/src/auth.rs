@@ -14,6 +14,12 @@ use std::sync::Arc;
 use subtle::{Choice, ConstantTimeEq};
 use tonic::{Request, Status};
 
+use crate::error::{Error, Reason};
+
+fn unauthenticated(message: &str) -> Status {
+    Error::refused(Reason::Unauthenticated, message).into()
+}
+
 /// A bearer token the server accepts; its `Debug` never shows it.
 #[derive(Clone, PartialEq, Eq)]
 pub struct BearerToken(Arc<str>);
@@ -157,7 +163,7 @@ impl Auth {
             return Ok(Arc::clone(&self.open));
         }
         let Some(value) = req.metadata().get("authorization") else {
-            return Err(Status::unauthenticated(
+            return Err(unauthenticated(
                 "missing authorization: this server requires `authorization: Bearer <token>` metadata",
             ));
         };
@@ -166,7 +172,7 @@ impl Auth {
         let given = match value.get(..7) {
             Some(scheme) if scheme.eq_ignore_ascii_case(b"bearer ") => &value[7..],
             _ => {
-                return Err(Status::unauthenticated(
+                return Err(unauthenticated(
                     "authorization metadata is not `Bearer <token>`",
                 ))
             }
@@ -180,7 +186,7 @@ impl Auth {
         }
         match found {
             Some(t) => Ok(Arc::clone(t)),
-            None => Err(Status::unauthenticated("invalid bearer token")),
+            None => Err(unauthenticated("invalid bearer token")),
         }
     }
 }

@@ -328,11 +328,15 @@ impl Server {
         // Outermost first: count every status, then admit (or refuse at once).
         let layers = ServiceBuilder::new()
             .layer(metrics::StatusCountLayer(Arc::clone(&metrics)))
-            .layer(admission::AdmissionLayer::new(config.max_concurrent_rpcs))
+            .layer(admission::AdmissionLayer::new(
+                config.max_concurrent_rpcs,
+                config.request_timeout,
+            ))
             .into_inner();
         let connections = conn::Connections::new(config.conn_limits());
+        // The request timeout (and each call's grpc-timeout) is enforced by
+        // the admission layer, which answers it with a reason.
         let router = builder
-            .timeout(config.request_timeout)
             .max_concurrent_streams(Some(config.max_streams_per_connection.max(1)))
             .http2_keepalive_interval(Some(Duration::from_secs(10)))
             .http2_keepalive_timeout(Some(Duration::from_secs(20)))

@@ -10,7 +10,7 @@ use uavsim_proto::v1 as pb;
 
 use crate::auth::Tenant;
 use crate::convert;
-use crate::error::{Error, Result};
+use crate::error::{Error, Reason, Result};
 use crate::ids::show;
 use crate::metrics::Metrics;
 use crate::session::{Ownership, Session, SessionOptions, TickHook};
@@ -158,14 +158,17 @@ impl Registry {
             ));
         }
         if n > self.limits.max_worlds_per_session {
-            return Err(Error::ResourceExhausted(format!(
-                "num_worlds: {n} exceeds the server's max_worlds_per_session of {}",
-                self.limits.max_worlds_per_session
-            )));
+            return Err(Error::refused(
+                Reason::ServerLimit,
+                format!(
+                    "num_worlds: {n} exceeds the server's max_worlds_per_session of {}",
+                    self.limits.max_worlds_per_session
+                ),
+            ));
         }
         let reply_bytes = n * REPLY_BYTES_PER_WORLD + REPLY_OVERHEAD_BYTES;
         if reply_bytes > self.limits.max_message_bytes {
-            return Err(Error::ResourceExhausted(format!(
+            return Err(Error::refused(Reason::ServerLimit, format!(
                 "num_worlds: a step reply for {n} worlds takes up to {reply_bytes} bytes, over the max message size of {} bytes",
                 self.limits.max_message_bytes
             )));
@@ -242,14 +245,17 @@ impl Registry {
             .filter(|s| *s.ownership().tenant == *tenant.name);
         let (sessions, worlds) = own.fold((0, 0), |(c, w), s| (c + 1, w + s.num_worlds()));
         if tenant.max_sessions.is_some_and(|m| sessions >= m) {
-            return Err(Error::ResourceExhausted(format!(
-                "tenant {:?} already holds its quota of {} sessions",
-                &*tenant.name,
-                tenant.max_sessions.unwrap_or(0)
-            )));
+            return Err(Error::refused(
+                Reason::TenantQuota,
+                format!(
+                    "tenant {:?} already holds its quota of {} sessions",
+                    &*tenant.name,
+                    tenant.max_sessions.unwrap_or(0)
+                ),
+            ));
         }
         if tenant.max_worlds.is_some_and(|m| worlds + n > m) {
-            return Err(Error::ResourceExhausted(format!(
+            return Err(Error::refused(Reason::TenantQuota, format!(
                 "num_worlds: {n} more worlds would exceed tenant {:?}'s quota of {} worlds ({worlds} in use)",
                 &*tenant.name,
                 tenant.max_worlds.unwrap_or(0)
@@ -259,17 +265,20 @@ impl Registry {
     }
 
     fn too_many_worlds(&self, n: usize) -> Error {
-        Error::ResourceExhausted(format!(
+        Error::refused(Reason::ServerLimit, format!(
             "num_worlds: {n} more worlds would exceed the server's max_total_worlds of {} over all sessions",
             self.limits.max_total_worlds
         ))
     }
 
     fn too_many(&self) -> Error {
-        Error::ResourceExhausted(format!(
-            "the server already hosts its maximum of {} sessions",
-            self.limits.max_sessions
-        ))
+        Error::refused(
+            Reason::ServerLimit,
+            format!(
+                "the server already hosts its maximum of {} sessions",
+                self.limits.max_sessions
+            ),
+        )
     }
 
     fn check_serving(&self) -> Result<()> {
@@ -277,8 +286,9 @@ impl Registry {
             .shutting_down
             .load(std::sync::atomic::Ordering::Acquire)
         {
-            return Err(Error::Unavailable(
-                "the server is shutting down; its sessions are closed".into(),
+            return Err(Error::refused(
+                Reason::ShuttingDown,
+                "the server is shutting down; its sessions are closed",
             ));
         }
         Ok(())
@@ -295,7 +305,9 @@ impl Registry {
             .unwrap_or_else(|e| e.into_inner())
             .get(id)
             .cloned()
-            .ok_or_else(|| Error::NotFound(format!("no session {}", show(id))))
+            .ok_or_else(|| {
+                Error::refused(Reason::SessionNotFound, format!("no session {}", show(id)))
+            })
     }
 
     /// Every live session, in id order.
@@ -372,7 +384,9 @@ impl Registry {
             .write()
             .unwrap_or_else(|e| e.into_inner())
             .remove(id)
-            .ok_or_else(|| Error::NotFound(format!("no session {}", show(id))))?;
+            .ok_or_else(|| {
+                Error::refused(Reason::SessionNotFound, format!("no session {}", show(id)))
+            })?;
         // Outside the registry's lock: closing takes the session's.
         session.close(why);
         Ok(())

@@ -19,7 +19,7 @@ use crate::admission::{conn_of, reserve, Reservation};
 use crate::auth::Tenant;
 use crate::conn::ConnInfo;
 use crate::convert;
-use crate::error::{Error, Result};
+use crate::error::{Error, Reason, Result};
 use crate::metrics::Metrics;
 use crate::registry::{Registry, REPLY_BYTES_PER_WORLD};
 use crate::session::{Reply, Session, TickKind};
@@ -100,7 +100,7 @@ impl SimulatorService {
         };
         match session.submit(&req.agent_id, kind, Vec::new()).await? {
             Reply::Reset(r) => Ok((r, reservation)),
-            Reply::Step(_) => Err(Error::Internal("a reset got a step reply".into())),
+            Reply::Step(_) => Err(Error::refused(Reason::Internal, "a reset got a step reply")),
         }
     }
 
@@ -136,7 +136,7 @@ impl SimulatorService {
             .await?
         {
             Reply::Step(r) => Ok((r, reservation)),
-            Reply::Reset(_) => Err(Error::Internal("a step got a reset reply".into())),
+            Reply::Reset(_) => Err(Error::refused(Reason::Internal, "a step got a reset reply")),
         }
     }
 
@@ -186,6 +186,7 @@ impl SimulatorService {
             kind: Some(pb::stream_response::Kind::Error(pb::StreamError {
                 code: e.code() as i32,
                 message: e.message(),
+                reason: e.reason().as_str().to_string(),
             })),
         }
     }
@@ -614,10 +615,10 @@ impl Simulator for SimulatorService {
                             // Requests already started are answered; one read but not
                             // begun is refused, so that every request read gets its reply.
                             if let Some(req) = held.take() {
-                                let refused = svc.refusal(req.request_id, Error::Unavailable(SHUTTING_DOWN.into()));
+                                let refused = svc.refusal(req.request_id, Error::refused(Reason::ShuttingDown, SHUTTING_DOWN));
                                 pipeline.push_ready(refused);
                             }
-                            input_end = Some(Some(Status::unavailable(SHUTTING_DOWN)));
+                            input_end = Some(Some(Error::refused(Reason::ShuttingDown, SHUTTING_DOWN).into()));
                         }
                         resp = std::future::poll_fn(|cx| pipeline.poll_oldest(cx)), if !pipeline.is_empty() => {
                             // (None: a younger request finished; the loop retries the held one)
@@ -646,11 +647,11 @@ impl Simulator for SimulatorService {
         tokio::spawn(async move {
             if task.await.is_err_and(|e| e.is_panic()) {
                 tracing::error!("a StepStream task panicked; ending the stream with INTERNAL");
-                let _ = guard_tx
-                    .send(Err(Status::internal(
-                        "the server failed on this stream (a bug); it goes on serving",
-                    )))
-                    .await;
+                let bug = Error::refused(
+                    Reason::Internal,
+                    "the server failed on this stream (a bug); it goes on serving",
+                );
+                let _ = guard_tx.send(Err(bug.into())).await;
             }
         });
         // The reservation is released as the encoder takes the reply (its

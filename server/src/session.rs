@@ -30,7 +30,7 @@ use uavsim_proto::v1 as pb;
 
 use crate::auth::constant_time_eq;
 use crate::convert;
-use crate::error::{Error, Result};
+use crate::error::{Error, Reason, Result};
 use crate::ids::{new_id, new_secret};
 use crate::metrics::Metrics;
 
@@ -324,15 +324,18 @@ impl Session {
         if self.ownership.is_owner(token) {
             return Ok(());
         }
-        Err(Error::PermissionDenied(format!(
-            "owner_token: {} for session {}; only the session's creator may close it",
-            if token.is_empty() {
-                "is required"
-            } else {
-                "is not the owner's"
-            },
-            self.id
-        )))
+        Err(Error::refused(
+            Reason::BadCredential,
+            format!(
+                "owner_token: {} for session {}; only the session's creator may close it",
+                if token.is_empty() {
+                    "is required"
+                } else {
+                    "is not the owner's"
+                },
+                self.id
+            ),
+        ))
     }
     /// The session's spec.
     pub fn spec(&self) -> &pb::SessionSpec {
@@ -398,7 +401,10 @@ impl Session {
 
     fn check_open(&self, _st: &State) -> Result<()> {
         if self.is_closed() {
-            return Err(Error::NotFound(format!("session {} is closed", self.id)));
+            return Err(Error::refused(
+                Reason::SessionClosed,
+                format!("session {} is closed", self.id),
+            ));
         }
         Ok(())
     }
@@ -408,15 +414,18 @@ impl Session {
     /// when it leaves.
     pub fn join(&self, role: Role, credential: &str) -> Result<(String, CancellationToken)> {
         if !self.ownership.may_join(credential) {
-            return Err(Error::PermissionDenied(format!(
-                "credential: {} for session {}; pass its owner_token or join_secret",
-                if credential.is_empty() {
-                    "is required"
-                } else {
-                    "is neither the owner token nor the join secret"
-                },
-                self.id
-            )));
+            return Err(Error::refused(
+                Reason::BadCredential,
+                format!(
+                    "credential: {} for session {}; pass its owner_token or join_secret",
+                    if credential.is_empty() {
+                        "is required"
+                    } else {
+                        "is neither the owner token nor the join secret"
+                    },
+                    self.id
+                ),
+            ));
         }
         let mut st = self.lock();
         self.check_open(&st)?;
@@ -431,10 +440,10 @@ impl Session {
             ));
         }
         if st.agents[role.index()].is_some() {
-            return Err(Error::AlreadyExists(format!(
-                "role {role} of session {} is already taken",
-                self.id
-            )));
+            return Err(Error::refused(
+                Reason::RoleTaken,
+                format!("role {role} of session {} is already taken", self.id),
+            ));
         }
         let id = new_id("a");
         let left = CancellationToken::new();
@@ -459,11 +468,14 @@ impl Session {
                     .is_some_and(|a| a.id == agent_id)
             })
             .ok_or_else(|| {
-                Error::NotFound(format!(
-                    "agent {} has not joined session {}",
-                    crate::ids::show(agent_id),
-                    self.id
-                ))
+                Error::refused(
+                    Reason::AgentNotFound,
+                    format!(
+                        "agent {} has not joined session {}",
+                        crate::ids::show(agent_id),
+                        self.id
+                    ),
+                )
             })
     }
 
@@ -506,7 +518,7 @@ impl Session {
                             tick.kind.name()
                         )
                     };
-                    let _ = a.tx.send(Err(Error::Aborted(msg)));
+                    let _ = a.tx.send(Err(Error::refused(Reason::PartnerLeft, msg)));
                 }
             }
         }
@@ -548,8 +560,10 @@ impl Session {
         }
         if let Some(tick) = st.pending.take() {
             for a in tick.arrivals.into_iter().flatten() {
-                let _ =
-                    a.tx.send(Err(Error::Aborted(format!("session {} {why}", self.id))));
+                let _ = a.tx.send(Err(Error::refused(
+                    Reason::SessionAborted,
+                    format!("session {} {why}", self.id),
+                )));
             }
         }
     }
@@ -591,9 +605,10 @@ impl Session {
             let next_tick = self.meta.ticks() + 1;
             let Some(batch) = st.batch.as_ref() else {
                 // The tick this agent took part in is still running.
-                return Err(Error::FailedPrecondition(format!(
-                    "{role} already took part in tick {next_tick}, which is still running"
-                )));
+                return Err(Error::refused(
+                    Reason::TickConflict,
+                    format!("{role} already took part in tick {next_tick}, which is still running"),
+                ));
             };
             if let Some(gone) = self
                 .agent_roles
@@ -601,7 +616,7 @@ impl Session {
                 .find(|r| **r != role && st.departed[r.index()])
             {
                 // Waiting would only run out the barrier deadline.
-                return Err(Error::Aborted(format!(
+                return Err(Error::refused(Reason::PartnerLeft, format!(
                     "partner {gone} left or disconnected; tick {next_tick} cannot complete until an agent joins {gone} again"
                 )));
             }
@@ -618,21 +633,27 @@ impl Session {
             }
             if let Some(tick) = &st.pending {
                 if tick.arrivals[role.index()].is_some() {
-                    return Err(Error::FailedPrecondition(format!(
-                        "{role} already sent its {} for tick {next_tick}; waiting for {}",
-                        tick.kind.name(),
-                        self.missing(&st, tick)
-                    )));
+                    return Err(Error::refused(
+                        Reason::TickConflict,
+                        format!(
+                            "{role} already sent its {} for tick {next_tick}; waiting for {}",
+                            tick.kind.name(),
+                            self.missing(&st, tick)
+                        ),
+                    ));
                 }
                 if tick.kind.name() != kind.name() {
-                    return Err(Error::FailedPrecondition(format!(
-                        "tick {next_tick} is a {} (sent by the partner); a {} cannot join it",
-                        tick.kind.name(),
-                        kind.name()
-                    )));
+                    return Err(Error::refused(
+                        Reason::TickConflict,
+                        format!(
+                            "tick {next_tick} is a {} (sent by the partner); a {} cannot join it",
+                            tick.kind.name(),
+                            kind.name()
+                        ),
+                    ));
                 }
                 if tick.kind != kind {
-                    return Err(Error::FailedPrecondition(format!(
+                    return Err(Error::refused(Reason::TickConflict, format!(
                         "this reset's mask or seed differs from the partner's reset pending in tick {next_tick}"
                     )));
                 }
@@ -707,9 +728,10 @@ impl Session {
         let tick_no = self.meta.ticks() + 1;
         let State { batch, scratch, .. } = st;
         let Some(batch_ref) = batch.as_mut() else {
-            return Err(Error::FailedPrecondition(format!(
-                "{role} already took part in tick {tick_no}, which is still running"
-            )));
+            return Err(Error::refused(
+                Reason::TickConflict,
+                format!("{role} already took part in tick {tick_no}, which is still running"),
+            ));
         };
         convert::decode_f64le_into("actions", actions_le, expected, &mut scratch.actions)?;
         batch_ref.validate_actions(&scratch.actions)?;
@@ -741,7 +763,10 @@ impl Session {
         tracing::error!(session_id = %self.id, "the simulation panicked; closing the session");
         let why = "failed: the simulation panicked";
         self.close_locked(st, why);
-        Error::Internal(format!("session {} {why} and was closed", self.id))
+        Error::refused(
+            Reason::Internal,
+            format!("session {} {why} and was closed", self.id),
+        )
     }
 
     /// Names the roles a pending tick still waits for.
@@ -796,7 +821,7 @@ impl Session {
                             .collect();
                         missing.join(", ")
                     };
-                    return Err(Error::DeadlineExceeded(format!(
+                    return Err(Error::refused(Reason::BarrierTimeout, format!(
                         "no partner ({waiting_for}) joined the tick within {} ms; nothing advanced and this request was withdrawn, retry",
                         deadline.as_millis()
                     )));
@@ -807,7 +832,8 @@ impl Session {
         };
         guard.armed = false;
         outcome.unwrap_or_else(|_| {
-            Err(Error::Aborted(
+            Err(Error::refused(
+                Reason::SessionAborted,
                 "the tick was abandoned before it completed".to_string(),
             ))
         })

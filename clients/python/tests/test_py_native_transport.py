@@ -153,39 +153,39 @@ def test_client_deadline_is_deadline_exceeded(address):
             assert not e.value.barrier, t  # our deadline, not the server's barrier
 
 
-def test_server_enforced_deadline_is_deadline_exceeded(address):
-    """A tonic server that sees a call's own deadline pass first answers
-    CANCELLED "Timeout expired"; under load that answer can beat the client's
-    timer. It is the same expiry: DEADLINE_EXCEEDED, not the barrier (so not
-    retried), on both transports. Other CANCELLED answers stay CANCELLED."""
+def test_deadline_kind_comes_from_the_reason(address):
+    """DEADLINE_EXCEEDED is the barrier only when the server says so with
+    reason BARRIER_TIMEOUT; the call's own deadline (reason CALL_DEADLINE,
+    or none when the client's timer fired) is not retried, on both
+    transports. Nothing is inferred from timing or message text."""
     from uavsim._native import NativeRpcError
 
     class Answering:
         """A stub whose Reset fails with the given status at once."""
 
-        def __init__(self, stub, code, details):
-            self.stub, self.code, self.details = stub, code, details
+        def __init__(self, stub, code, details, reason):
+            self.stub, self.code, self.details, self.reason = stub, code, details, reason
 
         def __getattr__(self, name):
             if name != "Reset":
                 return getattr(self.stub, name)
 
             def fail(*args, **kwargs):
-                raise NativeRpcError(self.code, self.details)
+                raise NativeRpcError(self.code, self.details, self.reason)
 
             return fail
 
+    dl = grpc.StatusCode.DEADLINE_EXCEEDED
     for t in TRANSPORTS:
         with uavsim.Client(address, transport=t) as c, c.create_session("fly_to_point", num_worlds=1, seed=1) as s:
             ev = s.join("evader")
             real = c._stub
-            c._stub = Answering(real, grpc.StatusCode.CANCELLED, "Timeout expired")
-            with pytest.raises(uavsim.DeadlineExceeded) as e:
-                ev.reset(timeout=2.0)
-            assert not e.value.barrier and "2.0 s deadline" in str(e.value), t
-            c._stub = Answering(real, grpc.StatusCode.CANCELLED, "connection closed")
-            with pytest.raises(uavsim.Cancelled):
-                ev.reset(timeout=2.0)
+            for reason, barrier in [("CALL_DEADLINE", False), (None, False), ("BARRIER_TIMEOUT", True)]:
+                c._stub = Answering(real, dl, "Timeout expired", reason)
+                with pytest.raises(uavsim.DeadlineExceeded) as e:
+                    c._call("Reset", uavsim.client.pb.ResetRequest(session_id=s.session_id, agent_id=ev.agent_id),
+                            timeout=2.0)
+                assert e.value.reason == reason and e.value.barrier is barrier, (t, reason)
             c._stub = real
             ev.reset()  # (nothing was lost: the session still answers)
 
@@ -342,8 +342,9 @@ def test_extension_rejects_bad_arguments():
         uavsim_native.Channel("127.0.0.1:1", connect_timeout=float("inf"))
     with pytest.raises(uavsim_native.RpcFailure) as e:
         ch.unary("/uavsim.v1.Simulator/GetServerInfo", b"", 2.0)
-    code, message = e.value.args
-    assert code == grpc.StatusCode.UNAVAILABLE.value[0] and message
+    code, message, reason = e.value.args
+    # No server answered, so there is no server reason either.
+    assert code == grpc.StatusCode.UNAVAILABLE.value[0] and message and reason is None
 
 
 def test_an_idle_client_keeps_its_connection_and_role(address):

@@ -21,8 +21,8 @@ use std::time::{Duration, Instant};
 
 use clap::Parser;
 use uavsim_client::{
-    Agent, Client, ClientOptions, Code, Error, ObservationScaling, OutcomeExt, Role, Scenario,
-    Session, SessionConfig, StepOutput,
+    Agent, Client, ClientOptions, Error, ObservationScaling, OutcomeExt, Role, Scenario, Session,
+    SessionConfig, StepOutput,
 };
 
 /// Two-process self-play on the intercept scenario: `--create` makes the
@@ -68,7 +68,7 @@ where
 {
     loop {
         match f().await {
-            Err(e) if e.code() == Code::DeadlineExceeded && Instant::now() < deadline => continue,
+            Err(e) if e.is_retryable_tick_timeout() && Instant::now() < deadline => continue,
             other => return other,
         }
     }

@@ -2,6 +2,13 @@
 
 use tonic::Code;
 
+/// The `domain` of the server's `ErrorInfo`s.
+pub const REASON_DOMAIN: &str = "uavsim.v1";
+
+/// The reason the server gives for a barrier wait that timed out with
+/// nothing advanced (DEADLINE_EXCEEDED): the request may be sent again.
+pub const BARRIER_TIMEOUT: &str = "BARRIER_TIMEOUT";
+
 /// Shorthand for `Result<T, uavsim_client::Error>`.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
@@ -87,11 +94,26 @@ impl Error {
         }
     }
 
-    /// True when the server reported DEADLINE_EXCEEDED, which in a
-    /// two-agent session means the partner did not arrive in time and
-    /// nothing advanced: the same request may simply be sent again.
+    /// The server's machine-readable reason (`ErrorInfo.reason` in the
+    /// status details, e.g. `BARRIER_TIMEOUT`, `PARTNER_LEFT`,
+    /// `NEEDS_RESET`, `ROLE_TAKEN`); `None` for errors the server did not
+    /// send, or a server that sends no reasons.
+    pub fn reason(&self) -> Option<String> {
+        let status = self.status()?;
+        let details = tonic_types::StatusExt::get_error_details(status);
+        details
+            .error_info()
+            .filter(|i| i.domain == REASON_DOMAIN)
+            .map(|i| i.reason.clone())
+    }
+
+    /// True when the server reported a barrier timeout (reason
+    /// `BARRIER_TIMEOUT`): in a two-agent session the partner did not
+    /// arrive in time and nothing advanced, so the same request may simply
+    /// be sent again. A call's own deadline (reason `CALL_DEADLINE`, or a
+    /// client-side timeout) is not.
     pub fn is_retryable_tick_timeout(&self) -> bool {
-        self.code() == Code::DeadlineExceeded
+        self.code() == Code::DeadlineExceeded && self.reason().as_deref() == Some(BARRIER_TIMEOUT)
     }
 
     pub(crate) fn protocol(msg: impl Into<String>) -> Self {

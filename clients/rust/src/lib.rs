@@ -48,7 +48,7 @@ mod types;
 pub use client::{
     parse_join_ticket, AuthInterceptor, Client, ClientOptions, RawClient, SessionPage, TlsOptions,
 };
-pub use error::{is_graceful_go_away, Error, Result};
+pub use error::{is_graceful_go_away, Error, Result, BARRIER_TIMEOUT};
 pub use output::{ResetOutput, StepOutput};
 pub use session::{Agent, Session};
 pub use stream::{AgentStream, Reply, ReplyBody};

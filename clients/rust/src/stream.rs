@@ -210,7 +210,18 @@ impl AgentStream {
                 ResetOutput::decode(r, n, obs).map(ReplyBody::Reset)
             }
             (Some(RespKind::Error(e)), _) => {
-                Err(Status::new(Code::from_i32(e.code), e.message).into())
+                // The in-band reason becomes the status's ErrorInfo, as on a unary call.
+                let info = tonic_types::ErrorDetails::with_error_info(
+                    e.reason,
+                    crate::error::REASON_DOMAIN,
+                    std::collections::HashMap::new(),
+                );
+                let status = <Status as tonic_types::StatusExt>::with_error_details(
+                    Code::from_i32(e.code),
+                    e.message,
+                    info,
+                );
+                Err(status.into())
             }
             (other, _) => Err(Error::protocol(format!(
                 "request {id} ({sent:?}) got a mismatched reply: {:?}",

@@ -12,7 +12,7 @@
 //! protobuf classes and parses the replies the same way, so both transports
 //! share every message definition and all decoding.
 //!
-//! Failures raise [`RpcFailure`] with the gRPC status code and message; a
+//! Failures raise [`RpcFailure`] with the gRPC status code, message and reason; a
 //! call cut off by a broken connection is UNAVAILABLE, as the Rust client
 //! reports it.
 
@@ -106,10 +106,10 @@ fn failure(status: Status, timeout: Option<f64>) -> PyErr {
             Some(t) => format!("Deadline Exceeded: no reply within the call's {t} s deadline"),
             None => "Deadline Exceeded".to_owned(),
         };
-        return RpcFailure::new_err((tonic::Code::DeadlineExceeded as i32, msg));
+        return RpcFailure::new_err((tonic::Code::DeadlineExceeded as i32, msg, None::<String>));
     }
     let err = uavsim_client::Error::from(status);
-    RpcFailure::new_err((err.code() as i32, err.message().into_owned()))
+    RpcFailure::new_err((err.code() as i32, err.message().into_owned(), err.reason()))
 }
 
 /// True when tonic failed the call because its deadline passed.
@@ -176,7 +176,7 @@ impl Channel {
     /// signal handler raises) cancels the call within 0.1 s and propagates.
     ///
     /// Raises:
-    ///     RpcFailure: ``(code, message)`` when the call fails.
+    ///     RpcFailure: ``(code, message, reason)`` when the call fails.
     ///     ValueError: a bad path, timeout or metadata entry.
     #[pyo3(signature = (path, request, timeout = None, metadata = None))]
     fn unary<'py>(
@@ -361,6 +361,7 @@ impl Stream {
             RpcFailure::new_err((
                 tonic::Code::Unavailable as i32,
                 "the step stream has ended".to_owned(),
+                None::<String>,
             ))
         })
     }

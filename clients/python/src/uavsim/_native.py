@@ -36,10 +36,11 @@ def import_native():
 class NativeRpcError(grpc.RpcError):
     """A failed native call, shaped like grpcio's errors (``code()``, ``details()``)."""
 
-    def __init__(self, code: grpc.StatusCode, details: str):
+    def __init__(self, code: grpc.StatusCode, details: str, reason: Optional[str] = None):
         super().__init__(f"{code.name}: {details}")
         self._code = code
         self._details = details
+        self._reason = reason or None
 
     def code(self) -> grpc.StatusCode:
         """The gRPC status code."""
@@ -49,11 +50,15 @@ class NativeRpcError(grpc.RpcError):
         """The status message."""
         return self._details
 
+    def reason(self) -> Optional[str]:
+        """The server's ErrorInfo reason, if any."""
+        return self._reason
+
 
 def rpc_error(failure) -> NativeRpcError:
     """The :class:`NativeRpcError` of a ``uavsim_native.RpcFailure``."""
-    code, message = failure.args
-    return NativeRpcError(status_code_from_int(code), message)
+    code, message, reason = failure.args
+    return NativeRpcError(status_code_from_int(code), message, reason)
 
 
 class _NativeUnary:

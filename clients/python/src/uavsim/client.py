@@ -74,10 +74,6 @@ RoleLike = Union[Role, str, int]
 #: The values of ``Client(transport=...)``.
 TRANSPORTS = ("grpcio", "native")
 
-#: What a tonic server answers (as CANCELLED) when a call's grpc-timeout,
-#: i.e. the client's own deadline, passes on the server's side.
-_SERVER_TIMEOUT_DETAILS = "Timeout expired"
-
 #: Extra seconds a step/reset waits beyond the server's barrier deadline, so
 #: the server's own DEADLINE_EXCEEDED (nothing advanced, retry allowed) comes
 #: back rather than a client-side timeout.
@@ -583,29 +579,13 @@ class Client:
             raise ValueError("this uavsim.Client is closed")
         method = getattr(self._stub, name)
         t = self.timeout if timeout is None else timeout
-        start = time.monotonic()
         try:
             return method(request, timeout=t, wait_for_ready=False, metadata=self._metadata)
         except grpc.RpcError as err:
-            exc = self._convert(err, name, connect, t)
-            if isinstance(exc, DeadlineExceeded) and err.code() == grpc.StatusCode.DEADLINE_EXCEEDED:
-                # the server's own barrier deadline fires well before ours
-                # (one the server reports as its enforcement of ours is never the barrier)
-                exc.barrier = time.monotonic() - start < t - 0.5
-            raise exc from None
+            raise self._convert(err, name, connect, t) from None
 
     def _convert(self, err: grpc.RpcError, name: str, connect: bool = False, timeout: Optional[float] = None) -> UavsimError:
         exc = from_rpc_error(err, name, self.address)
-        if exc.code == grpc.StatusCode.CANCELLED and exc.details == _SERVER_TIMEOUT_DETAILS:
-            # The server enforced this call's own deadline (the grpc-timeout
-            # it was sent with) and its answer came before our timer fired:
-            # the same expiry, so the same error as when our timer wins.
-            exc = DeadlineExceeded(
-                grpc.StatusCode.DEADLINE_EXCEEDED,
-                "Deadline Exceeded: the server saw the call's "
-                + (f"{timeout} s deadline pass" if timeout is not None else "deadline pass"),
-                name,
-            )
         if connect and exc.code == grpc.StatusCode.DEADLINE_EXCEEDED:
             exc = Unavailable(
                 grpc.StatusCode.UNAVAILABLE,
@@ -1330,7 +1310,8 @@ class StepStream:
             raise err
         which = resp.WhichOneof("kind")
         if which == "error":
-            raise error_for_code(status_code_from_int(resp.error.code), resp.error.message, "StepStream")
+            raise error_for_code(status_code_from_int(resp.error.code), resp.error.message, "StepStream",
+                                 resp.error.reason)
         if which == "step":
             return self.agent._decode_step(resp.step)
         if which == "reset":

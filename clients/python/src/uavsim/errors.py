@@ -41,8 +41,17 @@ __all__ = [
     "Unauthenticated",
     "error_for_code",
     "from_rpc_error",
+    "reason_from_status_details",
+    "REASON_DOMAIN",
+    "BARRIER_TIMEOUT",
     "status_code_from_int",
 ]
+
+
+#: The ``domain`` of the server's ``google.rpc.ErrorInfo`` details.
+REASON_DOMAIN = "uavsim.v1"
+#: The reason of a barrier wait that timed out with nothing advanced.
+BARRIER_TIMEOUT = "BARRIER_TIMEOUT"
 
 
 class UavsimError(Exception):
@@ -52,22 +61,28 @@ class UavsimError(Exception):
         code: the :class:`grpc.StatusCode` of the failure.
         details: the server's message (or the transport's description).
         rpc: the name of the RPC that failed (e.g. ``"Step"``), when known.
+        reason: the server's machine-readable reason (``"BARRIER_TIMEOUT"``,
+            ``"PARTNER_LEFT"``, ``"NEEDS_RESET"``, ``"ROLE_TAKEN"``, ... as
+            listed in the protocol), or ``None`` when the server gave none
+            (a client-side failure). Branch on this, not on ``details``.
     """
 
     #: The status code this class stands for (``None`` for the base class).
     status_code: Optional[grpc.StatusCode] = None
 
-    def __init__(self, code: grpc.StatusCode, details: str, rpc: Optional[str] = None):
-        """Build the error from a status code, a message and the RPC's name."""
+    def __init__(self, code: grpc.StatusCode, details: str, rpc: Optional[str] = None,
+                 reason: Optional[str] = None):
+        """Build the error from a status code, a message, the RPC's name and the reason."""
         self.code = code
         self.details = details
         self.rpc = rpc
+        self.reason = reason or None
         where = f"{rpc}: " if rpc else ""
         super().__init__(f"{where}{code.name}: {details}")
 
     def __reduce__(self):
         """Pickle support (errors cross process boundaries in tests)."""
-        return (type(self), (self.code, self.details, self.rpc))
+        return (type(self), (self.code, self.details, self.rpc, self.reason))
 
 
 class Cancelled(UavsimError):
@@ -95,11 +110,17 @@ class DeadlineExceeded(UavsimError, TimeoutError):
 
     Attributes:
         barrier: True when the server's two-agent barrier deadline expired
-            (the partner is late), False for a client-side timeout.
+            (reason ``BARRIER_TIMEOUT``: the partner is late, nothing
+            advanced), False for the call's own deadline, whether the client
+            or the server (reason ``CALL_DEADLINE``) saw it pass.
     """
 
     status_code = grpc.StatusCode.DEADLINE_EXCEEDED
-    barrier = False
+
+    @property
+    def barrier(self) -> bool:
+        """True for the server's barrier timeout (see the class docs)."""
+        return self.reason == BARRIER_TIMEOUT
 
 
 class NotFound(UavsimError, LookupError):
@@ -205,10 +226,40 @@ def status_code_from_int(value: int) -> grpc.StatusCode:
     return _CODE_BY_INT.get(int(value), grpc.StatusCode.UNKNOWN)
 
 
-def error_for_code(code: grpc.StatusCode, details: str, rpc: Optional[str] = None) -> UavsimError:
+def error_for_code(code: grpc.StatusCode, details: str, rpc: Optional[str] = None,
+                   reason: Optional[str] = None) -> UavsimError:
     """Build the :class:`UavsimError` subclass instance for ``code``."""
     cls = _BY_CODE.get(code, UavsimError)
-    return cls(code, details, rpc)
+    return cls(code, details, rpc, reason)
+
+
+def reason_from_status_details(raw: Optional[bytes]) -> Optional[str]:
+    """The ``ErrorInfo.reason`` in a serialized ``google.rpc.Status``
+    (the ``grpc-status-details-bin`` trailer), if the server put one there."""
+    if not raw:
+        return None
+    from google.rpc import error_details_pb2, status_pb2
+
+    try:
+        status = status_pb2.Status.FromString(raw)
+    except Exception:  # a malformed trailer is no reason
+        return None
+    for detail in status.details:
+        info = error_details_pb2.ErrorInfo()
+        if detail.Is(info.DESCRIPTOR) and detail.Unpack(info) and info.domain == REASON_DOMAIN:
+            return info.reason
+    return None
+
+
+def _reason_of(err: grpc.RpcError) -> Optional[str]:
+    reason = getattr(err, "reason", None)
+    if callable(reason):  # a native transport error carries it directly
+        return reason()
+    trailers = err.trailing_metadata() if hasattr(err, "trailing_metadata") else None
+    for key, value in trailers or ():
+        if key == "grpc-status-details-bin":
+            return reason_from_status_details(value)
+    return None
 
 
 def from_rpc_error(err: grpc.RpcError, rpc: Optional[str] = None, address: Optional[str] = None) -> UavsimError:
@@ -223,4 +274,4 @@ def from_rpc_error(err: grpc.RpcError, rpc: Optional[str] = None, address: Optio
     details = details or ""
     if code == grpc.StatusCode.UNAVAILABLE and address:
         details = f"uavsim server at {address} is unavailable (is it running?): {details}"
-    return error_for_code(code, details, rpc)
+    return error_for_code(code, details, rpc, _reason_of(err))
