@@ -350,7 +350,7 @@ impl Server {
             tokio::spawn(metrics::serve(
                 listener,
                 Arc::clone(&metrics),
-                Arc::clone(&registry),
+                Arc::clone(&registry) as Arc<dyn metrics::Load>,
                 shutdown.clone(),
             ));
         }

@@ -34,9 +34,17 @@ use tokio_util::sync::CancellationToken;
 use tonic::codegen::http;
 use tonic::Code;
 
-use crate::registry::Registry;
-
 type Label = [(&'static str, &'static str); 1];
+
+/// What the gauges read at each scrape: implemented by the session
+/// registry (this module knows no registry, so it depends on nothing of the
+/// server's).
+pub trait Load: Send + Sync {
+    /// Live sessions.
+    fn sessions(&self) -> usize;
+    /// Worlds over all live sessions.
+    fn worlds(&self) -> usize;
+}
 
 /// The server's metrics (cheap to share through an `Arc`).
 pub struct Metrics {
@@ -161,10 +169,10 @@ impl Metrics {
             .get()
     }
 
-    /// The OpenMetrics text of every metric, with the gauges read from `registry` now.
-    pub fn render(&self, registry: &Registry) -> String {
-        self.sessions.set(registry.len() as i64);
-        self.worlds.set(registry.total_worlds() as i64);
+    /// The OpenMetrics text of every metric, with the gauges read from `load` now.
+    pub fn render(&self, load: &dyn Load) -> String {
+        self.sessions.set(load.sessions() as i64);
+        self.worlds.set(load.worlds() as i64);
         let mut out = String::new();
         prometheus_client::encoding::text::encode(&mut out, &self.registry)
             .expect("writing to a String cannot fail");
@@ -269,7 +277,7 @@ where
 pub async fn serve(
     listener: TcpListener,
     metrics: Arc<Metrics>,
-    registry: Arc<Registry>,
+    registry: Arc<dyn Load>,
     stop: CancellationToken,
 ) {
     loop {
@@ -284,7 +292,7 @@ pub async fn serve(
                 tokio::spawn(async move {
                     let r = tokio::time::timeout(
                         Duration::from_secs(10),
-                        answer(conn, &metrics, &registry),
+                        answer(conn, &metrics, registry.as_ref()),
                     )
                     .await;
                     if !matches!(r, Ok(Ok(()))) {
@@ -303,7 +311,7 @@ pub async fn serve(
 async fn answer(
     mut conn: TcpStream,
     metrics: &Metrics,
-    registry: &Registry,
+    registry: &dyn Load,
 ) -> std::io::Result<()> {
     let mut buf = Vec::with_capacity(1024);
     let mut chunk = [0u8; 1024];

@@ -12,7 +12,7 @@ use crate::auth::Tenant;
 use crate::convert;
 use crate::error::{Error, Reason, Result};
 use crate::ids::show;
-use crate::metrics::Metrics;
+use crate::metrics::{Load, Metrics};
 use crate::session::{Ownership, Session, SessionOptions, TickHook};
 
 /// Bytes a step reply takes per world at most (13 observations and 13 final
@@ -446,5 +446,14 @@ impl Registry {
             m.sessions_reaped.inc_by(reaped.len() as u64);
         }
         reaped
+    }
+}
+
+impl Load for Registry {
+    fn sessions(&self) -> usize {
+        self.len()
+    }
+    fn worlds(&self) -> usize {
+        self.total_worlds()
     }
 }

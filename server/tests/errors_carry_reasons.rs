@@ -101,15 +101,30 @@ async fn refusals_name_their_reason() {
     .unwrap();
     reason(reset(&mut ce, &t, &e).await, Code::Aborted, "PARTNER_LEFT");
 
-    // The call's own deadline, seen by the server (grpc-timeout).
-    let (u, mut cu, ue, _cu2, _ui) = two_agents(&server, 1, 3, |_| {}).await;
-    let mut req = tonic::Request::new(pb::ResetRequest {
+    // The call's own deadline, seen by the server (grpc-timeout). A raw
+    // HTTP/2 client sends the header without a timer of its own, so the
+    // server's answer is what comes back.
+    let (u, _cu, ue, _cu2, _ui) = two_agents(&server, 1, 3, |_| {}).await;
+    let mut raw = common::hostile::ZeroWindow::connect(server.local_addr()).await;
+    let req = common::hostile::frame(&pb::ResetRequest {
         session_id: u.clone(),
         agent_id: ue.clone(),
         ..Default::default()
     });
-    req.set_timeout(Duration::from_millis(100));
-    reason(cu.reset(req).await, Code::DeadlineExceeded, "CALL_DEADLINE");
+    let t0 = std::time::Instant::now();
+    let got = raw
+        .open_with(
+            "/uavsim.v1.Simulator/Reset",
+            &[req],
+            true,
+            &[("grpc-timeout", "100m")],
+        )
+        .await;
+    assert_eq!(got, Some(Code::DeadlineExceeded as i32));
+    assert!(
+        t0.elapsed() < Duration::from_millis(290),
+        "before the barrier deadline"
+    );
 
     // In band on a stream.
     let (tx, rx) = tokio::sync::mpsc::channel(1);

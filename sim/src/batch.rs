@@ -340,10 +340,6 @@ impl Batch {
     pub fn final_dt_min(&self, role: Role) -> &[f64] {
         &self.role_buf(role).final_dt_min
     }
-    /// The actions each role flew in the last step (the pilot's for pilot roles).
-    pub fn last_actions(&self, role: Role) -> &[f64] {
-        &self.role_buf(role).actions
-    }
     /// Terminated flags of the last step, N.
     pub fn terminated(&self) -> &[bool] {
         &self.terminated

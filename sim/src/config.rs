@@ -440,11 +440,6 @@ impl Default for SimConfig {
 }
 
 impl SimConfig {
-    /// The defaults (same as `Default`).
-    pub fn paper() -> Self {
-        Self::default()
-    }
-
     /// Applies `dotted.path = value` overrides and validates the result.
     ///
     /// A value is parsed as JSON; one that is not valid JSON is taken as a

@@ -49,11 +49,24 @@ impl ZeroWindow {
     /// Opens `path` (e.g. "/uavsim.v1.Simulator/ListSessions") and sends
     /// `frames`; ends the request body when `end`.
     pub async fn open(&mut self, path: &str, frames: &[Bytes], end: bool) -> Answer {
-        let req = http::Request::post(format!("http://localhost{path}"))
+        self.open_with(path, frames, end, &[]).await
+    }
+
+    /// Like [`ZeroWindow::open`], with extra request headers.
+    pub async fn open_with(
+        &mut self,
+        path: &str,
+        frames: &[Bytes],
+        end: bool,
+        headers: &[(&str, &str)],
+    ) -> Answer {
+        let mut req = http::Request::post(format!("http://localhost{path}"))
             .header("content-type", "application/grpc")
-            .header("te", "trailers")
-            .body(())
-            .unwrap();
+            .header("te", "trailers");
+        for (k, v) in headers {
+            req = req.header(*k, *v);
+        }
+        let req = req.body(()).unwrap();
         let mut send = self.send.clone().ready().await.unwrap();
         let (resp, mut body) = send.send_request(req, false).unwrap();
         for (i, f) in frames.iter().enumerate() {
