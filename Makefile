@@ -48,11 +48,14 @@ test-python: venv build-debug
 fmt:
 	$(CARGO) fmt --all
 
-lint:
+# ruff's settings (the rules, the excluded generated stubs) are in ruff.toml.
+lint: $(VENV)/.installed
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --workspace --all-targets --features uavsim-client/tls -- -D warnings
 	$(CARGO) fmt --manifest-path clients/python/native/Cargo.toml -- --check
 	CARGO_TARGET_DIR=$(CURDIR)/target/native $(CARGO) clippy --manifest-path clients/python/native/Cargo.toml --release -- -D warnings
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 
 bench: venv
 	$(CARGO) build --release -p uavsim-server -p uavsim-client --bins --examples

@@ -31,7 +31,6 @@ state up to a horizontal translation (the UAV is put at ``options.get("x", 0)``)
 from __future__ import annotations
 
 import math
-from typing import Optional
 
 import gymnasium
 import numpy as np
@@ -381,8 +380,14 @@ class NumpyFlyToPointEnv(gymnasium.Env):
     def _dt_min(self):
         y = self.y
         return capped_dt_min(
-            float(y[0]), float(y[1]), float(y[2]), float(y[3]),
-            self.target_pos[0], self.target_pos[1], self.target_vel[0], self.target_vel[1],
+            float(y[0]),
+            float(y[1]),
+            float(y[2]),
+            float(y[3]),
+            self.target_pos[0],
+            self.target_pos[1],
+            self.target_vel[0],
+            self.target_vel[1],
         )
 
     def _spawn(self):
@@ -411,7 +416,7 @@ class NumpyFlyToPointEnv(gymnasium.Env):
         th_vd = th_ad - gamma_d
         self.target_vel = (v_d * math.cos(th_vd), v_d * math.sin(th_vd))
 
-    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         if options and "observation" in options:
             self._from_observation(np.asarray(options["observation"], dtype=np.float64), options.get("x", 0.0))

@@ -61,8 +61,12 @@ def percentiles(lat_ns) -> dict:
     us = np.asarray(lat_ns, dtype=np.float64) / 1e3
     if us.size == 0:
         return {}
-    return {"p50_us": float(np.percentile(us, 50)), "p99_us": float(np.percentile(us, 99)),
-            "mean_us": float(us.mean()), "samples": int(us.size)}
+    return {
+        "p50_us": float(np.percentile(us, 50)),
+        "p99_us": float(np.percentile(us, 99)),
+        "mean_us": float(us.mean()),
+        "samples": int(us.size),
+    }
 
 
 def pingpong(client_cpu: int, server_cpu: int, rounds: int) -> dict:
@@ -108,8 +112,26 @@ def pingpong(client_cpu: int, server_cpu: int, rounds: int) -> dict:
 
 
 def _loadgen(address: str, secs: float) -> dict:
-    p = subprocess.run([str(LOADGEN), "--addr", address, "--sessions", "1", "--worlds", "1", "--duration", str(secs),
-                        "--mode", "unary", "--depth", "1"], capture_output=True, text=True, timeout=secs + 60)
+    p = subprocess.run(
+        [
+            str(LOADGEN),
+            "--addr",
+            address,
+            "--sessions",
+            "1",
+            "--worlds",
+            "1",
+            "--duration",
+            str(secs),
+            "--mode",
+            "unary",
+            "--depth",
+            "1",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=secs + 60,
+    )
     m = re.search(r"p50 ([\d.]+)\s+p99 ([\d.]+)", p.stdout)
     r = re.search(r"= ([\d.]+) steps/s", p.stdout)
     if p.returncode != 0 or not m or not r:
@@ -138,9 +160,12 @@ print(json.dumps({"lat": lat, "wall": wall}))
 
 
 def _python(address: str, secs: float, transport: str) -> dict:
-    p = subprocess.run([sys.executable, "-c", PY_CLIENT, address, str(secs), str(ROOT / "clients" / "python" / "src"),
-                        transport],
-                       capture_output=True, text=True, timeout=secs + 60)
+    p = subprocess.run(
+        [sys.executable, "-c", PY_CLIENT, address, str(secs), str(ROOT / "clients" / "python" / "src"), transport],
+        capture_output=True,
+        text=True,
+        timeout=secs + 60,
+    )
     if p.returncode != 0:
         return {"error": p.stderr[-1000:]}
     r = json.loads(p.stdout.strip().splitlines()[-1])
@@ -186,20 +211,26 @@ def markdown(res: dict) -> str:
     """The section as a markdown table."""
     if "error" in res:
         return f"placement: {res['error']}\n"
-    rows = ["| client and server | TCP ping-pong 150 B p50 / p99 us | Rust unary Step p50 / p99 us | "
-            "Python unary Step (grpcio) p50 / p99 us | Python unary Step (native transport) p50 / p99 us |",
-            "|---|---:|---:|---:|---:|"]
+    rows = [
+        "| client and server | TCP ping-pong 150 B p50 / p99 us | Rust unary Step p50 / p99 us | "
+        "Python unary Step (grpcio) p50 / p99 us | Python unary Step (native transport) p50 / p99 us |",
+        "|---|---:|---:|---:|---:|",
+    ]
 
     def cell(v):
         if not v or "error" in v:
             return "-"
         return f"{v['p50_us']:.0f} / {v['p99_us']:.0f}"
 
-    for key, label in (("same_core", f"one core (CPU {res['cpus'][0]})"),
-                       ("two_cores", f"two cores (CPU {res['cpus'][0]} and {res['cpus'][1]})")):
+    for key, label in (
+        ("same_core", f"one core (CPU {res['cpus'][0]})"),
+        ("two_cores", f"two cores (CPU {res['cpus'][0]} and {res['cpus'][1]})"),
+    ):
         r = res.get(key, {})
-        rows.append(f"| {label} | {cell(r.get('tcp_pingpong'))} | {cell(r.get('rust'))} | {cell(r.get('python'))} | "
-                    f"{cell(r.get('python_native'))} |")
+        rows.append(
+            f"| {label} | {cell(r.get('tcp_pingpong'))} | {cell(r.get('rust'))} | {cell(r.get('python'))} | "
+            f"{cell(r.get('python_native'))} |"
+        )
     return "\n".join(rows) + "\n"
 
 

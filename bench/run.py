@@ -24,7 +24,6 @@ Writes bench/results/latest.json and bench/results/latest.md and prints the tabl
 from __future__ import annotations
 
 import argparse
-import gzip
 import json
 import os
 import platform
@@ -84,8 +83,12 @@ def machine() -> dict:
                 break
     except OSError:
         pass
-    rev = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
-    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    rev = subprocess.run(
+        ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True
+    ).stdout.strip()
+    dirty = subprocess.run(
+        ["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT, capture_output=True, text=True
+    ).stdout.strip()
     return {
         "cpu": cpu,
         "cores": os.cpu_count(),
@@ -168,9 +171,11 @@ class CpuMeter:
     def per(self, calls: int, worlds: int) -> dict:
         if not calls:
             return {}
-        return {"server_cpu_us_per_call": self.server / calls * 1e6,
-                "server_cpu_us_per_world_step": self.server / (calls * worlds) * 1e6,
-                "client_cpu_us_per_call": self.client / calls * 1e6}
+        return {
+            "server_cpu_us_per_call": self.server / calls * 1e6,
+            "server_cpu_us_per_world_step": self.server / (calls * worlds) * 1e6,
+            "client_cpu_us_per_call": self.client / calls * 1e6,
+        }
 
 
 _pct = placement.percentiles
@@ -195,8 +200,14 @@ def py_unary(client, n: int, secs: float) -> dict:
             wall = (pc() - t0) / 1e9
         agent.leave()
     calls = len(lat)
-    return {"num_worlds": n, "calls": calls, "calls_per_s": calls / wall, "world_steps_per_s": calls * n / wall,
-            **_pct(lat), **cm.per(calls, n)}
+    return {
+        "num_worlds": n,
+        "calls": calls,
+        "calls_per_s": calls / wall,
+        "world_steps_per_s": calls * n / wall,
+        **_pct(lat),
+        **cm.per(calls, n),
+    }
 
 
 def py_stream(client, n: int, depth: int, secs: float) -> dict:
@@ -224,8 +235,14 @@ def py_stream(client, n: int, depth: int, secs: float) -> dict:
             wall = (pc() - t0) / 1e9
         agent.leave()
     calls = len(lat)
-    return {"num_worlds": n, "depth": depth, "calls": calls, "calls_per_s": calls / wall,
-            "world_steps_per_s": calls * n / wall, **_pct(lat)}
+    return {
+        "num_worlds": n,
+        "depth": depth,
+        "calls": calls,
+        "calls_per_s": calls / wall,
+        "world_steps_per_s": calls * n / wall,
+        **_pct(lat),
+    }
 
 
 def py_breakdown(client, secs: float) -> dict:
@@ -269,9 +286,13 @@ def py_breakdown(client, secs: float) -> dict:
             StepResult.from_proto(resp, 1, 13)
         dec = (pc() - a) / k / 1e3
         agent.leave()
-    return {"interleaved": {k: {"num_worlds": 1, **_pct(v)} for k, v in lat.items()},
-            "interleaved_calls": len(lat["raw"]), "interleaved_wall_s": wall,
-            "client_encode_us": enc, "client_decode_us": dec}
+    return {
+        "interleaved": {k: {"num_worlds": 1, **_pct(v)} for k, v in lat.items()},
+        "interleaved_calls": len(lat["raw"]),
+        "interleaved_wall_s": wall,
+        "client_encode_us": enc,
+        "client_decode_us": dec,
+    }
 
 
 def python_remote(address: str, quick: bool) -> dict:
@@ -307,8 +328,21 @@ def python_remote(address: str, quick: bool) -> dict:
 
 # ----------------------------------------------------------------------------- 3
 def loadgen(address: str, worlds: int, mode: str, secs: float, depth: int = 4, sessions: int = 1) -> dict:
-    cmd = [str(LOADGEN), "--addr", address, "--sessions", str(sessions), "--worlds", str(worlds),
-           "--duration", str(secs), "--mode", mode, "--depth", str(depth)]
+    cmd = [
+        str(LOADGEN),
+        "--addr",
+        address,
+        "--sessions",
+        str(sessions),
+        "--worlds",
+        str(worlds),
+        "--duration",
+        str(secs),
+        "--mode",
+        mode,
+        "--depth",
+        str(depth),
+    ]
     s0 = proc_cpu(SERVER_PID)
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=secs + 60)
@@ -327,9 +361,11 @@ def loadgen(address: str, worlds: int, mode: str, secs: float, depth: int = 4, s
         r.update(p50_us=float(m.group(1)) * 1e3, p99_us=float(m.group(2)) * 1e3, mean_us=float(m.group(4)) * 1e3)
     if "calls_per_s" in r and r["calls_per_s"] > 0:
         calls = r["calls_per_s"] * secs  # setup/teardown CPU is included: an upper bound
-        r.update(server_cpu_us_per_call=server_cpu / calls * 1e6,
-                 server_cpu_us_per_world_step=server_cpu / (calls * worlds) * 1e6,
-                 client_cpu_us_per_call=client_cpu / calls * 1e6)
+        r.update(
+            server_cpu_us_per_call=server_cpu / calls * 1e6,
+            server_cpu_us_per_world_step=server_cpu / (calls * worlds) * 1e6,
+            client_cpu_us_per_call=client_cpu / calls * 1e6,
+        )
     if p.returncode != 0 or "calls_per_s" not in r:
         r["error"] = (p.stderr or txt)[-1500:]
     return r
@@ -430,8 +466,20 @@ def sac(address: str, quick: bool) -> dict:
     frames = 1024 if quick else 2048
     for kind in ["remote", "numpy"]:
         log(f"SAC {kind}: {frames} frames")
-        cmd = [sys.executable, str(HERE / "sac_bench.py"), "--env", kind, "--frames", str(frames),
-               "--init-random", str(frames // 4), "--utd", "0.0625", "--num-envs", "8"]
+        cmd = [
+            sys.executable,
+            str(HERE / "sac_bench.py"),
+            "--env",
+            kind,
+            "--frames",
+            str(frames),
+            "--init-random",
+            str(frames // 4),
+            "--utd",
+            "0.0625",
+            "--num-envs",
+            "8",
+        ]
         if kind == "remote":
             cmd += ["--address", address]
         p = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=ROOT)
@@ -443,16 +491,35 @@ def sac(address: str, quick: bool) -> dict:
 # ----------------------------------------------------------------------------- 6
 def _heaptrack_count(path: Path, stack_file: Path) -> dict:
     """Total allocation calls, and those whose backtrace passes through uavsim (sim) code."""
-    p = subprocess.run(["heaptrack_print", "-f", str(path), "--print-flamegraph", str(stack_file),
-                        "--flamegraph-cost-type", "allocations", "-p", "0", "-a", "0", "-T", "0"],
-                       capture_output=True, text=True, timeout=300)
+    p = subprocess.run(
+        [
+            "heaptrack_print",
+            "-f",
+            str(path),
+            "--print-flamegraph",
+            str(stack_file),
+            "--flamegraph-cost-type",
+            "allocations",
+            "-p",
+            "0",
+            "-a",
+            "0",
+            "-T",
+            "0",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     m = re.search(r"calls to allocation functions: (\d+)", p.stdout)
     total = int(m.group(1)) if m else None
     sim = server = 0
     # heaptrack names frames "function (file.rs)": classify a stack by the files it passes through.
     # Match the sim crate by module path: a bare file name would also match
     # tonic's own interceptor.rs.
-    sim_re = re.compile(r"(?<![\w])uavsim::(batch|world|bezier|dynamics|observation|poly|atmosphere|pilot|interceptor)::")
+    sim_re = re.compile(
+        r"(?<![\w])uavsim::(batch|world|bezier|dynamics|observation|poly|atmosphere|pilot|interceptor)::"
+    )
     srv_re = re.compile(r"\((convert|session|registry)\.rs\)|step(_inner)? \(service\.rs\)|step_stream")
     try:
         for line in stack_file.read_text(errors="replace").splitlines():
@@ -484,8 +551,12 @@ def _server_run(tmp: Path, tag: str, n: int, steps: int) -> dict:
     out_base = tmp / f"srv-{tag}-{steps}"
     port = free_port()
     addr = f"127.0.0.1:{port}"
-    sh = subprocess.Popen(["heaptrack", "-o", str(out_base), str(SERVER_BIN), "--listen", addr, "--log", "warn"],
-                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL)
+    sh = subprocess.Popen(
+        ["heaptrack", "-o", str(out_base), str(SERVER_BIN), "--listen", addr, "--log", "warn"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        stdin=subprocess.DEVNULL,
+    )
     server_pid = None
     try:
         deadline = time.time() + 60
@@ -530,7 +601,9 @@ def _server_run(tmp: Path, tag: str, n: int, steps: int) -> dict:
 def allocations(quick: bool) -> dict:
     if not shutil.which("heaptrack") or not shutil.which("heaptrack_print"):
         return {"error": "heaptrack not installed (apt-get install heaptrack): not measured"}
-    out: dict = {"method": "heaptrack; allocations/step = (count(run of k2 steps) - count(run of k1 steps)) / (k2 - k1)"}
+    out: dict = {
+        "method": "heaptrack; allocations/step = (count(run of k2 steps) - count(run of k1 steps)) / (k2 - k1)"
+    }
     with tempfile.TemporaryDirectory() as td:
         tmp = Path(td)
         if STEP_LOOP.exists():
@@ -576,16 +649,27 @@ def fmt(x, unit=""):
 def evaluate(res: dict) -> list:
     goals = []
     crit = res.get("rust_inprocess", {}).get("criterion", {})
-    single = {int(k.rsplit("/", 1)[1]): v["per_s"] for k, v in crit.items() if k.startswith("batch_step/fly_to_point_1thread/")}
+    single = {
+        int(k.rsplit("/", 1)[1]): v["per_s"]
+        for k, v in crit.items()
+        if k.startswith("batch_step/fly_to_point_1thread/")
+    }
     ws = crit.get("world_step/fly_to_point", {}).get("per_s")
     ref = single.get(1024) or ws or res.get("rust_inprocess", {}).get("step_loop", {}).get("fly_to_point")
     best = max([*single.values(), ws or 0]) if (single or ws) else ref
     cpu = res.get("rust_inprocess", {}).get("step_loop_per_cpu_s", {}).get("fly_to_point")
     val = cpu or best
-    goals.append({"goal": "in-process world-steps/s per core >= 2,000,000", "value": val,
-                  "detail": (f"step_loop fly_to_point steps per CPU-second of the process (load-independent); "
-                             f"best wall-clock criterion single-thread figure {fmt(best)}"),
-                  "met": bool(val and val >= GOALS["inprocess_steps_per_core"])})
+    goals.append(
+        {
+            "goal": "in-process world-steps/s per core >= 2,000,000",
+            "value": val,
+            "detail": (
+                f"step_loop fly_to_point steps per CPU-second of the process (load-independent); "
+                f"best wall-clock criterion single-thread figure {fmt(best)}"
+            ),
+            "met": bool(val and val >= GOALS["inprocess_steps_per_core"]),
+        }
+    )
     py = res.get("python_remote", {})
     b = py.get("unary_1024", {}).get("world_steps_per_s")
     bs = py.get("stream_1024_d2", {}).get("world_steps_per_s")
@@ -593,45 +677,80 @@ def evaluate(res: dict) -> list:
     bns = py.get("native_stream_1024_d2", {}).get("world_steps_per_s")
     frac = b / ref if (b and ref) else None
     frac_s = bs / ref if (bs and ref) else None
-    goals.append({"goal": "Python batched N=1024 >= 50% of in-process single-core rate", "value": frac,
-                  "detail": (f"unary Step: {fmt(b)} / {fmt(ref)} world-steps/s (in-process: batch_step 1thread N=1024); "
-                             f"StepStream with two 1024-world requests in flight: {fmt(bs)}, i.e. {fmt(frac_s)} "
-                             f"({'meets' if frac_s and frac_s >= GOALS['python_batched_1024_fraction'] else 'misses'} it); "
-                             f"over the native transport: unary {fmt(bn)}, i.e. {fmt(bn / ref if (bn and ref) else None)}, "
-                             f"StepStream depth 2 {fmt(bns)}, i.e. {fmt(bns / ref if (bns and ref) else None)}"),
-                  "met": bool(frac and frac >= GOALS["python_batched_1024_fraction"])})
+    goals.append(
+        {
+            "goal": "Python batched N=1024 >= 50% of in-process single-core rate",
+            "value": frac,
+            "detail": (
+                f"unary Step: {fmt(b)} / {fmt(ref)} world-steps/s (in-process: batch_step 1thread N=1024); "
+                f"StepStream with two 1024-world requests in flight: {fmt(bs)}, i.e. {fmt(frac_s)} "
+                f"({'meets' if frac_s and frac_s >= GOALS['python_batched_1024_fraction'] else 'misses'} it); "
+                f"over the native transport: unary {fmt(bn)}, i.e. {fmt(bn / ref if (bn and ref) else None)}, "
+                f"StepStream depth 2 {fmt(bns)}, i.e. {fmt(bns / ref if (bns and ref) else None)}"
+            ),
+            "met": bool(frac and frac >= GOALS["python_batched_1024_fraction"]),
+        }
+    )
     p50 = py.get("unary_1", {}).get("p50_us")
     np50 = py.get("native_unary_1", {}).get("p50_us")
-    goals.append({"goal": "Python unary step p50 <= 150 us", "value": p50,
-                  "detail": f"1 world, unary Step over grpcio; over the native transport: {fmt(np50)} us",
-                  "met": bool(p50 and p50 <= GOALS["python_unary_p50_us"])})
+    goals.append(
+        {
+            "goal": "Python unary step p50 <= 150 us",
+            "value": p50,
+            "detail": f"1 world, unary Step over grpcio; over the native transport: {fmt(np50)} us",
+            "met": bool(p50 and p50 <= GOALS["python_unary_p50_us"]),
+        }
+    )
     rp50 = res.get("rust_remote", {}).get("unary_1", {}).get("p50_us")
-    goals.append({"goal": "Rust unary step p50 <= 60 us", "value": rp50, "detail": "loadgen, 1 session x 1 world, unary",
-                  "met": bool(rp50 is not None and rp50 <= GOALS["rust_unary_p50_us"])})
+    goals.append(
+        {
+            "goal": "Rust unary step p50 <= 60 us",
+            "value": rp50,
+            "detail": "loadgen, 1 session x 1 world, unary",
+            "met": bool(rp50 is not None and rp50 <= GOALS["rust_unary_p50_us"]),
+        }
+    )
     pl = res.get("placement", {})
     floor = pl.get("two_cores", {}).get("tcp_pingpong", {}).get("p50_us")
-    for lang, key, col in (("Python", "python_unary_p50_us", "python"),
-                           ("Python (native transport)", "python_unary_p50_us", "python_native"),
-                           ("Rust", "rust_unary_p50_us", "rust")):
+    for lang, key, col in (
+        ("Python", "python_unary_p50_us", "python"),
+        ("Python (native transport)", "python_unary_p50_us", "python_native"),
+        ("Rust", "rust_unary_p50_us", "rust"),
+    ):
         one = pl.get("same_core", {}).get(col, {}).get("p50_us")
         two = pl.get("two_cores", {}).get(col, {}).get("p50_us")
-        goals.append({"goal": f"{lang} unary step p50 <= {GOALS[key]:.0f} us, client and server pinned to one core",
-                      "value": one,
-                      "detail": (f"server --worker-threads 1; pinned to two cores instead: {fmt(two)} us; a bare "
-                                 f"150-byte TCP ping-pong between two cores already takes {fmt(floor)} us p50, on one "
-                                 f"core {fmt(pl.get('same_core', {}).get('tcp_pingpong', {}).get('p50_us'))} us"
-                                 if one is not None else pl.get("error", "not measured")),
-                      "met": bool(one is not None and one <= GOALS[key]) if one is not None else None})
+        goals.append(
+            {
+                "goal": f"{lang} unary step p50 <= {GOALS[key]:.0f} us, client and server pinned to one core",
+                "value": one,
+                "detail": (
+                    f"server --worker-threads 1; pinned to two cores instead: {fmt(two)} us; a bare "
+                    f"150-byte TCP ping-pong between two cores already takes {fmt(floor)} us p50, on one "
+                    f"core {fmt(pl.get('same_core', {}).get('tcp_pingpong', {}).get('p50_us'))} us"
+                    if one is not None
+                    else pl.get("error", "not measured")
+                ),
+                "met": bool(one is not None and one <= GOALS[key]) if one is not None else None,
+            }
+        )
     al = res.get("allocations", {})
     srv = al.get("server_unary1", {}).get("allocs_per_step")
     sim = al.get("server_unary1", {}).get("allocs_per_step_in_sim")
-    goals.append({"goal": "no heap allocation per step on the server's hot path", "value": srv,
-                  "detail": (f"server allocs/Step RPC (1 world): {fmt(srv)} in all, {fmt(sim)} inside sim code, "
-                             f"{fmt(al.get('server_unary1', {}).get('allocs_per_step_in_server_code'))} in server/src code "
-                             f"(the future box of tonic's async_trait service method), the rest in tonic/hyper/h2; "
-                             f"in-process World::step: {fmt(al.get('world_step_in_process', {}).get('allocs_per_step'))}"
-                             if srv is not None else al.get("error", "not measured")),
-                  "met": (srv == 0) if srv is not None else None})
+    goals.append(
+        {
+            "goal": "no heap allocation per step on the server's hot path",
+            "value": srv,
+            "detail": (
+                f"server allocs/Step RPC (1 world): {fmt(srv)} in all, {fmt(sim)} inside sim code, "
+                f"{fmt(al.get('server_unary1', {}).get('allocs_per_step_in_server_code'))} in server/src code "
+                f"(the future box of tonic's async_trait service method), the rest in tonic/hyper/h2; "
+                f"in-process World::step: {fmt(al.get('world_step_in_process', {}).get('allocs_per_step'))}"
+                if srv is not None
+                else al.get("error", "not measured")
+            ),
+            "met": (srv == 0) if srv is not None else None,
+        }
+    )
     return goals
 
 
@@ -639,50 +758,68 @@ def markdown(res: dict) -> str:
     L = []
     m = res["machine"]
     L.append(f"# uavsim bench ({res['started']})\n")
-    L.append(f"{m['cpu']}, {m['cores']} cores, git {m['git']}; load average at start {res['loadavg_start']}, "
-             f"end {res['loadavg_end']} (cores shared with other work: expect noise). Total {res['wall_s']:.0f} s.\n")
+    L.append(
+        f"{m['cpu']}, {m['cores']} cores, git {m['git']}; load average at start {res['loadavg_start']}, "
+        f"end {res['loadavg_end']} (cores shared with other work: expect noise). Total {res['wall_s']:.0f} s.\n"
+    )
     if res.get("merged"):
-        L.append("Sections rerun with `--merge` keep their own dates: "
-                 + ", ".join(f"{k} {v.get('started')} (load {v.get('loadavg_start')})" for k, v in res["sections"].items())
-                 + ".\n")
+        L.append(
+            "Sections rerun with `--merge` keep their own dates: "
+            + ", ".join(f"{k} {v.get('started')} (load {v.get('loadavg_start')})" for k, v in res["sections"].items())
+            + ".\n"
+        )
     L.append("## World-steps per second\n")
-    L.append("| path | N worlds | world-steps/s | calls/s | p50 us | p99 us | server CPU us/world-step | client CPU us/call |")
+    L.append(
+        "| path | N worlds | world-steps/s | calls/s | p50 us | p99 us | server CPU us/world-step | client CPU us/call |"
+    )
     L.append("|---|---:|---:|---:|---:|---:|---:|---:|")
     crit = res.get("rust_inprocess", {}).get("criterion", {})
     for k, v in crit.items():
         if k.startswith("dt_min"):
             continue
         n = v["elements"]
-        L.append(f"| Rust in-process criterion {k} | {n} | {fmt(v['per_s'])} | {fmt(1e9 / v['ns_per_iter'])} | "
-                 f"{fmt(v['ns_per_iter'] / 1e3)} | - | - | - |")
+        L.append(
+            f"| Rust in-process criterion {k} | {n} | {fmt(v['per_s'])} | {fmt(1e9 / v['ns_per_iter'])} | "
+            f"{fmt(v['ns_per_iter'] / 1e3)} | - | - | - |"
+        )
     for k, v in res.get("rust_inprocess", {}).get("step_loop", {}).items():
         L.append(f"| Rust in-process step_loop {k} | 1 | {fmt(v)} | {fmt(v)} | - | - | - | - |")
     for k, v in res.get("rust_inprocess", {}).get("step_loop_per_cpu_s", {}).items():
-        L.append(f"| Rust in-process step_loop {k}, per CPU-second | 1 | {fmt(v)} | {fmt(v)} | - | - | {fmt(1e6 / v if v else None)} | - |")
+        L.append(
+            f"| Rust in-process step_loop {k}, per CPU-second | 1 | {fmt(v)} | {fmt(v)} | - | - | {fmt(1e6 / v if v else None)} | - |"
+        )
     for title, key in [("Python remote", "python_remote"), ("Rust remote (loadgen)", "rust_remote")]:
         for k, v in res.get(key, {}).items():
             if not isinstance(v, dict) or "world_steps_per_s" not in v:
                 continue
             mode = k.replace("_", " ")
-            L.append(f"| {title} {mode} | {v.get('num_worlds')} | {fmt(v.get('world_steps_per_s'))} | "
-                     f"{fmt(v.get('calls_per_s'))} | {fmt(v.get('p50_us'))} | {fmt(v.get('p99_us'))} | "
-                     f"{fmt(v.get('server_cpu_us_per_world_step'))} | {fmt(v.get('client_cpu_us_per_call'))} |")
+            L.append(
+                f"| {title} {mode} | {v.get('num_worlds')} | {fmt(v.get('world_steps_per_s'))} | "
+                f"{fmt(v.get('calls_per_s'))} | {fmt(v.get('p50_us'))} | {fmt(v.get('p99_us'))} | "
+                f"{fmt(v.get('server_cpu_us_per_world_step'))} | {fmt(v.get('client_cpu_us_per_call'))} |"
+            )
     for k, v in res.get("numpy", {}).items():
         n = v.get("num_envs", 1)
-        L.append(f"| numpy gymnasium env {k.replace('_', ' ')} | {n} | {fmt(v['world_steps_per_s'])} | "
-                 f"{fmt(v['world_steps_per_s'] / n)} | - | - | - | - |")
+        L.append(
+            f"| numpy gymnasium env {k.replace('_', ' ')} | {n} | {fmt(v['world_steps_per_s'])} | "
+            f"{fmt(v['world_steps_per_s'] / n)} | - | - | - | - |"
+        )
     co = res.get("python_remote", {}).get("client_overhead")
     if co:
         L.append("")
         il = co["interleaved"]
-        L.append(f"Python 1-world unary step, interleaved p50: bare grpcio stub call {il['raw']['p50_us']:.0f} us, "
-                 f"with a deadline {il['raw_deadline']['p50_us']:.0f} us, uavsim agent.step {il['client']['p50_us']:.0f} us; "
-                 f"client library alone: encode+validate {co['client_encode_us']:.1f} us, decode {co['client_decode_us']:.1f} us.")
+        L.append(
+            f"Python 1-world unary step, interleaved p50: bare grpcio stub call {il['raw']['p50_us']:.0f} us, "
+            f"with a deadline {il['raw_deadline']['p50_us']:.0f} us, uavsim agent.step {il['client']['p50_us']:.0f} us; "
+            f"client library alone: encode+validate {co['client_encode_us']:.1f} us, decode {co['client_decode_us']:.1f} us."
+        )
     dt = crit.get("dt_min/random_arena_states_2d")
     L.append("")
     if dt:
-        L.append(f"dt_min alone (Rust, random arena states): {dt['ns_per_iter'] / 4096:.0f} ns per evaluation; "
-                 f"numpy-env port: {res.get('numpy', {}).get('single', {}).get('dt_min_us', float('nan')):.1f} us.\n")
+        L.append(
+            f"dt_min alone (Rust, random arena states): {dt['ns_per_iter'] / 4096:.0f} ns per evaluation; "
+            f"numpy-env port: {res.get('numpy', {}).get('single', {}).get('dt_min_us', float('nan')):.1f} us.\n"
+        )
     L.append("## torchrl SAC (400-300, batch 256, 8 worlds, 1 torch thread)\n")
     L.append("| env | frames | updates | frames/s (whole loop) | collection frames/s | collect s | update s |")
     L.append("|---|---:|---:|---:|---:|---:|---:|")
@@ -690,15 +827,19 @@ def markdown(res: dict) -> str:
         if "error" in v:
             L.append(f"| {k} | error | | | | | |")
             continue
-        L.append(f"| {k} | {v['frames']} | {v['updates']} | {fmt(v['frames_per_s'])} | {fmt(v['collect_frames_per_s'])} | "
-                 f"{v['collect_s']:.1f} | {v['update_s']:.1f} |")
+        L.append(
+            f"| {k} | {v['frames']} | {v['updates']} | {fmt(v['frames_per_s'])} | {fmt(v['collect_frames_per_s'])} | "
+            f"{v['collect_s']:.1f} | {v['update_s']:.1f} |"
+        )
     w1 = res.get("worker_threads_1", {})
     if w1:
         L.append("\n## One async worker (`--worker-threads 1`), 1-world unary Step\n")
         for k, label in (("python_unary_1", "Python"), ("rust_unary_1", "Rust loadgen")):
             v = w1.get(k, {})
-            L.append(f"- {label}: p50 {fmt(v.get('p50_us'))} us, p99 {fmt(v.get('p99_us'))} us, "
-                     f"{fmt(v.get('calls_per_s'))} calls/s")
+            L.append(
+                f"- {label}: p50 {fmt(v.get('p50_us'))} us, p99 {fmt(v.get('p99_us'))} us, "
+                f"{fmt(v.get('calls_per_s'))} calls/s"
+            )
     pl = res.get("placement")
     if pl:
         L.append("\n## Placement: client and server on one core or on two (`bench/placement.py`)\n")
@@ -711,9 +852,11 @@ def markdown(res: dict) -> str:
         L.append(f"- in-process World::step: {fmt(al.get('world_step_in_process', {}).get('allocs_per_step'))}")
         for k in ("server_unary1", "server_unary1024"):
             v = al.get(k, {})
-            L.append(f"- release server, Step RPC of {v.get('num_worlds')} worlds: {fmt(v.get('allocs_per_step'))} "
-                     f"allocations per call ({fmt(v.get('allocs_per_step_in_sim'))} with sim code on the stack, "
-                     f"{fmt(v.get('allocs_per_step_in_server_code'))} in server/src code (convert.rs, session.rs, service.rs step), the rest in tonic/hyper/h2)")
+            L.append(
+                f"- release server, Step RPC of {v.get('num_worlds')} worlds: {fmt(v.get('allocs_per_step'))} "
+                f"allocations per call ({fmt(v.get('allocs_per_step_in_sim'))} with sim code on the stack, "
+                f"{fmt(v.get('allocs_per_step_in_server_code'))} in server/src code (convert.rs, session.rs, service.rs step), the rest in tonic/hyper/h2)"
+            )
     L.append("\n## Goals\n")
     L.append("| goal | value | met | detail |")
     L.append("|---|---:|---|---|")
@@ -724,27 +867,49 @@ def markdown(res: dict) -> str:
 
 
 #: --skip names and the result keys of the sections they skip.
-SECTION_KEYS = {"rust": "rust_inprocess", "python": "python_remote", "loadgen": "rust_remote",
-                "numpy": "numpy", "sac": "sac", "worker1": "worker_threads_1", "alloc": "allocations",
-                "placement": "placement"}
+SECTION_KEYS = {
+    "rust": "rust_inprocess",
+    "python": "python_remote",
+    "loadgen": "rust_remote",
+    "numpy": "numpy",
+    "sac": "sac",
+    "worker1": "worker_threads_1",
+    "alloc": "allocations",
+    "placement": "placement",
+}
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="uavsim benchmark (see the module docstring)")
     ap.add_argument("--quick", action="store_true", help="short windows (smoke test)")
-    ap.add_argument("--skip", default="", help="comma list of sections to skip: rust,python,loadgen,numpy,sac,worker1,alloc,placement")
+    ap.add_argument(
+        "--skip",
+        default="",
+        help="comma list of sections to skip: rust,python,loadgen,numpy,sac,worker1,alloc,placement",
+    )
     ap.add_argument("--out", default=str(HERE / "results"))
-    ap.add_argument("--merge", action="store_true",
-                    help="update only the sections that ran in the existing OUT/latest.json (the others keep "
-                         "their figures and their run's date, listed under 'sections')")
+    ap.add_argument(
+        "--merge",
+        action="store_true",
+        help="update only the sections that ran in the existing OUT/latest.json (the others keep "
+        "their figures and their run's date, listed under 'sections')",
+    )
     args = ap.parse_args(argv)
     skip = set(filter(None, args.skip.split(",")))
     if not SERVER_BIN.exists():
-        print(f"{SERVER_BIN} missing: cargo build --release -p uavsim-server -p uavsim-client --bins --examples", file=sys.stderr)
+        print(
+            f"{SERVER_BIN} missing: cargo build --release -p uavsim-server -p uavsim-client --bins --examples",
+            file=sys.stderr,
+        )
         return 2
     t0 = time.time()
-    res: dict = {"started": time.strftime("%Y-%m-%d %H:%M:%S"), "machine": machine(), "loadavg_start": loadavg(),
-                 "goals_spec": GOALS, "quick": args.quick}
+    res: dict = {
+        "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "machine": machine(),
+        "loadavg_start": loadavg(),
+        "goals_spec": GOALS,
+        "quick": args.quick,
+    }
     if "rust" not in skip:
         res["rust_inprocess"] = rust_inprocess(args.quick)
     server = ServerProcess(SERVER_BIN, args=["--log", "warn"])
@@ -777,8 +942,11 @@ def main(argv=None) -> int:
     res["sections"] = {k: {"started": res["started"], "loadavg_start": res["loadavg_start"]} for k in ran}
     if args.merge and (out / "latest.json").exists():
         base = json.loads((out / "latest.json").read_text())
-        sections = base.get("sections") or {k: {"started": base.get("started"), "loadavg_start": base.get("loadavg_start")}
-                                            for k in SECTION_KEYS.values() if k in base}
+        sections = base.get("sections") or {
+            k: {"started": base.get("started"), "loadavg_start": base.get("loadavg_start")}
+            for k in SECTION_KEYS.values()
+            if k in base
+        }
         for k in ran:
             base[k] = res[k]
             sections[k] = res["sections"][k]

@@ -32,6 +32,7 @@ import torch
 from tensordict import TensorDict
 from tensordict.nn import NormalParamExtractor, TensorDictModule
 from torch import nn
+
 try:  # torchrl < 0.15
     from torchrl.collectors import SyncDataCollector
 except ImportError:  # torchrl 0.15 calls the single-process collector Collector
@@ -49,8 +50,9 @@ def make_env(kind: str, n: int, address: str | None, seed: int):
 
         return UavEnv(address, "fly_to_point", num_envs=n, seed=seed)
     sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from numpy_env import NumpyFlyToPointEnv
     from torchrl.envs import DoubleToFloat, GymWrapper, SerialEnv, TransformedEnv
+
+    from numpy_env import NumpyFlyToPointEnv
 
     def one():
         return TransformedEnv(GymWrapper(NumpyFlyToPointEnv()), DoubleToFloat())

@@ -19,9 +19,8 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import uavsim  # noqa: E402
-from uavsim.testing import running_server  # noqa: E402
-
 from numpy_env import NumpyFlyToPointEnv, wrap_angle  # noqa: E402
+from uavsim.testing import running_server  # noqa: E402
 
 STEPS = 300
 # dt_min is exact up to the stopping rule of its iterations: the port stops its
@@ -95,7 +94,9 @@ def test_numpy_env_matches_server(address, settings):
     rng = np.random.default_rng(7)
     outcomes = set()
     with uavsim.Client(address) as client:
-        with client.create_session("fly_to_point", num_worlds=n, seed=11, settings=settings, autoreset="disabled") as sess:
+        with client.create_session(
+            "fly_to_point", num_worlds=n, seed=11, settings=settings, autoreset="disabled"
+        ) as sess:
             agent = sess.join("evader")
             obs0, dt0 = agent.reset()
             envs = []

@@ -35,7 +35,6 @@ import signal
 import subprocess
 import sys
 import time
-from typing import Optional
 
 SESSION_LINE = re.compile(r"^session: (\S+)\s*$")
 
@@ -93,7 +92,7 @@ def publish(args) -> int:
     return 128 - rc if rc < 0 else rc
 
 
-def _candidate(client, args) -> Optional[str]:
+def _candidate(client, args) -> str | None:
     from uavsim import Role, parse_join_ticket
     from uavsim.errors import NotFound
 
@@ -162,8 +161,9 @@ def main(argv=None) -> int:
     pub.add_argument("--file", required=True, help="where to write the join ticket")
     pub.add_argument("cmd", nargs=argparse.REMAINDER, help="-- then the command to run")
     aw = sub.add_parser("await", help="wait for a joinable session and print its join ticket")
-    aw.add_argument("--address", default=os.environ.get("UAVSIM_ADDRESS"),
-                    help="host:port of the server (default $UAVSIM_ADDRESS)")
+    aw.add_argument(
+        "--address", default=os.environ.get("UAVSIM_ADDRESS"), help="host:port of the server (default $UAVSIM_ADDRESS)"
+    )
     aw.add_argument("--file", required=True, help="file the creating trainer's join ticket is published to")
     aw.add_argument("--role", default="interceptor", help="the role that will be joined (default interceptor)")
     aw.add_argument("--timeout", type=float, default=600.0, help="seconds to wait (default 600)")

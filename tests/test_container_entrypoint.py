@@ -398,9 +398,7 @@ def test_dockerfile_is_multi_stage_release_build(dockerfile):
     # Dependency layer: a cargo build runs before the server's sources arrive.
     kinds = [(kw, rest) for kw, rest in build["instructions"]]
     first_build = next(i for i, (kw, rest) in enumerate(kinds) if kw == "RUN" and "cargo build" in rest)
-    src_copy = next(
-        i for i, (kw, rest) in enumerate(kinds) if kw == "COPY" and re.match(r"^server/?\s", rest + " ")
-    )
+    src_copy = next(i for i, (kw, rest) in enumerate(kinds) if kw == "COPY" and re.match(r"^server/?\s", rest + " "))
     assert first_build < src_copy, "no cached dependency layer: cargo build must run before COPY server"
     # Runtime: debian slim of the same release as the builder (glibc).
     assert re.match(r"^debian:[a-z]+-slim$", runtime["image"]), runtime["image"]
@@ -582,7 +580,9 @@ def test_entrypoint_serves_health_and_stops_on_sigterm(runtime, image_bin_dir):
         deadline = time.monotonic() + 5
         while not srv.stdout_lines and time.monotonic() < deadline:
             time.sleep(0.05)
-        assert srv.stdout_lines and srv.stdout_lines[0] == f"uavsim-server listening on {srv.env['UAVSIM_LISTEN']}", srv.logs()
+        assert srv.stdout_lines and srv.stdout_lines[0] == f"uavsim-server listening on {srv.env['UAVSIM_LISTEN']}", (
+            srv.logs()
+        )
         # Unprivileged, as USER makes it in the image.
         if srv.prefix:
             status = Path(f"/proc/{srv.proc.pid}/status").read_text()
@@ -658,7 +658,9 @@ def test_selfplay_publish_relays_and_writes_the_id(tmp_path):
     )
     proc = subprocess.Popen(
         [sys.executable, str(SELFPLAY_SESSION), "publish", "--file", str(id_file), "--", sys.executable, "-c", trainer],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
     )
     try:
         deadline = time.monotonic() + 20
@@ -687,9 +689,21 @@ def test_selfplay_await_finds_the_evaders_session(running, tmp_path):
 
     def await_session(*args, timeout="20"):
         return subprocess.run(
-            [sys.executable, str(SELFPLAY_SESSION), "await", "--address", address, "--timeout", timeout,
-             "--poll", "0.1", *args],
-            capture_output=True, text=True, timeout=60,
+            [
+                sys.executable,
+                str(SELFPLAY_SESSION),
+                "await",
+                "--address",
+                address,
+                "--timeout",
+                timeout,
+                "--poll",
+                "0.1",
+                *args,
+            ],
+            capture_output=True,
+            text=True,
+            timeout=60,
         )
 
     id_file = tmp_path / "session-id"

@@ -4,7 +4,6 @@ episodes are bit-identical to those of a single server holding all worlds
 
 import gymnasium as gym
 import numpy as np
-import pytest
 
 import uavsim
 from uavsim.testing import running_server

@@ -21,4 +21,3 @@ def client(address):
     """A connected :class:`uavsim.Client`."""
     with uavsim.Client(address) as c:
         yield c
-

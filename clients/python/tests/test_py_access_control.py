@@ -79,18 +79,53 @@ def pki(tmp_path_factory):
     d = tmp_path_factory.mktemp("pki")
     ec = ["-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-nodes"]
     for ca in ("ca", "rogue"):
-        openssl("req", "-x509", *ec, "-days", "2", "-subj", f"/CN={ca} test CA", "-keyout", f"{ca}.key",
-                "-out", f"{ca}.pem", "-addext", "basicConstraints=critical,CA:TRUE",
-                "-addext", "keyUsage=critical,keyCertSign,cRLSign", cwd=d)
+        openssl(
+            "req",
+            "-x509",
+            *ec,
+            "-days",
+            "2",
+            "-subj",
+            f"/CN={ca} test CA",
+            "-keyout",
+            f"{ca}.key",
+            "-out",
+            f"{ca}.pem",
+            "-addext",
+            "basicConstraints=critical,CA:TRUE",
+            "-addext",
+            "keyUsage=critical,keyCertSign,cRLSign",
+            cwd=d,
+        )
 
     def leaf(name, ca, ext):
         openssl("req", *ec, "-subj", f"/CN={name}", "-keyout", f"{name}.key", "-out", f"{name}.csr", cwd=d)
         (d / f"{name}.ext").write_text(ext)
-        openssl("x509", "-req", "-in", f"{name}.csr", "-CA", f"{ca}.pem", "-CAkey", f"{ca}.key",
-                "-CAcreateserial", "-days", "2", "-extfile", f"{name}.ext", "-out", f"{name}.pem", cwd=d)
+        openssl(
+            "x509",
+            "-req",
+            "-in",
+            f"{name}.csr",
+            "-CA",
+            f"{ca}.pem",
+            "-CAkey",
+            f"{ca}.key",
+            "-CAcreateserial",
+            "-days",
+            "2",
+            "-extfile",
+            f"{name}.ext",
+            "-out",
+            f"{name}.pem",
+            cwd=d,
+        )
 
-    leaf("server", "ca", "subjectAltName=DNS:localhost,IP:127.0.0.1\nbasicConstraints=critical,CA:FALSE\n"
-         "keyUsage=critical,digitalSignature\nextendedKeyUsage=serverAuth\n")
+    leaf(
+        "server",
+        "ca",
+        "subjectAltName=DNS:localhost,IP:127.0.0.1\nbasicConstraints=critical,CA:FALSE\n"
+        "keyUsage=critical,digitalSignature\nextendedKeyUsage=serverAuth\n",
+    )
     client_ext = "basicConstraints=critical,CA:FALSE\nkeyUsage=critical,digitalSignature\nextendedKeyUsage=clientAuth\n"
     leaf("client", "ca", client_ext)
     leaf("intruder", "rogue", client_ext)
@@ -122,13 +157,23 @@ def test_tls_with_token(pki):
 
 
 def test_mutual_tls(pki):
-    args = ["--tls-cert", str(pki / "server.pem"), "--tls-key", str(pki / "server.key"),
-            "--tls-client-ca", str(pki / "ca.pem")]
+    args = [
+        "--tls-cert",
+        str(pki / "server.pem"),
+        "--tls-key",
+        str(pki / "server.key"),
+        "--tls-client-ca",
+        str(pki / "ca.pem"),
+    ]
     with Server(*args) as srv:
         addr = f"localhost:{srv.port}"
         refused(addr, tls=uavsim.TlsConfig(ca_cert=pki / "ca.pem"))
-        refused(addr, tls=uavsim.TlsConfig(ca_cert=pki / "ca.pem", client_cert=pki / "intruder.pem",
-                                           client_key=pki / "intruder.key"))
+        refused(
+            addr,
+            tls=uavsim.TlsConfig(
+                ca_cert=pki / "ca.pem", client_cert=pki / "intruder.pem", client_key=pki / "intruder.key"
+            ),
+        )
         tls = uavsim.TlsConfig(ca_cert=pki / "ca.pem", client_cert=pki / "client.pem", client_key=pki / "client.key")
         with uavsim.Client(addr, tls=tls) as c:
             exercise(c)

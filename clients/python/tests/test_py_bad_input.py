@@ -28,8 +28,9 @@ def f64(values):
 
 @pytest.fixture
 def stub(address):
-    ch = grpc.insecure_channel(address, options=[("grpc.max_send_message_length", -1),
-                                                  ("grpc.max_receive_message_length", -1)])
+    ch = grpc.insecure_channel(
+        address, options=[("grpc.max_send_message_length", -1), ("grpc.max_receive_message_length", -1)]
+    )
     yield pb_grpc.SimulatorStub(ch)
     ch.close()
 
@@ -41,8 +42,9 @@ class Probe:
         self.stub = stub
         created = stub.CreateSession(pb.CreateSessionRequest(scenario=pb.SCENARIO_FLY_TO_POINT, num_worlds=N, seed=5))
         self.s, self.owner = created.session_id, created.owner_token
-        self.a = stub.JoinSession(pb.JoinSessionRequest(session_id=self.s, role=pb.ROLE_EVADER,
-                                                        credential=self.owner)).agent_id
+        self.a = stub.JoinSession(
+            pb.JoinSessionRequest(session_id=self.s, role=pb.ROLE_EVADER, credential=self.owner)
+        ).agent_id
         self.tick = stub.Reset(pb.ResetRequest(session_id=self.s, agent_id=self.a)).tick
 
     def alive(self, after):
@@ -107,8 +109,12 @@ def test_ids_of_every_request(stub):
         expect(code, stub.LeaveSession, pb.LeaveSessionRequest(session_id=p.s, agent_id=aid), what=w)
         p.alive(w)
     for role, code in [(0, IA), (3, IA), (-1, IA), (pb.ROLE_INTERCEPTOR, IA), (pb.ROLE_EVADER, AE)]:
-        expect(code, stub.JoinSession, pb.JoinSessionRequest(session_id=p.s, role=role, credential=p.owner),
-               what=f"role {role}")
+        expect(
+            code,
+            stub.JoinSession,
+            pb.JoinSessionRequest(session_id=p.s, role=role, credential=p.owner),
+            what=f"role {role}",
+        )
         p.alive(f"role {role}")
 
 

@@ -281,9 +281,10 @@ def test_sharded_agent_concatenates_worlds(client):
 def test_settings_and_normalized_scaling(client):
     with client.create_session("fly_to_point", num_worlds=2, seed=6, settings={"dt_min.v_max": 30}) as s:
         assert s.spec.config["dt_min"]["v_max"] == 30
-    with client.create_session("fly_to_point", num_worlds=2, seed=6) as raw_s, client.create_session(
-        "fly_to_point", num_worlds=2, seed=6, observation_scaling="normalized"
-    ) as norm_s:
+    with (
+        client.create_session("fly_to_point", num_worlds=2, seed=6) as raw_s,
+        client.create_session("fly_to_point", num_worlds=2, seed=6, observation_scaling="normalized") as norm_s,
+    ):
         assert norm_s.spec.observation_scaling is uavsim.ObservationScaling.NORMALIZED
         scale = raw_s.spec.role("evader").observation.scale
         raw, _ = raw_s.join().reset()

@@ -112,6 +112,7 @@ def test_the_server_checks_raw_requests(client, address):
     PERMISSION_DENIED on JoinSession and CloseSession."""
     stub = pb_grpc.SimulatorStub(client._channel)
     with intercept(client) as s:
+
         def denied(rpc, req):
             with pytest.raises(grpc.RpcError) as e:
                 rpc(req, timeout=10)
@@ -122,8 +123,9 @@ def test_the_server_checks_raw_requests(client, address):
         denied(stub.CloseSession, pb.CloseSessionRequest(session_id=s.session_id))
         denied(stub.CloseSession, pb.CloseSessionRequest(session_id=s.session_id, owner_token=s.join_secret))
         for cred in (s.owner_token, s.join_secret):
-            r = stub.JoinSession(pb.JoinSessionRequest(session_id=s.session_id, role=pb.ROLE_EVADER, credential=cred),
-                                 timeout=10)
+            r = stub.JoinSession(
+                pb.JoinSessionRequest(session_id=s.session_id, role=pb.ROLE_EVADER, credential=cred), timeout=10
+            )
             stub.LeaveSession(pb.LeaveSessionRequest(session_id=s.session_id, agent_id=r.agent_id), timeout=10)
 
 

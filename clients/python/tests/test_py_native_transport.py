@@ -8,11 +8,11 @@ import grpc
 import numpy as np
 import pytest
 
-import uavsim
-from uavsim.testing import HOVER, SPIN, ServerProcess, free_port, running_server
-
 # make venv installs the extension: a missing one fails here, it is not skipped.
 import uavsim_native  # noqa: E402
+
+import uavsim
+from uavsim.testing import HOVER, SPIN, ServerProcess, free_port, running_server
 
 TRANSPORTS = ("grpcio", "native")
 
@@ -31,8 +31,18 @@ def _episode(address, transport, scenario, autoreset, steps=300, n=4):
                 act = rng.uniform(0.3, 0.8, size=(n, 2))
                 act[-1] = SPIN  # the last world spins out every ~24 steps: episode ends and resets
                 r = agent.step(act)
-                for name in ("observations", "rewards", "terminated", "truncated", "dt_min", "outcome", "reset",
-                             "episode_steps", "final_observations", "final_dt_min"):
+                for name in (
+                    "observations",
+                    "rewards",
+                    "terminated",
+                    "truncated",
+                    "dt_min",
+                    "outcome",
+                    "reset",
+                    "episode_steps",
+                    "final_observations",
+                    "final_dt_min",
+                ):
                     out.setdefault(name, []).append(getattr(r, name))
                 out.setdefault("tick", []).append(r.tick)
     return out
@@ -94,13 +104,16 @@ def _role_taken(c):
         s.join("evader")
 
 
-@pytest.mark.parametrize("action,cls,code", [
-    (_step_out_of_range, uavsim.InvalidArgument, grpc.StatusCode.INVALID_ARGUMENT),
-    (_step_not_finite, uavsim.InvalidArgument, grpc.StatusCode.INVALID_ARGUMENT),
-    (_wrong_length, uavsim.InvalidArgument, grpc.StatusCode.INVALID_ARGUMENT),
-    (_unknown_session, uavsim.NotFound, grpc.StatusCode.NOT_FOUND),
-    (_role_taken, uavsim.AlreadyExists, grpc.StatusCode.ALREADY_EXISTS),
-])
+@pytest.mark.parametrize(
+    "action,cls,code",
+    [
+        (_step_out_of_range, uavsim.InvalidArgument, grpc.StatusCode.INVALID_ARGUMENT),
+        (_step_not_finite, uavsim.InvalidArgument, grpc.StatusCode.INVALID_ARGUMENT),
+        (_wrong_length, uavsim.InvalidArgument, grpc.StatusCode.INVALID_ARGUMENT),
+        (_unknown_session, uavsim.NotFound, grpc.StatusCode.NOT_FOUND),
+        (_role_taken, uavsim.AlreadyExists, grpc.StatusCode.ALREADY_EXISTS),
+    ],
+)
 def test_same_errors_as_grpcio(address, action, cls, code):
     got = {t: _error_of(address, t, action) for t in TRANSPORTS}
     for t, (exc_cls, exc_code, details) in got.items():
@@ -183,8 +196,11 @@ def test_deadline_kind_comes_from_the_reason(address):
             for reason, barrier in [("CALL_DEADLINE", False), (None, False), ("BARRIER_TIMEOUT", True)]:
                 c._stub = Answering(real, dl, "Timeout expired", reason)
                 with pytest.raises(uavsim.DeadlineExceeded) as e:
-                    c._call("Reset", uavsim.client.pb.ResetRequest(session_id=s.session_id, agent_id=ev.agent_id),
-                            timeout=2.0)
+                    c._call(
+                        "Reset",
+                        uavsim.client.pb.ResetRequest(session_id=s.session_id, agent_id=ev.agent_id),
+                        timeout=2.0,
+                    )
                 assert e.value.reason == reason and e.value.barrier is barrier, (t, reason)
             c._stub = real
             ev.reset()  # (nothing was lost: the session still answers)
@@ -255,8 +271,11 @@ def test_stream_on_a_closed_session_reports_it(address):
             s.close()
             with pytest.raises(uavsim.UavsimError) as e:
                 st.step(np.array([HOVER]))
-            assert e.value.code in (grpc.StatusCode.NOT_FOUND, grpc.StatusCode.ABORTED,
-                                    grpc.StatusCode.FAILED_PRECONDITION), e.value
+            assert e.value.code in (
+                grpc.StatusCode.NOT_FOUND,
+                grpc.StatusCode.ABORTED,
+                grpc.StatusCode.FAILED_PRECONDITION,
+            ), e.value
 
 
 def test_closing_the_client_releases_its_roles(address):
@@ -362,7 +381,6 @@ def test_an_idle_client_keeps_its_connection_and_role(address):
         assert s.info().joined_roles == (uavsim.Role.EVADER,)
 
 
-
 class _Interrupted(Exception):
     """What the test's SIGINT handler raises (KeyboardInterrupt stands for it)."""
 
@@ -442,7 +460,7 @@ def test_a_signal_handler_may_close_the_stream(address):
     import threading
 
     with uavsim.Client(address, transport="native") as c, c.create_session("intercept", num_worlds=1, seed=6) as s:
-        ev, _ = s.join("evader"), s.join("interceptor")
+        _ev, _ic = s.join("evader"), s.join("interceptor")
         raw = c._stub.open_stream(c._metadata, 10.0)
         closed = []
 

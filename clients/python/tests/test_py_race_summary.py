@@ -54,9 +54,16 @@ def _train_rows(outcomes):
     """Training-log rows as uavsim.train writes them: 4096 frames and 1.5 s per episode."""
     rows = []
     for i, o in enumerate(outcomes):
-        rows.append({"outcome": o, "frames": str(4096 * (i + 1)), "wall_time_s": str(1.5 * (i + 1)),
-                     "success": str(int(o == "reached")), "intercepted": str(int(o == "intercepted")),
-                     "crashed": str(int(o == "evader_out_of_bounds"))})
+        rows.append(
+            {
+                "outcome": o,
+                "frames": str(4096 * (i + 1)),
+                "wall_time_s": str(1.5 * (i + 1)),
+                "success": str(int(o == "reached")),
+                "intercepted": str(int(o == "intercepted")),
+                "crashed": str(int(o == "evader_out_of_bounds")),
+            }
+        )
     return rows
 
 
@@ -71,15 +78,24 @@ def test_training_table_row(tmp_path):
     assert t["success_first"] == 1.0
     csv_path = str(tmp_path / "intercept-td3-single-evader-s2.csv")
     assert plot.training_row(csv_path, "evader", rows) == (
-        "| intercept-td3-single-evader-s2 (evader) | 2200 | 9,011,200 | - | 55.0 | 0.000 | 1.000 | 0.500 | "
-        "0.500 | - |")
+        "| intercept-td3-single-evader-s2 (evader) | 2200 | 9,011,200 | - | 55.0 | 0.000 | 1.000 | 0.500 | 0.500 | - |"
+    )
     run = tmp_path / "runs" / "intercept-td3-single-s2"
     run.mkdir(parents=True)
-    (run / "summary.json").write_text(json.dumps({"updates": {"evader": 12345, "interceptor": 1}, "segment": 2,
-                                                  "wall_time_s": 3600.0, "stop_reason": "max_wall_minutes"}))
+    (run / "summary.json").write_text(
+        json.dumps(
+            {
+                "updates": {"evader": 12345, "interceptor": 1},
+                "segment": 2,
+                "wall_time_s": 3600.0,
+                "stop_reason": "max_wall_minutes",
+            }
+        )
+    )
     assert plot.training_row(csv_path, "evader", rows, tmp_path / "runs") == (
         "| intercept-td3-single-evader-s2 (evader) | 2200 | 9,011,200 | 12,345 | 60.0 | 0.000 | 1.000 | 0.500 | "
-        "0.500 | max_wall_minutes (2 resumes) |")
+        "0.500 | max_wall_minutes (2 resumes) |"
+    )
 
 
 def test_summary_cli_after_an_episode(tmp_path, capsys):
@@ -105,12 +121,25 @@ def test_gzip_logs_read_as_plain_ones(tmp_path, capsys):
     table row as the same log uncompressed."""
     import gzip
 
-    fields = ["episode", "scenario", "role", "algo", "seed", "outcome", "frames", "wall_time_s",
-              "success", "intercepted", "crashed"]
+    fields = [
+        "episode",
+        "scenario",
+        "role",
+        "algo",
+        "seed",
+        "outcome",
+        "frames",
+        "wall_time_s",
+        "success",
+        "intercepted",
+        "crashed",
+    ]
     lines = [",".join(fields)]
     for i, o in enumerate(["intercepted"] * 300 + ["reached"] * 200):
-        lines.append(f"{i + 1},intercept,evader,td3,2,{o},{4096 * (i + 1)},{1.5 * (i + 1)},"
-                     f"{int(o == 'reached')},{int(o == 'intercepted')},0")
+        lines.append(
+            f"{i + 1},intercept,evader,td3,2,{o},{4096 * (i + 1)},{1.5 * (i + 1)},"
+            f"{int(o == 'reached')},{int(o == 'intercepted')},0"
+        )
     text = "\n".join(lines) + "\n"
     plain = tmp_path / "plain" / "intercept-td3-single-evader-s2.csv"
     packed = tmp_path / "packed" / "intercept-td3-single-evader-s2.csv.gz"
@@ -120,16 +149,17 @@ def test_gzip_logs_read_as_plain_ones(tmp_path, capsys):
     with gzip.open(packed, "wt", newline="") as fh:
         fh.write(text)
     assert plot.log_name(packed) == plot.log_name(plain) == "intercept-td3-single-evader-s2"
-    (kp, rp), = plot.read_csvs([str(plain)]).items()
-    (kz, rz), = plot.read_csvs([str(tmp_path / "packed" / "*.csv.gz")]).items()
+    ((kp, rp),) = plot.read_csvs([str(plain)]).items()
+    ((kz, rz),) = plot.read_csvs([str(tmp_path / "packed" / "*.csv.gz")]).items()
     assert kp[:4] == kz[:4] == ("intercept", "evader", "td3", "2") and kz[4] == str(packed)
     assert rp == rz and len(rz) == 500
     assert plot.training_row(str(packed), "evader", rz) == plot.training_row(str(plain), "evader", rp)
     assert plot.training_row(str(packed), "evader", rz).startswith("| intercept-td3-single-evader-s2 (evader) | 500 |")
     run = tmp_path / "runs" / "intercept-td3-single-s2"
     run.mkdir(parents=True)
-    (run / "summary.json").write_text(json.dumps({"updates": {"evader": 777}, "wall_time_s": 60.0,
-                                                  "stop_reason": "max_episodes"}))
+    (run / "summary.json").write_text(
+        json.dumps({"updates": {"evader": 777}, "wall_time_s": 60.0, "stop_reason": "max_episodes"})
+    )
     assert "| 777 | 1.0 |" in plot.training_row(str(packed), "evader", rz, tmp_path / "runs")
     assert plot.main(["--summary", "--csv", str(packed)]) == 0
     out = capsys.readouterr().out

@@ -101,7 +101,11 @@ def test_multi_agent_partial_resets(address):
         td = env.rollout(60, policy=spin_both, break_when_any_done=False)
         done = td["next", "done"].squeeze(-1)
         assert done.any(dim=1).all()
-        assert torch.equal(td["next", "evader", "done"].squeeze(-1).squeeze(-1) | td["next", "interceptor", "done"].squeeze(-1).squeeze(-1), done)
+        assert torch.equal(
+            td["next", "evader", "done"].squeeze(-1).squeeze(-1)
+            | td["next", "interceptor", "done"].squeeze(-1).squeeze(-1),
+            done,
+        )
         w, t = [int(x) for x in done.nonzero()[0]]
         assert t + 1 < 60
         assert not torch.equal(td["evader", "observation"][w, t + 1], td["next", "evader", "observation"][w, t])

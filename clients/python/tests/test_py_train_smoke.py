@@ -25,14 +25,28 @@ from uavsim import evaluate, plot, train  # noqa: E402
 from uavsim.enums import Outcome, Role, Scenario  # noqa: E402
 
 SHORT = ["--set", "time_limit.cap=4"]  # 80 steps per episode at most
-SMALL = ["--num-worlds", "16", "--steps-per-batch", "8", "--init-random-frames", "512",
-         "--batch-size", "64", "--updates-per-frame", "0.03", "--no-progress", "--threads", "1"]
+SMALL = [
+    "--num-worlds",
+    "16",
+    "--steps-per-batch",
+    "8",
+    "--init-random-frames",
+    "512",
+    "--batch-size",
+    "64",
+    "--updates-per-frame",
+    "0.03",
+    "--no-progress",
+    "--threads",
+    "1",
+]
 
 
 def _train(tmp_path, address, *extra):
     out = tmp_path / "run"
     args = train.build_parser().parse_args(
-        ["--address", address, "--out", str(out), "--max-frames", "2500", "--seed", "7", *SMALL, *SHORT, *extra])
+        ["--address", address, "--out", str(out), "--max-frames", "2500", "--seed", "7", *SMALL, *SHORT, *extra]
+    )
     return out, train.train(args)
 
 
@@ -57,8 +71,18 @@ def test_train_over_the_native_transport(tmp_path, uavsim_server, monkeypatch): 
         seen.append(self.transport)
 
     monkeypatch.setattr(client_mod.Client, "__init__", spy)
-    out, summary = _train(tmp_path, uavsim_server.address, "--algo", "sac", "--scenario", "fly_to_point",
-                          "--max-frames", "600", "--transport", "native")
+    out, summary = _train(
+        tmp_path,
+        uavsim_server.address,
+        "--algo",
+        "sac",
+        "--scenario",
+        "fly_to_point",
+        "--max-frames",
+        "600",
+        "--transport",
+        "native",
+    )
     assert summary["losses_finite"] and summary["frames"] >= 600
     assert seen and set(seen) == {"native"}
     assert "UAVSIM_TRANSPORT" not in os.environ
@@ -107,9 +131,22 @@ def test_periodic_evaluation_keeps_the_best_policy(runs, tmp_path, uavsim_server
     on each new maximum, a best policy that scores what its row says, and a
     training run that is the same as without the evaluations."""
     every, k, seed = 10, 12, 5
-    out, summary = _train(tmp_path, uavsim_server.address, "--algo", "td3", "--scenario", "fly_to_point",
-                          "--eval-every-episodes", str(every), "--eval-episodes", str(k), "--eval-seed", str(seed),
-                          "--max-frames", "6000")
+    out, summary = _train(
+        tmp_path,
+        uavsim_server.address,
+        "--algo",
+        "td3",
+        "--scenario",
+        "fly_to_point",
+        "--eval-every-episodes",
+        str(every),
+        "--eval-episodes",
+        str(k),
+        "--eval-seed",
+        str(seed),
+        "--max-frames",
+        "6000",
+    )
     rows = _rows(out / "eval.csv")
     eps = [int(r["episodes"]) for r in rows]
     assert len(rows) >= 3 and eps[0] >= every
@@ -130,8 +167,15 @@ def test_periodic_evaluation_keeps_the_best_policy(runs, tmp_path, uavsim_server
 
     # The kept policy is the one that scored the best row: evaluated again, on
     # the same episodes, through uavsim.evaluate's own loading path.
-    again = evaluate.evaluate(uavsim_server.address, "fly_to_point", k, seed, str(out / "policy_evader_best.pt"),
-                              pilot=False, settings={"time_limit.cap": 4})["policy"]
+    again = evaluate.evaluate(
+        uavsim_server.address,
+        "fly_to_point",
+        k,
+        seed,
+        str(out / "policy_evader_best.pt"),
+        pilot=False,
+        settings={"time_limit.cap": 4},
+    )["policy"]
     assert again["success_rate"] == pytest.approx(float(best_row["success_rate"]), abs=1e-9)
     assert again["mean_final_reward"] == pytest.approx(float(best_row["mean_final_reward"]), abs=1e-5)
 
@@ -145,14 +189,23 @@ def test_periodic_evaluation_keeps_the_best_policy(runs, tmp_path, uavsim_server
     def strip(rs):
         return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rs]
 
-    assert strip(with_eval[:len(plain)]) == strip(plain)
+    assert strip(with_eval[: len(plain)]) == strip(plain)
 
     # The folder now holds a run: a new one there needs --overwrite, which
     # clears every output of the old run first.
     with pytest.raises(SystemExit, match="holds a run"):
         _train(tmp_path, uavsim_server.address, "--algo", "td3", "--scenario", "fly_to_point")
-    _, again = _train(tmp_path, uavsim_server.address, "--algo", "td3", "--scenario", "fly_to_point",
-                      "--max-frames", "300", "--overwrite")
+    _, again = _train(
+        tmp_path,
+        uavsim_server.address,
+        "--algo",
+        "td3",
+        "--scenario",
+        "fly_to_point",
+        "--max-frames",
+        "300",
+        "--overwrite",
+    )
     assert not (out / "eval.csv").exists() and not (out / "policy_evader_best.pt").exists()
     assert len(_rows(out / "episodes.csv")) == again["episodes"]["evader"]
 
@@ -201,8 +254,18 @@ def test_a_failed_evaluation_costs_only_its_row(tmp_path, uavsim_server, monkeyp
         raise errors.Unavailable(grpc.StatusCode.UNAVAILABLE, "connection refused", "CreateSession")
 
     monkeypatch.setattr(evaluate, "run_episodes", gone)
-    out, summary = _train(tmp_path, uavsim_server.address, "--algo", "ddpg", "--scenario", "fly_to_point",
-                          "--eval-every-episodes", "10", "--max-frames", "1500")
+    out, summary = _train(
+        tmp_path,
+        uavsim_server.address,
+        "--algo",
+        "ddpg",
+        "--scenario",
+        "fly_to_point",
+        "--eval-every-episodes",
+        "10",
+        "--max-frames",
+        "1500",
+    )
     assert summary["losses_finite"] and summary["best_eval"] == {}
     assert (out / "checkpoint_evader.pt").is_file() and not (out / "policy_evader_best.pt").exists()
     assert _rows(out / "eval.csv") == []
@@ -220,8 +283,9 @@ def test_evaluations_refuse_another_task(tmp_path, uavsim_server):  # noqa: F811
         with c.create_session(Scenario.FLY_TO_POINT, num_worlds=1, seed=0, settings={"time_limit.cap": 4}) as sess:
             config = sess.spec.config
     kw = dict(every=10, episodes=4, seed=0, training_config=config)
-    train.PeriodicEval(tmp_path, uavsim_server.address, Scenario.FLY_TO_POINT, [Role.EVADER],
-                       settings={"time_limit.cap": 4}, **kw)
+    train.PeriodicEval(
+        tmp_path, uavsim_server.address, Scenario.FLY_TO_POINT, [Role.EVADER], settings={"time_limit.cap": 4}, **kw
+    )
     with pytest.raises(SystemExit, match="same --set"):
         train.PeriodicEval(tmp_path, uavsim_server.address, Scenario.FLY_TO_POINT, [Role.EVADER], settings=None, **kw)
 
@@ -247,8 +311,9 @@ def test_resume_continues_the_run(tmp_path, uavsim_server):  # noqa: F811
         before = list(csv.DictReader(f))
     # A row written after the checkpoint (a run killed between the two) is dropped.
     with open(out / "episodes.csv", "a", newline="") as f:
-        csv.DictWriter(f, fieldnames=_rl.CSV_FIELDS).writerow({**before[-1], "episode": len(before) + 1,
-                                                               "frames": 10**9})
+        csv.DictWriter(f, fieldnames=_rl.CSV_FIELDS).writerow(
+            {**before[-1], "episode": len(before) + 1, "frames": 10**9}
+        )
     evals_before = _rows(out / "eval.csv")
     assert evals_before and int(evals_before[-1]["episodes"]) == len(before)
     best_before = _check_best_flags(evals_before)["evader"]
@@ -258,13 +323,26 @@ def test_resume_continues_the_run(tmp_path, uavsim_server):  # noqa: F811
     ck["best_eval"]["row"]["success_rate"] = 2.0
     torch.save(ck, out / "checkpoint_evader.pt")
     with open(out / "eval.csv", "a", newline="") as f:
-        csv.DictWriter(f, fieldnames=train.EVAL_FIELDS).writerow({**evals_before[-1], "episodes": 10**6,
-                                                                  "success_rate": 1.0, "best": 1})
+        csv.DictWriter(f, fieldnames=train.EVAL_FIELDS).writerow(
+            {**evals_before[-1], "episodes": 10**6, "success_rate": 1.0, "best": 1}
+        )
 
     # The --eval-* options are left out: the resume keeps the run's.
     args = train.build_parser().parse_args(
-        ["--address", uavsim_server.address, "--resume", str(out), "--max-frames", "4000", "--seed", "7",
-         *SMALL, *SHORT, *first_args])
+        [
+            "--address",
+            uavsim_server.address,
+            "--resume",
+            str(out),
+            "--max-frames",
+            "4000",
+            "--seed",
+            "7",
+            *SMALL,
+            *SHORT,
+            *first_args,
+        ]
+    )
     second = train.train(args)
     assert (args.eval_every_episodes, args.eval_episodes, args.eval_seed) == (10, 8, 3000)
     assert second["segment"] == 1 and second["losses_finite"]
@@ -277,23 +355,24 @@ def test_resume_continues_the_run(tmp_path, uavsim_server):  # noqa: F811
     assert second["updates"]["evader"] == first["updates"]["evader"] + math.floor(new_batches * batch * 0.03 + 1e-9)
     with open(out / "episodes.csv", newline="") as f:
         rows = list(csv.DictReader(f))
-    assert rows[:len(before)] == before
+    assert rows[: len(before)] == before
     assert [int(r["episode"]) for r in rows] == list(range(1, second["episodes"]["evader"] + 1))
     assert len(rows) > len(before)
-    assert all(first["frames"] < int(r["frames"]) <= second["frames"] for r in rows[len(before):])
+    assert all(first["frames"] < int(r["frames"]) <= second["frames"] for r in rows[len(before) :])
     walls = [float(r["wall_time_s"]) for r in rows]
     assert walls == sorted(walls)
     assert (out / "config.json").is_file() and (out / "config-resume-1.json").is_file()
     # eval.csv likewise: rows up to the checkpoint kept (the one after it
     # dropped, with its claim to be the best), new ones after them.
     evals_after = _rows(out / "eval.csv")
-    assert evals_after[:len(evals_before)] == evals_before
+    assert evals_after[: len(evals_before)] == evals_before
     assert len(evals_after) > len(evals_before)
-    assert all(len(before) < int(r["episodes"]) <= second["episodes"]["evader"]
-               for r in evals_after[len(evals_before):])
+    assert all(
+        len(before) < int(r["episodes"]) <= second["episodes"]["evader"] for r in evals_after[len(evals_before) :]
+    )
     # The best carries on from the checkpoint: nothing new beats it, and the
     # best file is rewritten from it.
-    assert all(r["best"] == "0" for r in evals_after[len(evals_before):])
+    assert all(r["best"] == "0" for r in evals_after[len(evals_before) :])
     assert second["best_eval"]["evader"]["success_rate"] == 2.0
     kept = torch.load(out / "policy_evader_best.pt", weights_only=False)
     assert kept["episodes"] == int(best_before["episodes"])
@@ -301,18 +380,35 @@ def test_resume_continues_the_run(tmp_path, uavsim_server):  # noqa: F811
         assert torch.equal(kept["actor"][k], v), k
 
     # A checkpoint resumed with other arguments is refused, not silently mixed.
-    for other in (["--algo", "sac", "--scenario", "fly_to_point"], [*first_args, "--lr-actor", "0.001"],
-                  [*first_args, "--num-worlds", "8"]):
+    for other in (
+        ["--algo", "sac", "--scenario", "fly_to_point"],
+        [*first_args, "--lr-actor", "0.001"],
+        [*first_args, "--num-worlds", "8"],
+    ):
         wrong = train.build_parser().parse_args(
-            ["--address", uavsim_server.address, "--resume", str(out), "--seed", "7", *SMALL, *SHORT, *other])
+            ["--address", uavsim_server.address, "--resume", str(out), "--seed", "7", *SMALL, *SHORT, *other]
+        )
         with pytest.raises(SystemExit, match="resume it with the same arguments"):
             train.train(wrong)
     # A run from before a hyper-parameter existed had its default: another value is refused too.
     made = json.loads((out / "config.json").read_text())
     del made["policy_noise"]
     (out / "config.json").write_text(json.dumps(made))
-    wrong = train.build_parser().parse_args(["--address", uavsim_server.address, "--resume", str(out), "--seed", "7",
-                                             *SMALL, *SHORT, *first_args, "--policy-noise", "0.3"])
+    wrong = train.build_parser().parse_args(
+        [
+            "--address",
+            uavsim_server.address,
+            "--resume",
+            str(out),
+            "--seed",
+            "7",
+            *SMALL,
+            *SHORT,
+            *first_args,
+            "--policy-noise",
+            "0.3",
+        ]
+    )
     with pytest.raises(SystemExit, match="--policy-noise 0.1; resume it"):
         train.train(wrong)
 
@@ -322,9 +418,9 @@ def test_resume_restores_a_saved_replay_buffer(tmp_path, uavsim_server, capfd): 
     resumed run starts from; a buffer of another checkpoint is not used."""
     import json as _json
 
-    from uavsim import _rl
-
     import torch
+
+    from uavsim import _rl
 
     algo = ["--algo", "sac", "--scenario", "fly_to_point", "--buffer-size", "8192"]
     cfg = _rl.AlgoConfig(batch_size=64, buffer_size=8192)
@@ -332,7 +428,7 @@ def test_resume_restores_a_saved_replay_buffer(tmp_path, uavsim_server, capfd): 
     probe = _rl.Learner("sac", cfg)
     # One transition per world-step collected: the buffer holds every frame.
     assert _rl.load_buffer(out / "buffer_evader", probe) == first["frames"] > 0
-    saved = probe.buffer[:first["frames"]]
+    saved = probe.buffer[: first["frames"]]
     stamp = _rl.buffer_stamp(out / "buffer_evader")
     assert {k: stamp[k] for k in ("segment", "frames")} == {"segment": 0, "frames": first["frames"]}
     # The transitions are the episodes logged: the done flags count them.
@@ -341,8 +437,21 @@ def test_resume_restores_a_saved_replay_buffer(tmp_path, uavsim_server, capfd): 
 
     def resume(max_frames, *more):
         args = train.build_parser().parse_args(
-            ["--address", uavsim_server.address, "--resume", str(out), "--max-frames", str(max_frames),
-             "--seed", "7", *SMALL, *SHORT, *algo, *more])
+            [
+                "--address",
+                uavsim_server.address,
+                "--resume",
+                str(out),
+                "--max-frames",
+                str(max_frames),
+                "--seed",
+                "7",
+                *SMALL,
+                *SHORT,
+                *algo,
+                *more,
+            ]
+        )
         return train.train(args)
 
     # The resumes leave --save-buffer out: they keep the run's choice, so
@@ -353,7 +462,7 @@ def test_resume_restores_a_saved_replay_buffer(tmp_path, uavsim_server, capfd): 
     assert second["restored_buffer"] == {"evader": first["frames"]}
     probe = _rl.Learner("sac", cfg)
     assert _rl.load_buffer(out / "buffer_evader", probe) == second["frames"]  # old and new transitions
-    kept = probe.buffer[:first["frames"]]
+    kept = probe.buffer[: first["frames"]]
     for key in (("observation",), ("action",), ("next", "reward"), ("next", "observation")):
         assert torch.equal(kept.get(key), saved.get(key)), key
 
@@ -389,8 +498,16 @@ def test_resume_restores_a_saved_replay_buffer(tmp_path, uavsim_server, capfd): 
 def test_evaluate_and_plot_on_smoke_output(runs, uavsim_server, tmp_path):
     out, _ = runs["sac"]
     npz = tmp_path / "traj.npz"
-    rep = evaluate.evaluate(uavsim_server.address, "fly_to_point", 8, 3, str(out / "policy_evader.pt"),
-                            settings={"time_limit.cap": 4}, trajectories=str(npz), num_trajectories=2)
+    rep = evaluate.evaluate(
+        uavsim_server.address,
+        "fly_to_point",
+        8,
+        3,
+        str(out / "policy_evader.pt"),
+        settings={"time_limit.cap": 4},
+        trajectories=str(npz),
+        num_trajectories=2,
+    )
     for case in ("policy", "pilot"):
         r = rep[case]
         assert r["episodes"] == 8 and r["unfinished_rate"] == 0.0
@@ -405,9 +522,30 @@ def test_evaluate_and_plot_on_smoke_output(runs, uavsim_server, tmp_path):
 def test_evaluate_cli(runs, uavsim_server, tmp_path):
     out, _ = runs["td3"]
     js = tmp_path / "r.json"
-    subprocess.run([sys.executable, "-m", "uavsim.evaluate", "--address", uavsim_server.address, "--checkpoint",
-                    str(out / "policy_evader.pt"), "--scenario", "fly_to_point", "--episodes", "4", "--seed", "1",
-                    "--no-pilot", "--json", str(js), *SHORT], check=True, capture_output=True, timeout=120)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "uavsim.evaluate",
+            "--address",
+            uavsim_server.address,
+            "--checkpoint",
+            str(out / "policy_evader.pt"),
+            "--scenario",
+            "fly_to_point",
+            "--episodes",
+            "4",
+            "--seed",
+            "1",
+            "--no-pilot",
+            "--json",
+            str(js),
+            *SHORT,
+        ],
+        check=True,
+        capture_output=True,
+        timeout=120,
+    )
     rep = json.loads(js.read_text())
     assert rep["policy"]["episodes"] == 4 and "pilot" not in rep
 
@@ -415,8 +553,20 @@ def test_evaluate_cli(runs, uavsim_server, tmp_path):
 def test_self_play_single_process(tmp_path, uavsim_server):  # noqa: F811
     """--self-play single: both roles learned, logged and (each against the
     server's pilot) evaluated."""
-    out, summary = _train(tmp_path, uavsim_server.address, "--algo", "td3", "--scenario", "intercept",
-                          "--self-play", "single", "--eval-every-episodes", "10", "--eval-episodes", "6")
+    out, summary = _train(
+        tmp_path,
+        uavsim_server.address,
+        "--algo",
+        "td3",
+        "--scenario",
+        "intercept",
+        "--self-play",
+        "single",
+        "--eval-every-episodes",
+        "10",
+        "--eval-episodes",
+        "6",
+    )
     assert summary["losses_finite"] and set(summary["losses"]) == {"evader", "interceptor"}
     for role in ("evader", "interceptor"):
         assert (out / f"policy_{role}.pt").is_file()
@@ -443,8 +593,21 @@ def test_self_play_per_role_update_rates(tmp_path, uavsim_server, capsys):  # no
     its own gradient steps, floor(frames x rate) over the frames collected
     while learning; a resume may change a rate, and 0 freezes a role."""
     rates = ["--interceptor-updates-per-frame", "0.04"]
-    out, first = _train(tmp_path, uavsim_server.address, "--algo", "td3", "--scenario", "intercept",
-                        "--self-play", "single", "--max-frames", "1500", "--evader-updates-per-frame", "0.01", *rates)
+    out, first = _train(
+        tmp_path,
+        uavsim_server.address,
+        "--algo",
+        "td3",
+        "--scenario",
+        "intercept",
+        "--self-play",
+        "single",
+        "--max-frames",
+        "1500",
+        "--evader-updates-per-frame",
+        "0.01",
+        *rates,
+    )
     batch = 16 * 8  # --num-worlds x --steps-per-batch of SMALL
     batches = -(-1500 // batch)  # the run stops at the first batch past --max-frames
     learning = sum(1 for b in range(1, batches + 1) if b * batch >= 512)  # after --init-random-frames
@@ -460,9 +623,28 @@ def test_self_play_per_role_update_rates(tmp_path, uavsim_server, capsys):  # no
     # 2,000 more frames are 125 steps per world, past the 80-step time limit.
     capsys.readouterr()
     args = train.build_parser().parse_args(
-        ["--address", uavsim_server.address, "--resume", str(out), "--max-frames", "3500", "--seed", "7", *SMALL,
-         *SHORT, "--algo", "td3", "--scenario", "intercept", "--self-play", "single",
-         "--evader-updates-per-frame", "0", *rates])
+        [
+            "--address",
+            uavsim_server.address,
+            "--resume",
+            str(out),
+            "--max-frames",
+            "3500",
+            "--seed",
+            "7",
+            *SMALL,
+            *SHORT,
+            "--algo",
+            "td3",
+            "--scenario",
+            "intercept",
+            "--self-play",
+            "single",
+            "--evader-updates-per-frame",
+            "0",
+            *rates,
+        ]
+    )
     second = train.train(args)
     assert "resume changes the evader's gradient steps per frame from 0.01 to 0.0" in capsys.readouterr().out
     new_frames = second["frames"] - first["frames"]
@@ -478,51 +660,135 @@ def test_per_role_update_rates_unit():
     assert train.updates_due(10**6, 0.0) == 0
     assert train.updates_due(127, 1 / 128) == 0 and train.updates_due(128, 1 / 128) == 1
     assert train.updates_due(90, 0.7) == 63  # 90 x 0.7 is 62.99999999999999 in floats
-    args = train.build_parser().parse_args(["--algo", "td3", "--scenario", "intercept", "--self-play", "single",
-                                            "--updates-per-frame", "0.5", "--interceptor-updates-per-frame", "0"])
+    args = train.build_parser().parse_args(
+        [
+            "--algo",
+            "td3",
+            "--scenario",
+            "intercept",
+            "--self-play",
+            "single",
+            "--updates-per-frame",
+            "0.5",
+            "--interceptor-updates-per-frame",
+            "0",
+        ]
+    )
     assert train.role_updates_per_frame(args, Role.EVADER) == 0.5
     assert train.role_updates_per_frame(args, Role.INTERCEPTOR) == 0.0
 
 
-@pytest.mark.parametrize("extra, message", [
-    (["--scenario", "intercept", "--self-play", "single", "--evader-updates-per-frame", "-0.1"], "finite number >= 0"),
-    (["--scenario", "intercept", "--self-play", "single", "--interceptor-updates-per-frame", "nan"],
-     "finite number >= 0"),
-    (["--scenario", "fly_to_point", "--updates-per-frame", "inf"], "finite number >= 0"),
-    (["--scenario", "fly_to_point", "--interceptor-updates-per-frame", "0.1"], "trains the evader only"),
-    (["--scenario", "intercept", "--interceptor-pilot-worlds", "4"], "apply to --self-play single only"),
-    (["--scenario", "intercept", "--self-play", "single", "--interceptor-pilot-worlds", "100",
-      "--evader-pilot-worlds", "28"], "leave at least one of the 128 worlds"),
-    (["--scenario", "intercept", "--self-play", "single", "--evader-pilot-worlds", "-1"], "must be >= 0"),
-    (["--scenario", "fly_to_point", "--algo", "sac", "--bc-weight", "0.4"], "applies to td3 and ddpg"),
-    (["--scenario", "fly_to_point", "--bc-weight", "-1"], "finite number >= 0"),
-    (["--scenario", "intercept", "--self-play", "single", "--bc-weight", "0.4"], "give --interceptor-pilot-worlds"),
-    (["--scenario", "intercept", "--self-play", "single", "--interceptor-pilot-worlds", "4", "--bc-states", "all"],
-     "give --bc-weight"),
-])
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (
+            ["--scenario", "intercept", "--self-play", "single", "--evader-updates-per-frame", "-0.1"],
+            "finite number >= 0",
+        ),
+        (
+            ["--scenario", "intercept", "--self-play", "single", "--interceptor-updates-per-frame", "nan"],
+            "finite number >= 0",
+        ),
+        (["--scenario", "fly_to_point", "--updates-per-frame", "inf"], "finite number >= 0"),
+        (["--scenario", "fly_to_point", "--interceptor-updates-per-frame", "0.1"], "trains the evader only"),
+        (["--scenario", "intercept", "--interceptor-pilot-worlds", "4"], "apply to --self-play single only"),
+        (
+            [
+                "--scenario",
+                "intercept",
+                "--self-play",
+                "single",
+                "--interceptor-pilot-worlds",
+                "100",
+                "--evader-pilot-worlds",
+                "28",
+            ],
+            "leave at least one of the 128 worlds",
+        ),
+        (["--scenario", "intercept", "--self-play", "single", "--evader-pilot-worlds", "-1"], "must be >= 0"),
+        (["--scenario", "fly_to_point", "--algo", "sac", "--bc-weight", "0.4"], "applies to td3 and ddpg"),
+        (["--scenario", "fly_to_point", "--bc-weight", "-1"], "finite number >= 0"),
+        (["--scenario", "intercept", "--self-play", "single", "--bc-weight", "0.4"], "give --interceptor-pilot-worlds"),
+        (
+            [
+                "--scenario",
+                "intercept",
+                "--self-play",
+                "single",
+                "--interceptor-pilot-worlds",
+                "4",
+                "--bc-states",
+                "all",
+            ],
+            "give --bc-weight",
+        ),
+    ],
+)
 def test_per_role_options_refused(tmp_path, extra, message):
     """Bad rates or pilot worlds, and a rate for a role the run does not
     train, are refused before any server is contacted (the address here
     serves nothing)."""
-    args = train.build_parser().parse_args(["--algo", "td3", "--address", "127.0.0.1:9", "--out",
-                                            str(tmp_path / "run"), *extra])
+    args = train.build_parser().parse_args(
+        ["--algo", "td3", "--address", "127.0.0.1:9", "--out", str(tmp_path / "run"), *extra]
+    )
     with pytest.raises(SystemExit, match=message):
         train.train(args)
     assert not (tmp_path / "run").exists()
 
 
 def test_self_play_two_processes(tmp_path, uavsim_server):  # noqa: F811
-    common = ["--algo", "ddpg", "--scenario", "intercept", "--address", uavsim_server.address, "--max-frames", "1500",
-              "--seed", "5", *SMALL, *SHORT]
-    a = subprocess.Popen([sys.executable, "-m", "uavsim.train", *common, "--role", "evader", "--create-session",
-                          "--out", str(tmp_path / "ev")], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    common = [
+        "--algo",
+        "ddpg",
+        "--scenario",
+        "intercept",
+        "--address",
+        uavsim_server.address,
+        "--max-frames",
+        "1500",
+        "--seed",
+        "5",
+        *SMALL,
+        *SHORT,
+    ]
+    a = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "uavsim.train",
+            *common,
+            "--role",
+            "evader",
+            "--create-session",
+            "--out",
+            str(tmp_path / "ev"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
     try:
         line = a.stdout.readline()
         assert line.startswith("session: "), line
         ticket = line.split()[1]  # the join ticket "<session_id>:<join_secret>"
         assert ":" in ticket, line
-        b = subprocess.run([sys.executable, "-m", "uavsim.train", *common, "--role", "interceptor", "--session", ticket,
-                            "--out", str(tmp_path / "in")], capture_output=True, text=True, timeout=150)
+        b = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "uavsim.train",
+                *common,
+                "--role",
+                "interceptor",
+                "--session",
+                ticket,
+                "--out",
+                str(tmp_path / "in"),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=150,
+        )
         assert b.returncode == 0, b.stderr[-2000:]
         assert a.wait(timeout=60) == 0
     finally:
@@ -538,11 +804,15 @@ def test_self_play_two_processes(tmp_path, uavsim_server):  # noqa: F811
     # Both sides saw the same episodes end (they share the worlds).
     ev = list(csv.DictReader(open(tmp_path / "ev" / "episodes.csv")))
     inn = list(csv.DictReader(open(tmp_path / "in" / "episodes.csv")))
-    assert [(r["world"], r["length"], r["outcome"]) for r in ev] == [(r["world"], r["length"], r["outcome"]) for r in inn]
+    assert [(r["world"], r["length"], r["outcome"]) for r in ev] == [
+        (r["world"], r["length"], r["outcome"]) for r in inn
+    ]
 
 
 def test_pilot_port_reaches_most_targets(uavsim_server):  # noqa: F811
-    res = evaluate.run_episodes(uavsim_server.address, Scenario.FLY_TO_POINT, 12, 2024, {Role.EVADER: evaluate.Pilot().act})
+    res = evaluate.run_episodes(
+        uavsim_server.address, Scenario.FLY_TO_POINT, 12, 2024, {Role.EVADER: evaluate.Pilot().act}
+    )
     s = evaluate.summarize(res, Role.EVADER)
     assert s["reached_rate"] >= 0.75, s
     assert s["crash_rate"] <= 0.1
@@ -569,14 +839,20 @@ def test_interceptor_pilot_port_flies_as_the_server_pilot(uavsim_server):  # noq
     against the same (ported) pilot evader: same outcomes, nearly same lengths."""
     p = evaluate.Pilot()
     server = evaluate.run_episodes(uavsim_server.address, Scenario.INTERCEPT, 24, 5, {Role.EVADER: p.act})
-    port = evaluate.run_episodes(uavsim_server.address, Scenario.INTERCEPT, 24, 5,
-                                 {Role.EVADER: p.act, Role.INTERCEPTOR: lambda o: p.act_as(Role.INTERCEPTOR, o)})
+    port = evaluate.run_episodes(
+        uavsim_server.address,
+        Scenario.INTERCEPT,
+        24,
+        5,
+        {Role.EVADER: p.act, Role.INTERCEPTOR: lambda o: p.act_as(Role.INTERCEPTOR, o)},
+    )
     assert (server["outcome"] != Outcome.RUNNING).all()
     assert (port["outcome"] == server["outcome"]).mean() >= 0.9
     assert np.abs(port["length"] - server["length"]).max() <= 2
     # The target-terms flight (Pilot.act) is another interceptor: it must not pass.
-    chase = evaluate.run_episodes(uavsim_server.address, Scenario.INTERCEPT, 24, 5,
-                                  {Role.EVADER: p.act, Role.INTERCEPTOR: p.act})
+    chase = evaluate.run_episodes(
+        uavsim_server.address, Scenario.INTERCEPT, 24, 5, {Role.EVADER: p.act, Role.INTERCEPTOR: p.act}
+    )
     assert (chase["outcome"] == server["outcome"]).mean() < 0.9
 
 
@@ -586,10 +862,12 @@ def test_stand_in_policy_replaces_the_flown_worlds():
     import torch
     from tensordict import TensorDict
     from tensordict.nn import TensorDictModule
+
     from uavsim import _rl
 
-    learner = TensorDictModule(lambda o: torch.full(o.shape[:-1] + (2,), 0.5), in_keys=["observation"],
-                               out_keys=["action"])
+    learner = TensorDictModule(
+        lambda o: torch.full(o.shape[:-1] + (2,), 0.5), in_keys=["observation"], out_keys=["action"]
+    )
     scale = np.arange(1, 14, dtype=np.float64)
     seen = []
 
@@ -620,9 +898,24 @@ def test_self_play_with_pilot_worlds(tmp_path, uavsim_server, monkeypatch, capsy
     fed = []
     extend = _rl.Learner.extend
     monkeypatch.setattr(_rl.Learner, "extend", lambda self, td: (fed.append(td.clone()), extend(self, td))[1])
-    out, summary = _train(tmp_path, uavsim_server.address, "--algo", "td3", "--scenario", "intercept",
-                          "--self-play", "single", "--max-frames", "1500", "--interceptor-pilot-worlds", "4",
-                          "--evader-pilot-worlds", "2", "--bc-weight", "0.4")
+    out, summary = _train(
+        tmp_path,
+        uavsim_server.address,
+        "--algo",
+        "td3",
+        "--scenario",
+        "intercept",
+        "--self-play",
+        "single",
+        "--max-frames",
+        "1500",
+        "--interceptor-pilot-worlds",
+        "4",
+        "--evader-pilot-worlds",
+        "2",
+        "--bc-weight",
+        "0.4",
+    )
     assert summary["losses_finite"] and set(summary["losses"]) == {"evader", "interceptor"}
     assert all("loss_bc" in summary["losses"][r] for r in ("evader", "interceptor"))
     assert summary["pilot_worlds"] == {"evader": 2, "interceptor": 4}
@@ -635,7 +928,9 @@ def test_self_play_with_pilot_worlds(tmp_path, uavsim_server, monkeypatch, capsy
         assert summary["pilot_episodes"][role] == len(flown)
     # Extended in role order each batch; the first 4 batches (512 frames of
     # 128) are the collector's random warm-up, the later ones act by policy.
-    scale = {r: evaluate.obs_scale(uavsim_server.address, Scenario.INTERCEPT, r) for r in (Role.EVADER, Role.INTERCEPTOR)}
+    scale = {
+        r: evaluate.obs_scale(uavsim_server.address, Scenario.INTERCEPT, r) for r in (Role.EVADER, Role.INTERCEPTOR)
+    }
     p = evaluate.Pilot()
     for k, td in enumerate(fed):
         role = (Role.EVADER, Role.INTERCEPTOR)[k % 2]
@@ -652,31 +947,70 @@ def test_self_play_with_pilot_worlds(tmp_path, uavsim_server, monkeypatch, capsy
         assert flags.tolist() == np.broadcast_to(worlds[:, None], act.shape[:2]).tolist()
         assert not np.allclose(act[~worlds], want[~worlds], atol=1e-3)
     assert len(fed) > 2 * 5
-    before = {role: list(csv.DictReader(open(out / f"episodes_{role}_pilot.csv"))) for role in ("evader", "interceptor")}
+    before = {
+        role: list(csv.DictReader(open(out / f"episodes_{role}_pilot.csv"))) for role in ("evader", "interceptor")
+    }
 
     capsys.readouterr()
     args = train.build_parser().parse_args(
-        ["--address", uavsim_server.address, "--resume", str(out), "--max-frames", "3000", "--seed", "7", *SMALL,
-         *SHORT, "--algo", "td3", "--scenario", "intercept", "--self-play", "single", "--bc-weight", "0.4"])
+        [
+            "--address",
+            uavsim_server.address,
+            "--resume",
+            str(out),
+            "--max-frames",
+            "3000",
+            "--seed",
+            "7",
+            *SMALL,
+            *SHORT,
+            "--algo",
+            "td3",
+            "--scenario",
+            "intercept",
+            "--self-play",
+            "single",
+            "--bc-weight",
+            "0.4",
+        ]
+    )
     again = train.train(args)
     assert "--evader-pilot-worlds 2, --interceptor-pilot-worlds 4" in capsys.readouterr().out
     assert again["pilot_worlds"] == summary["pilot_worlds"]
     for role in ("evader", "interceptor"):
-        for name, count in ((f"episodes_{role}.csv", again["episodes"][role]),
-                            (f"episodes_{role}_pilot.csv", again["pilot_episodes"][role])):
+        for name, count in (
+            (f"episodes_{role}.csv", again["episodes"][role]),
+            (f"episodes_{role}_pilot.csv", again["pilot_episodes"][role]),
+        ):
             rows = list(csv.DictReader(open(out / name)))
             assert [int(r["episode"]) for r in rows] == list(range(1, count + 1))
-        kept = list(csv.DictReader(open(out / f"episodes_{role}_pilot.csv")))[:len(before[role])]
+        kept = list(csv.DictReader(open(out / f"episodes_{role}_pilot.csv")))[: len(before[role])]
         assert kept == before[role] and again["pilot_episodes"][role] > summary["pilot_episodes"][role]
 
     # A role the pilot does not fly keeps its plain loss under --bc-weight.
     weights = []
     init = _rl.Learner.__init__
-    monkeypatch.setattr(_rl.Learner, "__init__",
-                        lambda self, algo, cfg, **kw: (weights.append(cfg.bc_weight), init(self, algo, cfg, **kw))[1])
-    _, plain = _train(tmp_path / "plain", uavsim_server.address, "--algo", "td3", "--scenario", "intercept",
-                      "--self-play", "single", "--max-frames", "1000", "--interceptor-pilot-worlds", "4",
-                      "--bc-weight", "0.4")
+    monkeypatch.setattr(
+        _rl.Learner,
+        "__init__",
+        lambda self, algo, cfg, **kw: (weights.append(cfg.bc_weight), init(self, algo, cfg, **kw))[1],
+    )
+    _, plain = _train(
+        tmp_path / "plain",
+        uavsim_server.address,
+        "--algo",
+        "td3",
+        "--scenario",
+        "intercept",
+        "--self-play",
+        "single",
+        "--max-frames",
+        "1000",
+        "--interceptor-pilot-worlds",
+        "4",
+        "--bc-weight",
+        "0.4",
+    )
     assert weights == [0.0, 0.4]  # (evader, interceptor)
     assert "loss_bc" in plain["losses"]["interceptor"] and "loss_bc" not in plain["losses"]["evader"]
 
@@ -686,6 +1020,7 @@ def test_bc_states_all_labels_with_the_pilot(tmp_path, uavsim_server, monkeypatc
     which labels NORMALIZED observations with the pilot's action for the raw
     ones; the other role gets none, and the run's cloning loss is finite."""
     import torch
+
     from uavsim import _rl
 
     experts = {}
@@ -696,9 +1031,24 @@ def test_bc_states_all_labels_with_the_pilot(tmp_path, uavsim_server, monkeypatc
         init(self, algo, cfg, **kw)
 
     monkeypatch.setattr(_rl.Learner, "__init__", spy)
-    _, summary = _train(tmp_path, uavsim_server.address, "--algo", "ddpg", "--scenario", "intercept",
-                        "--self-play", "single", "--max-frames", "1000", "--interceptor-pilot-worlds", "4",
-                        "--bc-weight", "0.4", "--bc-states", "all")
+    _, summary = _train(
+        tmp_path,
+        uavsim_server.address,
+        "--algo",
+        "ddpg",
+        "--scenario",
+        "intercept",
+        "--self-play",
+        "single",
+        "--max-frames",
+        "1000",
+        "--interceptor-pilot-worlds",
+        "4",
+        "--bc-weight",
+        "0.4",
+        "--bc-states",
+        "all",
+    )
     (ev_cfg, ev_expert), (in_cfg, in_expert) = experts[0], experts[1]  # (evader, interceptor)
     assert ev_expert is None and ev_cfg.bc_weight == 0.0
     assert in_cfg.bc_states == "all" and in_cfg.bc_weight == 0.4
@@ -721,6 +1071,7 @@ def test_bc_weight_pulls_the_actor_to_the_pilot(algo):
     import torch
     from tensordict import TensorDict
     from torchrl.envs.utils import ExplorationType, set_exploration_type
+
     from uavsim import _rl
 
     torch.manual_seed(0)
@@ -729,12 +1080,23 @@ def test_bc_weight_pulls_the_actor_to_the_pilot(algo):
     target = torch.tensor([0.4, 0.6])  # inside the box: an actor left to a made-up Q saturates
     flagged = torch.arange(n) % 2 == 0
     action = torch.where(flagged[:, None], target, torch.tensor([0.95, 0.05]))  # the learner's, elsewhere
-    data = TensorDict({
-        "observation": obs, "action": action, "pilot": flagged,
-        "next": TensorDict({"observation": obs.roll(1, 0), "reward": torch.rand(n, 1),
-                            "done": torch.zeros(n, 1, dtype=torch.bool),
-                            "terminated": torch.zeros(n, 1, dtype=torch.bool)}, batch_size=[n]),
-    }, batch_size=[n])
+    data = TensorDict(
+        {
+            "observation": obs,
+            "action": action,
+            "pilot": flagged,
+            "next": TensorDict(
+                {
+                    "observation": obs.roll(1, 0),
+                    "reward": torch.rand(n, 1),
+                    "done": torch.zeros(n, 1, dtype=torch.bool),
+                    "terminated": torch.zeros(n, 1, dtype=torch.bool),
+                },
+                batch_size=[n],
+            ),
+        },
+        batch_size=[n],
+    )
 
     def trained(weight, with_flags=True):
         torch.manual_seed(1)
@@ -762,6 +1124,7 @@ def test_bc_states_all_pulls_the_actor_to_the_expert_everywhere(algo):
     import torch
     from tensordict import TensorDict
     from torchrl.envs.utils import ExplorationType, set_exploration_type
+
     from uavsim import _rl
 
     torch.manual_seed(0)
@@ -772,12 +1135,23 @@ def test_bc_states_all_pulls_the_actor_to_the_expert_everywhere(algo):
         return torch.stack([0.5 + 0.3 * o[:, 0], 0.5 - 0.3 * o[:, 1]], dim=1)
 
     stored = torch.tensor([0.95, 0.05]).expand(n, 2)  # what the learner flew: not the expert's
-    data = TensorDict({
-        "observation": obs, "action": stored, "pilot": torch.zeros(n, dtype=torch.bool),
-        "next": TensorDict({"observation": obs.roll(1, 0), "reward": torch.rand(n, 1),
-                            "done": torch.zeros(n, 1, dtype=torch.bool),
-                            "terminated": torch.zeros(n, 1, dtype=torch.bool)}, batch_size=[n]),
-    }, batch_size=[n])
+    data = TensorDict(
+        {
+            "observation": obs,
+            "action": stored,
+            "pilot": torch.zeros(n, dtype=torch.bool),
+            "next": TensorDict(
+                {
+                    "observation": obs.roll(1, 0),
+                    "reward": torch.rand(n, 1),
+                    "done": torch.zeros(n, 1, dtype=torch.bool),
+                    "terminated": torch.zeros(n, 1, dtype=torch.bool),
+                },
+                batch_size=[n],
+            ),
+        },
+        batch_size=[n],
+    )
 
     def trained(states):
         torch.manual_seed(1)

@@ -10,6 +10,7 @@ interceptor and steps TICKS ticks at roughly hover thrust, then prints
 import sys
 
 import numpy as np
+
 import uavsim
 
 

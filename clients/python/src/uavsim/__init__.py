@@ -34,6 +34,7 @@ from .client import (
     step_together,
 )
 from .enums import AutoresetMode, ObservationScaling, Outcome, Role, Scenario
+from .envs import register_envs as _register_envs
 from .errors import (
     Aborted,
     AlreadyExists,
@@ -53,7 +54,6 @@ from .errors import (
     Unimplemented,
     UnknownError,
 )
-from .envs import register_envs as _register_envs
 
 #: The protocol version this client speaks.
 PROTOCOL_VERSION = "uavsim.v1"

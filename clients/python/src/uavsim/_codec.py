@@ -9,7 +9,6 @@ never alias a protobuf buffer.
 from __future__ import annotations
 
 import math
-from typing import Optional
 
 import grpc
 import numpy as np
@@ -39,7 +38,7 @@ def decode_f64(data: bytes, shape: tuple, field: str) -> np.ndarray:
     return np.frombuffer(data, dtype=_F64).reshape(shape).astype(np.float64)
 
 
-def decode_optional_f64(data: bytes, shape: tuple, field: str) -> Optional[np.ndarray]:
+def decode_optional_f64(data: bytes, shape: tuple, field: str) -> np.ndarray | None:
     """Like :func:`decode_f64` but returns ``None`` for an empty field."""
     if not data:
         return None

@@ -11,7 +11,8 @@ native stream itself (:meth:`NativeStub.open_stream`).
 
 from __future__ import annotations
 
-from typing import Any, Optional, Sequence, Tuple
+from collections.abc import Sequence
+from typing import Any
 
 import grpc
 
@@ -36,7 +37,7 @@ def import_native():
 class NativeRpcError(grpc.RpcError):
     """A failed native call, shaped like grpcio's errors (``code()``, ``details()``)."""
 
-    def __init__(self, code: grpc.StatusCode, details: str, reason: Optional[str] = None):
+    def __init__(self, code: grpc.StatusCode, details: str, reason: str | None = None):
         super().__init__(f"{code.name}: {details}")
         self._code = code
         self._details = details
@@ -50,7 +51,7 @@ class NativeRpcError(grpc.RpcError):
         """The status message."""
         return self._details
 
-    def reason(self) -> Optional[str]:
+    def reason(self) -> str | None:
         """The server's ErrorInfo reason, if any."""
         return self._reason
 
@@ -71,11 +72,18 @@ class _NativeUnary:
         self._parse = response_cls.FromString
         self._grpc = grpc_method
 
-    def __call__(self, request, timeout: Optional[float] = None, wait_for_ready: Optional[bool] = None,
-                 metadata: Optional[Sequence[Tuple[str, str]]] = None, **_: Any):
+    def __call__(
+        self,
+        request,
+        timeout: float | None = None,
+        wait_for_ready: bool | None = None,
+        metadata: Sequence[tuple[str, str]] | None = None,
+        **_: Any,
+    ):
         try:
-            data = self._native.unary(self._path, request.SerializeToString(), timeout,
-                                      list(metadata) if metadata else None)
+            data = self._native.unary(
+                self._path, request.SerializeToString(), timeout, list(metadata) if metadata else None
+            )
         except self._failure as exc:
             raise rpc_error(exc) from None
         return self._parse(data)
@@ -110,7 +118,7 @@ class NativeStub:
             path = f"/{service.full_name}/{method.name}"
             setattr(self, method.name, _NativeUnary(self.channel, module, path, response_cls, grpc_method))
 
-    def open_stream(self, metadata: Optional[Sequence[Tuple[str, str]]] = None, timeout: Optional[float] = None):
+    def open_stream(self, metadata: Sequence[tuple[str, str]] | None = None, timeout: float | None = None):
         """Open ``StepStream`` natively (the server must answer within
         ``timeout`` seconds); returns a ``uavsim_native.Stream``.
 
@@ -118,7 +126,6 @@ class NativeStub:
             NativeRpcError: the server refused it or cannot be reached.
         """
         try:
-            return self.channel.stream("/uavsim.v1.Simulator/StepStream", list(metadata) if metadata else None,
-                                       timeout)
+            return self.channel.stream("/uavsim.v1.Simulator/StepStream", list(metadata) if metadata else None, timeout)
         except self.module.RpcFailure as exc:
             raise rpc_error(exc) from None

@@ -17,9 +17,9 @@ import json
 import os
 import shutil
 import time
-from dataclasses import asdict, dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 import torch
@@ -120,9 +120,16 @@ def make_critic(obs_dim: int = 13, act_dim: int = 2) -> ValueOperator:
 class Learner:
     """One agent: actor, critic(s), torchrl loss, optimizers, target updates and replay buffer."""
 
-    def __init__(self, algo: str, cfg: AlgoConfig, *, obs_dim: int = 13, act_dim: int = 2,
-                 total_anneal_frames: int = 1_000_000,
-                 expert: Optional[Callable[[torch.Tensor], torch.Tensor]] = None):
+    def __init__(
+        self,
+        algo: str,
+        cfg: AlgoConfig,
+        *,
+        obs_dim: int = 13,
+        act_dim: int = 2,
+        total_anneal_frames: int = 1_000_000,
+        expert: Callable[[torch.Tensor], torch.Tensor] | None = None,
+    ):
         """``expert`` (needed for ``cfg.bc_states == "all"`` with a cloning
         weight): the pilot's actions [B, act_dim] in [0, 1] for a batch of the
         buffer's (NORMALIZED) observations [B, obs_dim]."""
@@ -148,24 +155,38 @@ class Learner:
             critic(dummy)
         if algo == "sac":
             self.loss = SACLoss(
-                self.actor, critic, num_qvalue_nets=2, loss_function="l2", action_spec=spec,
-                alpha_init=cfg.alpha_init, delay_qvalue=True,
+                self.actor,
+                critic,
+                num_qvalue_nets=2,
+                loss_function="l2",
+                action_spec=spec,
+                alpha_init=cfg.alpha_init,
+                delay_qvalue=True,
             )
             self.explore = self.actor
         elif algo == "td3":
             self.loss = TD3Loss(
-                self.actor, critic, action_spec=spec, num_qvalue_nets=2, loss_function="l2",
-                policy_noise=cfg.policy_noise, noise_clip=cfg.noise_clip,
+                self.actor,
+                critic,
+                action_spec=spec,
+                num_qvalue_nets=2,
+                loss_function="l2",
+                policy_noise=cfg.policy_noise,
+                noise_clip=cfg.noise_clip,
             )
             self.explore = TensorDictSequential(
                 self.actor,
-                AdditiveGaussianModule(spec=spec, sigma_init=cfg.expl_sigma, sigma_end=cfg.expl_sigma, annealing_num_steps=1),
+                AdditiveGaussianModule(
+                    spec=spec, sigma_init=cfg.expl_sigma, sigma_end=cfg.expl_sigma, annealing_num_steps=1
+                ),
             )
         else:
             self.loss = DDPGLoss(self.actor, critic, loss_function="l2")
             self.explore = TensorDictSequential(
                 self.actor,
-                AdditiveGaussianModule(spec=spec, sigma_init=cfg.expl_sigma, sigma_end=cfg.expl_sigma, annealing_num_steps=1),
+                AdditiveGaussianModule(
+                    spec=spec, sigma_init=cfg.expl_sigma, sigma_end=cfg.expl_sigma, annealing_num_steps=1
+                ),
             )
         self.loss.make_value_estimator(gamma=cfg.gamma)
         self.target = SoftUpdate(self.loss, tau=cfg.tau)
@@ -178,10 +199,12 @@ class Learner:
         self.opt_critic = torch.optim.Adam(critic_params, lr=cfg.lr_critic)
         self.opt_alpha = torch.optim.Adam([self.loss.log_alpha], lr=cfg.lr_alpha) if algo == "sac" else None
         self.buffer = TensorDictReplayBuffer(
-            storage=LazyTensorStorage(cfg.buffer_size), sampler=RandomSampler(), batch_size=cfg.batch_size,
+            storage=LazyTensorStorage(cfg.buffer_size),
+            sampler=RandomSampler(),
+            batch_size=cfg.batch_size,
         )
         self.num_updates = 0
-        self.last_losses: Dict[str, float] = {}
+        self.last_losses: dict[str, float] = {}
 
     def extend(self, flat: TensorDictBase) -> None:
         """Add transitions (a flat tensordict, see :func:`transitions`)."""
@@ -210,18 +233,17 @@ class Learner:
             from torchrl.envs.utils import ExplorationType, set_exploration_type
 
             with set_exploration_type(ExplorationType.DETERMINISTIC):
-                mine = self.actor(TensorDict({"observation": obs[flown]},
-                                             batch_size=[int(flown.sum())])).get("action")
+                mine = self.actor(TensorDict({"observation": obs[flown]}, batch_size=[int(flown.sum())])).get("action")
             bc = ((mine - wanted) ** 2).sum(-1).mean()
             out.set("loss_bc", bc)
             actor = actor + self.cfg.bc_weight * bc
         out.set("loss_actor", actor)
         return out
 
-    def update(self, n: int) -> Dict[str, float]:
+    def update(self, n: int) -> dict[str, float]:
         """``n`` gradient steps; returns the mean of each loss (finite floats)."""
-        sums: Dict[str, float] = {}
-        counts: Dict[str, int] = {}
+        sums: dict[str, float] = {}
+        counts: dict[str, int] = {}
         for _ in range(n):
             sample = self.buffer.sample()
             out = self._with_cloning(sample, self.loss(sample))
@@ -334,7 +356,7 @@ def group_transitions(td: TensorDictBase, group: str) -> TensorDict:
 class GroupPolicy(TensorDictModuleBase):
     """Runs one flat policy per group of a multi-agent tensordict (``(group, "observation")`` -> ``(group, "action")``)."""
 
-    def __init__(self, policies: Dict[str, nn.Module]):
+    def __init__(self, policies: dict[str, nn.Module]):
         super().__init__()
         self.groups = list(policies)
         self.policies = nn.ModuleDict(policies)
@@ -384,8 +406,22 @@ class StandInPolicy(TensorDictModuleBase):
 # --------------------------------------------------------------------------- episodes
 
 CSV_FIELDS = [
-    "episode", "wall_time_s", "frames", "algo", "scenario", "role", "seed", "world",
-    "length", "return", "final_reward", "outcome", "success", "intercepted", "crashed", "timeout",
+    "episode",
+    "wall_time_s",
+    "frames",
+    "algo",
+    "scenario",
+    "role",
+    "seed",
+    "world",
+    "length",
+    "return",
+    "final_reward",
+    "outcome",
+    "success",
+    "intercepted",
+    "crashed",
+    "timeout",
 ]
 
 _CRASH = {
@@ -409,15 +445,26 @@ def outcome_flags(role: Role, outcome: int) -> dict:
 class EpisodeLog:
     """Accumulates per-world returns over collector batches and writes one CSV row per finished episode."""
 
-    def __init__(self, path: Path, num_worlds: int, *, algo: str, scenario: str, role: Role, seed: int, t0: float,
-                 start_episode: int = 0, worlds: Optional[np.ndarray] = None):
+    def __init__(
+        self,
+        path: Path,
+        num_worlds: int,
+        *,
+        algo: str,
+        scenario: str,
+        role: Role,
+        seed: int,
+        t0: float,
+        start_episode: int = 0,
+        worlds: np.ndarray | None = None,
+    ):
         """``start_episode > 0`` continues an existing log (a resumed run): rows
         are appended and numbered from ``start_episode + 1``; rows beyond it
         (written after the checkpoint being resumed) are dropped first.
         ``worlds`` (bool [N]): log the episodes of these worlds only (default: all)."""
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        kept: List[dict] = []
+        kept: list[dict] = []
         if start_episode:
             with open(self.path, newline="") as f:
                 kept = [r for r in csv.DictReader(f) if int(r["episode"]) <= start_episode]
@@ -444,7 +491,7 @@ class EpisodeLog:
         self.role = role
         self.t0 = t0
         self.episodes = start_episode
-        self.recent: List[dict] = [
+        self.recent: list[dict] = [
             {**r, **{k: float(r[k]) for k in ("success", "intercepted", "crashed", "timeout")}} for r in kept[-200:]
         ]
 
@@ -461,9 +508,15 @@ class EpisodeLog:
                     continue
                 self.episodes += 1
                 row = {
-                    "episode": self.episodes, "wall_time_s": round(now, 2), "frames": frames, **self.meta,
-                    "world": int(i), "length": int(self.len[i]), "return": round(float(self.ret[i]), 4),
-                    "final_reward": round(float(reward[i, t]), 4), "outcome": Outcome(int(outcome[i, t])).short_name,
+                    "episode": self.episodes,
+                    "wall_time_s": round(now, 2),
+                    "frames": frames,
+                    **self.meta,
+                    "world": int(i),
+                    "length": int(self.len[i]),
+                    "return": round(float(self.ret[i]), 4),
+                    "final_reward": round(float(reward[i, t]), 4),
+                    "outcome": Outcome(int(outcome[i, t])).short_name,
                     **outcome_flags(self.role, outcome[i, t]),
                 }
                 self._w.writerow(row)
@@ -483,6 +536,7 @@ class EpisodeLog:
 
 # --------------------------------------------------------------------------- checkpoints
 
+
 def save_policy(path: Path, learner: Learner, meta: dict) -> None:
     """Small checkpoint: the actor's state_dict and what is needed to rebuild it."""
     save_policy_state(path, learner.algo, learner.actor.state_dict(), meta)
@@ -493,8 +547,10 @@ def save_policy_state(path: Path, algo: str, actor_state: dict, meta: dict) -> N
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")
-    torch.save({"format": CHECKPOINT_FORMAT, "algo": algo, "observation_scaling": OBS_SCALING,
-                "actor": actor_state, **meta}, tmp)
+    torch.save(
+        {"format": CHECKPOINT_FORMAT, "algo": algo, "observation_scaling": OBS_SCALING, "actor": actor_state, **meta},
+        tmp,
+    )
     os.replace(tmp, path)
 
 
@@ -502,15 +558,24 @@ def save_full(path: Path, learner: Learner, meta: dict) -> None:
     """Training checkpoint: actor, critics, targets and optimizers (state_dicts)."""
     path = Path(path)
     tmp = path.with_suffix(path.suffix + ".tmp")
-    torch.save({"format": CHECKPOINT_FORMAT, "algo": learner.algo, "observation_scaling": OBS_SCALING,
-                "actor": learner.actor.state_dict(), "train_state": learner.state_dict(), **meta}, tmp)
+    torch.save(
+        {
+            "format": CHECKPOINT_FORMAT,
+            "algo": learner.algo,
+            "observation_scaling": OBS_SCALING,
+            "actor": learner.actor.state_dict(),
+            "train_state": learner.state_dict(),
+            **meta,
+        },
+        tmp,
+    )
     os.replace(tmp, path)
 
 
 BUFFER_STAMP = "uavsim.json"
 
 
-def dump_buffer(path: Path, learner: Learner, stamp: dict) -> Optional[Path]:
+def dump_buffer(path: Path, learner: Learner, stamp: dict) -> Path | None:
     """Write the replay buffer (torchrl's ``dumps``) into ``<path>.tmp``,
     stamped with ``stamp`` (the checkpoint it goes with) once complete;
     :func:`commit_buffer` then swaps it in. Returns the folder, or None for an
@@ -541,7 +606,7 @@ def commit_buffer(path: Path) -> None:
     shutil.rmtree(old, ignore_errors=True)
 
 
-def buffer_stamp(path: Path) -> Optional[dict]:
+def buffer_stamp(path: Path) -> dict | None:
     """The stamp of a buffer folder written by :func:`dump_buffer`, or None."""
     f = Path(path) / BUFFER_STAMP
     return json.loads(f.read_text()) if f.is_file() else None
@@ -558,7 +623,7 @@ def remove_buffer(path: Path) -> bool:
     return found
 
 
-def find_buffer(path: Path, stamp: dict) -> Tuple[Optional[Path], List[dict]]:
+def find_buffer(path: Path, stamp: dict) -> tuple[Path | None, list[dict]]:
     """The folder among ``path`` and ``<path>.tmp`` whose stamp is ``stamp`` (None if none), and the
     other stamps found."""
     path = Path(path)

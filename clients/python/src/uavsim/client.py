@@ -28,8 +28,9 @@ import queue
 import secrets
 import threading
 import time
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Union
 
 import grpc
 import numpy as np
@@ -69,7 +70,7 @@ __all__ = [
     "parse_join_ticket",
 ]
 
-RoleLike = Union[Role, str, int]
+RoleLike = Role | str | int
 
 #: The values of ``Client(transport=...)``.
 TRANSPORTS = ("grpcio", "native")
@@ -89,14 +90,14 @@ _BARRIER_MARGIN_S = 5.0
 class ArraySpec:
     """Names, bounds, scales and units of the values of one array (proto ``ArraySpec``)."""
 
-    names: Tuple[str, ...]
+    names: tuple[str, ...]
     low: np.ndarray
     high: np.ndarray
     scale: np.ndarray
-    units: Tuple[str, ...]
+    units: tuple[str, ...]
 
     @classmethod
-    def from_proto(cls, msg: "pb.ArraySpec") -> "ArraySpec":
+    def from_proto(cls, msg: pb.ArraySpec) -> ArraySpec:
         """Convert a protobuf ``ArraySpec``."""
         return cls(
             names=tuple(msg.names),
@@ -122,7 +123,7 @@ class RoleSpec:
     action: ArraySpec
 
     @classmethod
-    def from_proto(cls, msg: "pb.RoleSpec") -> "RoleSpec":
+    def from_proto(cls, msg: pb.RoleSpec) -> RoleSpec:
         """Convert a protobuf ``RoleSpec``."""
         return cls(
             role=Role.parse(msg.role),
@@ -142,13 +143,13 @@ class SessionSpec:
     autoreset: AutoresetMode
     observation_scaling: ObservationScaling
     control_period: float
-    roles: Tuple[RoleSpec, ...]
+    roles: tuple[RoleSpec, ...]
     config_json: str
     observation_size: int
     action_size: int
 
     @classmethod
-    def from_proto(cls, msg: "pb.SessionSpec") -> "SessionSpec":
+    def from_proto(cls, msg: pb.SessionSpec) -> SessionSpec:
         """Convert a protobuf ``SessionSpec``."""
         autoreset = AutoresetMode.parse(msg.autoreset)
         scaling = ObservationScaling.parse(msg.observation_scaling)
@@ -166,12 +167,12 @@ class SessionSpec:
         )
 
     @property
-    def config(self) -> Dict[str, Any]:
+    def config(self) -> dict[str, Any]:
         """The effective simulation settings, parsed from :attr:`config_json`."""
         return json.loads(self.config_json) if self.config_json else {}
 
     @property
-    def agent_roles(self) -> Tuple[Role, ...]:
+    def agent_roles(self) -> tuple[Role, ...]:
         """The roles controlled by agents (the others are flown by the baseline pilot)."""
         return tuple(r.role for r in self.roles if r.agent_controlled)
 
@@ -205,13 +206,13 @@ class ServerInfo:
 
     protocol_version: str
     server_version: str
-    capabilities: Tuple[str, ...]
+    capabilities: tuple[str, ...]
     limits: Limits
-    scenarios: Tuple[Scenario, ...]
+    scenarios: tuple[Scenario, ...]
     default_config_json: str
 
     @property
-    def default_config(self) -> Dict[str, Any]:
+    def default_config(self) -> dict[str, Any]:
         """The server's default simulation settings, parsed from JSON."""
         return json.loads(self.default_config_json) if self.default_config_json else {}
 
@@ -222,13 +223,13 @@ class SessionInfo:
 
     session_id: str
     spec: SessionSpec
-    joined_roles: Tuple[Role, ...]
+    joined_roles: tuple[Role, ...]
     ticks: int
     label: str
     idle_ms: int
 
     @classmethod
-    def from_proto(cls, msg: "pb.SessionInfo") -> "SessionInfo":
+    def from_proto(cls, msg: pb.SessionInfo) -> SessionInfo:
         """Convert a protobuf ``SessionInfo``."""
         return cls(
             session_id=msg.session_id,
@@ -266,8 +267,8 @@ class StepResult:
     truncated: np.ndarray
     dt_min: np.ndarray
     outcome: np.ndarray
-    final_observations: Optional[np.ndarray]
-    final_dt_min: Optional[np.ndarray]
+    final_observations: np.ndarray | None
+    final_dt_min: np.ndarray | None
     reset: np.ndarray
     tick: int
     episode_steps: np.ndarray
@@ -277,12 +278,12 @@ class StepResult:
         """bool [N]: ``terminated | truncated``."""
         return self.terminated | self.truncated
 
-    def outcomes(self) -> List[Outcome]:
+    def outcomes(self) -> list[Outcome]:
         """The outcome of each world as :class:`uavsim.Outcome` members."""
         return [Outcome(int(v)) for v in self.outcome]
 
     @classmethod
-    def from_proto(cls, msg: "pb.StepResponse", num_worlds: int, obs_size: int) -> "StepResult":
+    def from_proto(cls, msg: pb.StepResponse, num_worlds: int, obs_size: int) -> StepResult:
         """Decode a protobuf ``StepResponse`` of ``num_worlds`` worlds."""
         n = num_worlds
         return cls(
@@ -300,7 +301,7 @@ class StepResult:
         )
 
     @classmethod
-    def concatenate(cls, parts: Sequence["StepResult"]) -> "StepResult":
+    def concatenate(cls, parts: Sequence[StepResult]) -> StepResult:
         """Join per-shard results along the world axis (``tick`` is the first shard's)."""
         if len(parts) == 1:
             return parts[0]
@@ -352,7 +353,7 @@ class ResetResult(tuple):
         return self[1]
 
     @classmethod
-    def from_proto(cls, msg: "pb.ResetResponse", num_worlds: int, obs_size: int) -> "ResetResult":
+    def from_proto(cls, msg: pb.ResetResponse, num_worlds: int, obs_size: int) -> ResetResult:
         """Decode a protobuf ``ResetResponse``."""
         return cls(
             _codec.decode_f64(msg.observations, (num_worlds, obs_size), "observations"),
@@ -361,7 +362,7 @@ class ResetResult(tuple):
         )
 
     @classmethod
-    def concatenate(cls, parts: Sequence["ResetResult"]) -> "ResetResult":
+    def concatenate(cls, parts: Sequence[ResetResult]) -> ResetResult:
         """Join per-shard results along the world axis."""
         if len(parts) == 1:
             return parts[0]
@@ -381,7 +382,7 @@ def _normalize_address(address: str) -> str:
     address = str(address).strip()
     for prefix in ("grpc://", "http://", "https://"):
         if address.startswith(prefix):
-            address = address[len(prefix):]
+            address = address[len(prefix) :]
     return address.rstrip("/")
 
 
@@ -404,13 +405,13 @@ class TlsConfig:
             connecting to ``127.0.0.1``.
     """
 
-    ca_cert: Optional[PemLike] = None
-    client_cert: Optional[PemLike] = None
-    client_key: Optional[PemLike] = None
-    server_name: Optional[str] = None
+    ca_cert: PemLike | None = None
+    client_cert: PemLike | None = None
+    client_key: PemLike | None = None
+    server_name: str | None = None
 
 
-def _pem(value: Optional[PemLike]) -> Optional[bytes]:
+def _pem(value: PemLike | None) -> bytes | None:
     if value is None:
         return None
     if isinstance(value, bytes):
@@ -422,7 +423,7 @@ def _pem(value: Optional[PemLike]) -> Optional[bytes]:
         return f.read()
 
 
-def _tls_credentials(tls: TlsConfig) -> "grpc.ChannelCredentials":
+def _tls_credentials(tls: TlsConfig) -> grpc.ChannelCredentials:
     if (tls.client_cert is None) != (tls.client_key is None):
         raise ValueError("TlsConfig: client_cert and client_key go together")
     return grpc.ssl_channel_credentials(
@@ -432,8 +433,8 @@ def _tls_credentials(tls: TlsConfig) -> "grpc.ChannelCredentials":
     )
 
 
-def _settings_to_proto(settings: Optional[Mapping[str, Any]]) -> Dict[str, str]:
-    out: Dict[str, str] = {}
+def _settings_to_proto(settings: Mapping[str, Any] | None) -> dict[str, str]:
+    out: dict[str, str] = {}
     for key, value in (settings or {}).items():
         out[str(key)] = value if isinstance(value, str) else json.dumps(value)
     return out
@@ -448,7 +449,7 @@ def _random_seed() -> int:
 _TICKET_SEP = ":"
 
 
-def parse_join_ticket(ticket: str) -> Tuple[str, Optional[str]]:
+def parse_join_ticket(ticket: str) -> tuple[str, str | None]:
     """Split a join ticket ``"<session_id>:<join_secret>"`` into its parts.
 
     A bare session id (no ``":"``) gives ``(session_id, None)``.
@@ -467,7 +468,7 @@ def parse_join_ticket(ticket: str) -> Tuple[str, Optional[str]]:
     return sid, secret
 
 
-def _make_ticket(session_id: str, join_secret: Optional[str]) -> Optional[str]:
+def _make_ticket(session_id: str, join_secret: str | None) -> str | None:
     return f"{session_id}{_TICKET_SEP}{join_secret}" if join_secret else None
 
 
@@ -517,10 +518,10 @@ class Client:
         timeout: float = 30.0,
         connect_timeout: float = 5.0,
         check: bool = True,
-        options: Optional[Sequence[Tuple[str, Any]]] = None,
-        token: Optional[str] = None,
-        tls: Union[bool, TlsConfig, None] = None,
-        transport: Optional[str] = None,
+        options: Sequence[tuple[str, Any]] | None = None,
+        token: str | None = None,
+        tls: bool | TlsConfig | None = None,
+        transport: str | None = None,
     ):
         """Open the channel (and, with ``check``, probe the server)."""
         from_env = transport is None
@@ -560,20 +561,20 @@ class Client:
             self._stub = NativeStub(self.address, self._stub, self.connect_timeout)
         token = os.environ.get("UAVSIM_TOKEN") if token is None else token
         self._metadata = (("authorization", f"Bearer {token}"),) if token else None
-        self._info: Optional[ServerInfo] = None
+        self._info: ServerInfo | None = None
         self._closed = False
         #: session id -> owner_token of the sessions this client created.
-        self._owner_tokens: Dict[str, str] = {}
+        self._owner_tokens: dict[str, str] = {}
         #: session id -> join_secret of the sessions this client created or
         #: was handed a join ticket of.
-        self._join_secrets: Dict[str, str] = {}
+        self._join_secrets: dict[str, str] = {}
         self._credentials_lock = threading.Lock()
         if check:
             self.server_info(timeout=self.connect_timeout)
 
     # -- plumbing ---------------------------------------------------------
 
-    def _call(self, name: str, request, timeout: Optional[float] = None, connect: bool = False):
+    def _call(self, name: str, request, timeout: float | None = None, connect: bool = False):
         """Invoke a unary RPC, converting failures into :class:`UavsimError`."""
         if self._closed:
             raise ValueError("this uavsim.Client is closed")
@@ -584,7 +585,9 @@ class Client:
         except grpc.RpcError as err:
             raise self._convert(err, name, connect, t) from None
 
-    def _convert(self, err: grpc.RpcError, name: str, connect: bool = False, timeout: Optional[float] = None) -> UavsimError:
+    def _convert(
+        self, err: grpc.RpcError, name: str, connect: bool = False, timeout: float | None = None
+    ) -> UavsimError:
         exc = from_rpc_error(err, name, self.address)
         if connect and exc.code == grpc.StatusCode.DEADLINE_EXCEEDED:
             exc = Unavailable(
@@ -620,7 +623,7 @@ class Client:
 
     # -- server -----------------------------------------------------------
 
-    def server_info(self, timeout: Optional[float] = None) -> ServerInfo:
+    def server_info(self, timeout: float | None = None) -> ServerInfo:
         """Protocol version, capabilities and limits of the server (``GetServerInfo``)."""
         msg = self._call("GetServerInfo", pb.GetServerInfoRequest(), timeout, connect=True)
         lim = msg.limits
@@ -645,16 +648,16 @@ class Client:
 
     def create_session(
         self,
-        scenario: Union[Scenario, str, int],
+        scenario: Scenario | str | int,
         num_worlds: int = 1,
-        seed: Optional[int] = None,
-        settings: Optional[Mapping[str, Any]] = None,
-        autoreset: Union[AutoresetMode, str, int, None] = None,
-        observation_scaling: Union[ObservationScaling, str, int, None] = None,
-        agent_roles: Optional[Iterable[RoleLike]] = None,
+        seed: int | None = None,
+        settings: Mapping[str, Any] | None = None,
+        autoreset: AutoresetMode | str | int | None = None,
+        observation_scaling: ObservationScaling | str | int | None = None,
+        agent_roles: Iterable[RoleLike] | None = None,
         label: str = "",
         first_world_index: int = 0,
-    ) -> "Session":
+    ) -> Session:
         """Create a session of ``num_worlds`` worlds (``CreateSession``).
 
         Args:
@@ -708,7 +711,7 @@ class Client:
             join_secret=resp.join_secret or None,
         )
 
-    def _resolve(self, session: str) -> Tuple[str, Optional[str], bool]:
+    def _resolve(self, session: str) -> tuple[str, str | None, bool]:
         """Parse a session id or join ticket into ``(session_id, join_secret
         or None, whether the secret came from the ticket)``; a bare id gets
         the secret this client remembers for it."""
@@ -722,13 +725,13 @@ class Client:
         with self._credentials_lock:
             self._join_secrets[session_id] = join_secret
 
-    def owner_token(self, session_id: str) -> Optional[str]:
+    def owner_token(self, session_id: str) -> str | None:
         """The owner token of a session this client created (else ``None``)."""
         sid, _ = parse_join_ticket(session_id)
         with self._credentials_lock:
             return self._owner_tokens.get(sid)
 
-    def join_ticket(self, session_id: str) -> Optional[str]:
+    def join_ticket(self, session_id: str) -> str | None:
         """The join ticket (``"<session_id>:<join_secret>"``) of a session this
         client created or was handed a ticket of (else ``None``)."""
         sid, secret = parse_join_ticket(session_id)
@@ -737,7 +740,7 @@ class Client:
                 secret = self._join_secrets.get(sid)
         return _make_ticket(sid, secret)
 
-    def session(self, session: str) -> "Session":
+    def session(self, session: str) -> Session:
         """A :class:`Session` handle of an existing session, by id or join
         ticket (not owned: its context manager does not close the server
         session). A ticket's secret is kept for :meth:`Session.join`."""
@@ -752,7 +755,7 @@ class Client:
         sid, _ = parse_join_ticket(session_id)
         return SessionInfo.from_proto(self._call("GetSession", pb.GetSessionRequest(session_id=sid)))
 
-    def list_sessions(self, page_size: Optional[int] = None) -> List[SessionInfo]:
+    def list_sessions(self, page_size: int | None = None) -> list[SessionInfo]:
         """The live sessions of this client's tenant (every session for an
         admin token), following ``ListSessions`` pages to the last one.
 
@@ -761,7 +764,7 @@ class Client:
                 server's, 100).
         """
         size = 0 if page_size is None else int(page_size)
-        out: List[SessionInfo] = []
+        out: list[SessionInfo] = []
         token = ""
         seen = set()
         while True:
@@ -776,7 +779,7 @@ class Client:
                 )
             seen.add(token)
 
-    def close_session(self, session_id: str, owner_token: Optional[str] = None) -> None:
+    def close_session(self, session_id: str, owner_token: str | None = None) -> None:
         """Close a session (``CloseSession``); agents waiting in a tick get ABORTED.
 
         Args:
@@ -808,8 +811,8 @@ class Client:
         role: RoleLike = Role.EVADER,
         *,
         clip: bool = False,
-        credential: Optional[str] = None,
-    ) -> "Agent":
+        credential: str | None = None,
+    ) -> Agent:
         """Take ``role`` of a session and return an :class:`Agent` (``JoinSession``).
 
         Args:
@@ -860,7 +863,7 @@ class Client:
                 # on it, as closing the grpcio channel does.
                 self._stub.channel.close()
 
-    def __enter__(self) -> "Client":
+    def __enter__(self) -> Client:
         """Return self."""
         return self
 
@@ -901,8 +904,8 @@ class Session:
         session_id: str,
         spec: SessionSpec,
         owned: bool = False,
-        owner_token: Optional[str] = None,
-        join_secret: Optional[str] = None,
+        owner_token: str | None = None,
+        join_secret: str | None = None,
     ):
         """Wrap an existing session id (and the credentials known for it)."""
         self.client = client
@@ -914,7 +917,7 @@ class Session:
         self._closed = False
 
     @property
-    def join_ticket(self) -> Optional[str]:
+    def join_ticket(self) -> str | None:
         """``"<session_id>:<join_secret>"``: what a partner process passes to
         :meth:`Client.join` (or ``session=`` of the environments) to take a
         role. ``None`` when the join secret is unknown here."""
@@ -925,7 +928,7 @@ class Session:
         """Number of worlds N."""
         return self.spec.num_worlds
 
-    def join(self, role: RoleLike = Role.EVADER, *, clip: bool = False) -> "Agent":
+    def join(self, role: RoleLike = Role.EVADER, *, clip: bool = False) -> Agent:
         """Take ``role`` of this session (see :meth:`Client.join`)."""
         return self.client.join(self.session_id, role, clip=clip, credential=self.owner_token or self.join_secret)
 
@@ -944,7 +947,7 @@ class Session:
             if exc.code not in (grpc.StatusCode.NOT_FOUND, grpc.StatusCode.UNAVAILABLE):
                 raise
 
-    def __enter__(self) -> "Session":
+    def __enter__(self) -> Session:
         """Return self."""
         return self
 
@@ -977,7 +980,7 @@ class StepFuture:
         self._decode = decode
         self._convert = convert
 
-    def result(self, timeout: Optional[float] = None):
+    def result(self, timeout: float | None = None):
         """Block until done; return the :class:`StepResult`/:class:`ResetResult`
         or raise the :class:`UavsimError`."""
         try:
@@ -1013,7 +1016,9 @@ class Agent:
             raises :class:`uavsim.DeadlineExceeded` at once.
     """
 
-    def __init__(self, client: Client, session_id: str, agent_id: str, role: Role, spec: SessionSpec, *, clip: bool = False):
+    def __init__(
+        self, client: Client, session_id: str, agent_id: str, role: Role, spec: SessionSpec, *, clip: bool = False
+    ):
         """Wrap a joined agent handle."""
         self.partner_wait = 0.0
         self.client = client
@@ -1037,7 +1042,7 @@ class Agent:
 
     # -- requests ----------------------------------------------------------
 
-    def _reset_request(self, mask, seed) -> "pb.ResetRequest":
+    def _reset_request(self, mask, seed) -> pb.ResetRequest:
         req = pb.ResetRequest(
             session_id=self.session_id,
             agent_id=self.agent_id,
@@ -1047,7 +1052,7 @@ class Agent:
             req.seed = int(seed)
         return req
 
-    def _step_request(self, actions, clip: Optional[bool] = None, validate: bool = True) -> "pb.StepRequest":
+    def _step_request(self, actions, clip: bool | None = None, validate: bool = True) -> pb.StepRequest:
         clip = self.clip if clip is None else clip
         if validate:
             a = _codec.validate_actions(actions, self.num_worlds, self.spec.action_size, clip=clip)
@@ -1067,7 +1072,7 @@ class Agent:
 
     # -- unary ---------------------------------------------------------------
 
-    def reset(self, mask=None, seed: Optional[int] = None, timeout: Optional[float] = None) -> ResetResult:
+    def reset(self, mask=None, seed: int | None = None, timeout: float | None = None) -> ResetResult:
         """Reset all worlds, or those where ``mask`` (N booleans) is true.
 
         Args:
@@ -1085,7 +1090,9 @@ class Agent:
         req = self._reset_request(mask, seed)
         return self._decode_reset(self._retrying(lambda: self.client._call("Reset", req, t)))
 
-    def step(self, actions, timeout: Optional[float] = None, *, clip: Optional[bool] = None, validate: bool = True) -> StepResult:
+    def step(
+        self, actions, timeout: float | None = None, *, clip: bool | None = None, validate: bool = True
+    ) -> StepResult:
         """Step all N worlds with ``actions`` (float [N, 2], each in [0, 1]).
 
         Args:
@@ -1119,21 +1126,23 @@ class Agent:
         if self.client._closed:
             raise ValueError("this uavsim.Client is closed")
         t = self.client.barrier_timeout() if timeout is None else timeout
-        fut = getattr(self.client._stub, name).future(req, timeout=t, wait_for_ready=False, metadata=self.client._metadata)
+        fut = getattr(self.client._stub, name).future(
+            req, timeout=t, wait_for_ready=False, metadata=self.client._metadata
+        )
         return StepFuture(fut, decode, lambda err: self.client._convert(err, name))
 
-    def reset_async(self, mask=None, seed: Optional[int] = None, timeout: Optional[float] = None) -> StepFuture:
+    def reset_async(self, mask=None, seed: int | None = None, timeout: float | None = None) -> StepFuture:
         """Like :meth:`reset` but returns at once with a :class:`StepFuture`."""
         return self._future("Reset", self._reset_request(mask, seed), self._decode_reset, timeout)
 
-    def step_async(self, actions, timeout: Optional[float] = None, *, clip: Optional[bool] = None) -> StepFuture:
+    def step_async(self, actions, timeout: float | None = None, *, clip: bool | None = None) -> StepFuture:
         """Like :meth:`step` but returns at once with a :class:`StepFuture`
         (actions are validated before anything is sent)."""
         return self._future("Step", self._step_request(actions, clip), self._decode_step, timeout)
 
     # -- stream ----------------------------------------------------------------
 
-    def stream(self, timeout: Optional[float] = None) -> "StepStream":
+    def stream(self, timeout: float | None = None) -> StepStream:
         """Open a pipelined :class:`StepStream` (the ``StepStream`` RPC) for this agent."""
         return StepStream(self, timeout=timeout)
 
@@ -1180,16 +1189,16 @@ class StepStream:
     received; :meth:`step` (send then receive) is the non-pipelined form.
     """
 
-    def __init__(self, agent: Agent, timeout: Optional[float] = None):
+    def __init__(self, agent: Agent, timeout: float | None = None):
         """Open the stream for ``agent``; ``timeout`` bounds each :meth:`recv`."""
         self.agent = agent
         self.timeout = timeout
-        self._requests: "queue.Queue[Any]" = queue.Queue()
-        self._responses: "queue.Queue[Any]" = queue.Queue()
-        self._pending: "collections.deque[Tuple[int, str]]" = collections.deque()
+        self._requests: queue.Queue[Any] = queue.Queue()
+        self._responses: queue.Queue[Any] = queue.Queue()
+        self._pending: collections.deque[tuple[int, str]] = collections.deque()
         self._next_id = 1
         self._closed = False
-        self._broken: Optional[UavsimError] = None
+        self._broken: UavsimError | None = None
         client = agent.client
         if client._closed:
             raise ValueError("this uavsim.Client is closed")
@@ -1261,15 +1270,15 @@ class StepStream:
         self._pending.append((rid, kind))
         return rid
 
-    def send_step(self, actions, *, clip: Optional[bool] = None) -> int:
+    def send_step(self, actions, *, clip: bool | None = None) -> int:
         """Queue a step of all worlds; returns its request id. Actions are validated first."""
         return self._send("step", step=self.agent._step_request(actions, clip))
 
-    def send_reset(self, mask=None, seed: Optional[int] = None) -> int:
+    def send_reset(self, mask=None, seed: int | None = None) -> int:
         """Queue a reset (see :meth:`Agent.reset`); returns its request id."""
         return self._send("reset", reset=self.agent._reset_request(mask, seed))
 
-    def recv(self, timeout: Optional[float] = None) -> Union[StepResult, ResetResult]:
+    def recv(self, timeout: float | None = None) -> StepResult | ResetResult:
         """Receive the oldest outstanding response.
 
         Returns:
@@ -1310,22 +1319,23 @@ class StepStream:
             raise err
         which = resp.WhichOneof("kind")
         if which == "error":
-            raise error_for_code(status_code_from_int(resp.error.code), resp.error.message, "StepStream",
-                                 resp.error.reason)
+            raise error_for_code(
+                status_code_from_int(resp.error.code), resp.error.message, "StepStream", resp.error.reason
+            )
         if which == "step":
             return self.agent._decode_step(resp.step)
         if which == "reset":
             return self.agent._decode_reset(resp.reset)
         raise error_for_code(grpc.StatusCode.INTERNAL, f"empty stream response to request {rid}", "StepStream")
 
-    def step(self, actions, *, clip: Optional[bool] = None) -> StepResult:
+    def step(self, actions, *, clip: bool | None = None) -> StepResult:
         """Send a step and wait for its response (all earlier responses must be received)."""
         if self._pending:
             raise RuntimeError("StepStream.step: receive the outstanding responses first")
         self.send_step(actions, clip=clip)
         return self.recv()
 
-    def reset(self, mask=None, seed: Optional[int] = None) -> ResetResult:
+    def reset(self, mask=None, seed: int | None = None) -> ResetResult:
         """Send a reset and wait for its response (nothing may be in flight)."""
         if self._pending:
             raise RuntimeError("StepStream.reset: receive the outstanding responses first")
@@ -1346,7 +1356,7 @@ class StepStream:
             self._call.cancel()
             self._reader.join(timeout=2.0)
 
-    def __enter__(self) -> "StepStream":
+    def __enter__(self) -> StepStream:
         """Return self."""
         return self
 
@@ -1360,7 +1370,7 @@ class StepStream:
 # --------------------------------------------------------------------------
 
 
-def step_together(agents: Sequence[Agent], actions: Sequence[Any]) -> List[StepResult]:
+def step_together(agents: Sequence[Agent], actions: Sequence[Any]) -> list[StepResult]:
     """Step several agents with all requests in flight together.
 
     This is what a single process controlling both roles of a two-agent
@@ -1372,7 +1382,7 @@ def step_together(agents: Sequence[Agent], actions: Sequence[Any]) -> List[StepR
     return _gather(futs)
 
 
-def reset_together(agents: Sequence[Agent], mask=None, seed: Optional[int] = None) -> List[ResetResult]:
+def reset_together(agents: Sequence[Agent], mask=None, seed: int | None = None) -> list[ResetResult]:
     """Reset several agents (same mask and seed) with all requests in flight together."""
     futs = [a.reset_async(mask, seed) for a in agents]
     return _gather(futs)
@@ -1426,14 +1436,14 @@ class ShardedAgent:
         return self.spec.role(self.role)
 
     @property
-    def session_ids(self) -> List[str]:
+    def session_ids(self) -> list[str]:
         """The session id of each shard."""
         return [a.session_id for a in self.agents]
 
     def _split(self, arr):
-        return [arr[self.offsets[j]:self.offsets[j + 1]] for j in range(len(self.agents))]
+        return [arr[self.offsets[j] : self.offsets[j + 1]] for j in range(len(self.agents))]
 
-    def reset_async(self, mask=None, seed: Optional[int] = None) -> "_MultiFuture":
+    def reset_async(self, mask=None, seed: int | None = None) -> _MultiFuture:
         """Reset every shard concurrently. Shards are sessions created with
         consecutive ``first_world_index`` values, so one ``seed`` for all of
         them replays exactly what a single session would."""
@@ -1441,18 +1451,20 @@ class ShardedAgent:
         futs = [a.reset_async(m, seed) for a, m in zip(self.agents, masks)]
         return _MultiFuture(self, futs, ResetResult)
 
-    def reset(self, mask=None, seed: Optional[int] = None) -> ResetResult:
+    def reset(self, mask=None, seed: int | None = None) -> ResetResult:
         """Reset worlds on every shard (see :meth:`Agent.reset`)."""
         return self.reset_async(mask, seed).result()
 
-    def step_async(self, actions, *, clip: Optional[bool] = None) -> "_MultiFuture":
+    def step_async(self, actions, *, clip: bool | None = None) -> _MultiFuture:
         """Step every shard concurrently (actions validated first)."""
-        a = _codec.validate_actions(actions, self.num_worlds, self.spec.action_size, clip=self.clip if clip is None else clip)
+        a = _codec.validate_actions(
+            actions, self.num_worlds, self.spec.action_size, clip=self.clip if clip is None else clip
+        )
         reqs = [ag._step_request(part, validate=False) for ag, part in zip(self.agents, self._split(a))]
         futs = [ag._future("Step", r, ag._decode_step, None) for ag, r in zip(self.agents, reqs)]
         return _MultiFuture(self, futs, StepResult)
 
-    def step(self, actions, *, clip: Optional[bool] = None) -> StepResult:
+    def step(self, actions, *, clip: bool | None = None) -> StepResult:
         """Step all worlds (see :meth:`Agent.step`)."""
         return self.step_async(actions, clip=clip).result()
 
@@ -1470,8 +1482,6 @@ class _MultiFuture:
         self._futs = futs
         self._kind = kind
 
-    def result(self, timeout: Optional[float] = None):
+    def result(self, timeout: float | None = None):
         """Gather and concatenate the shards' results."""
         return self._kind.concatenate(_gather(self._futs))
-
-

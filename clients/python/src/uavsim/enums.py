@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import enum
 import re
-from typing import Union
 
 __all__ = ["Scenario", "Role", "AutoresetMode", "ObservationScaling", "Outcome"]
 
@@ -20,7 +19,7 @@ class _ParsableEnum(enum.IntEnum):
     """An IntEnum with a lenient :meth:`parse` (member, int or name)."""
 
     @classmethod
-    def parse(cls, value: Union[str, int, "enum.IntEnum"]):
+    def parse(cls, value: str | int | enum.IntEnum):
         """Return the member for ``value`` (member, int, short or proto name).
 
         Raises:
@@ -33,7 +32,7 @@ class _ParsableEnum(enum.IntEnum):
             key = value.strip().upper().replace("-", "_")
             prefix = re.sub(r"(?<!^)(?=[A-Z])", "_", cls.__name__).upper() + "_"
             if key.startswith(prefix):
-                key = key[len(prefix):]
+                key = key[len(prefix) :]
             try:
                 return cls[key]
             except KeyError:

@@ -36,7 +36,8 @@ close the session.
 from __future__ import annotations
 
 import os
-from typing import Any, Dict, Mapping, Optional, Sequence, Union
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import gymnasium
 import numpy as np
@@ -75,7 +76,7 @@ _GYM_AUTORESET = {
 }
 
 
-def resolve_address(address: Union[str, Sequence[str], None]) -> Union[str, list]:
+def resolve_address(address: str | Sequence[str] | None) -> str | list:
     """Return ``address``, or ``$UAVSIM_ADDRESS`` when it is ``None``.
 
     Raises:
@@ -90,7 +91,7 @@ def resolve_address(address: Union[str, Sequence[str], None]) -> Union[str, list
     return list(address)
 
 
-def _agent_roles(scenario: Scenario, role: Role, opponent: Optional[str]) -> list:
+def _agent_roles(scenario: Scenario, role: Role, opponent: str | None) -> list:
     """The ``agent_roles`` of a session created for an env playing ``role``."""
     if scenario != Scenario.INTERCEPT:
         if role != Role.EVADER:
@@ -161,21 +162,21 @@ class UavEnv(gymnasium.Env):
 
     def __init__(
         self,
-        address: Optional[str] = None,
-        scenario: Union[Scenario, str] = Scenario.FLY_TO_POINT,
+        address: str | None = None,
+        scenario: Scenario | str = Scenario.FLY_TO_POINT,
         *,
-        role: Union[Role, str] = Role.EVADER,
-        session: Optional[str] = None,
-        opponent: Optional[str] = None,
-        seed: Optional[int] = None,
-        settings: Optional[Mapping[str, Any]] = None,
-        observation_scaling: Optional[str] = None,
+        role: Role | str = Role.EVADER,
+        session: str | None = None,
+        opponent: str | None = None,
+        seed: int | None = None,
+        settings: Mapping[str, Any] | None = None,
+        observation_scaling: str | None = None,
         dtype=np.float64,
         clip_actions: bool = False,
         timeout: float = 30.0,
         partner_wait: float = 60.0,
         label: str = "",
-        render_mode: Optional[str] = None,
+        render_mode: str | None = None,
     ):
         """Connect, create or join the session and build the spaces."""
         if render_mode is not None:
@@ -228,7 +229,7 @@ class UavEnv(gymnasium.Env):
         """The underlying :class:`uavsim.Agent`."""
         return self._agent
 
-    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start a new episode; ``seed`` re-seeds the world (episode counter back to 0).
 
         In a two-agent intercept session both envs must reset with the same seed.
@@ -278,7 +279,7 @@ class UavEnv(gymnasium.Env):
 class FlyToPointEnv(UavEnv):
     """:class:`UavEnv` of the fly_to_point scenario (``uavsim/FlyToPoint-v0``)."""
 
-    def __init__(self, address: Optional[str] = None, **kwargs):
+    def __init__(self, address: str | None = None, **kwargs):
         """See :class:`UavEnv`."""
         super().__init__(address, Scenario.FLY_TO_POINT, **kwargs)
 
@@ -286,7 +287,7 @@ class FlyToPointEnv(UavEnv):
 class EvadeEnv(UavEnv):
     """:class:`UavEnv` of the evade scenario (``uavsim/Evade-v0``)."""
 
-    def __init__(self, address: Optional[str] = None, **kwargs):
+    def __init__(self, address: str | None = None, **kwargs):
         """See :class:`UavEnv`."""
         super().__init__(address, Scenario.EVADE, **kwargs)
 
@@ -295,7 +296,7 @@ class InterceptEnv(UavEnv):
     """:class:`UavEnv` of the intercept scenario (``uavsim/Intercept-v0``); takes ``role``,
     ``session`` and ``opponent``."""
 
-    def __init__(self, address: Optional[str] = None, **kwargs):
+    def __init__(self, address: str | None = None, **kwargs):
         """See :class:`UavEnv`."""
         super().__init__(address, Scenario.INTERCEPT, **kwargs)
 
@@ -334,22 +335,22 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
     def __init__(
         self,
         num_envs: int = 1,
-        address: Union[str, Sequence[str], None] = None,
-        scenario: Union[Scenario, str] = Scenario.FLY_TO_POINT,
+        address: str | Sequence[str] | None = None,
+        scenario: Scenario | str = Scenario.FLY_TO_POINT,
         *,
-        role: Union[Role, str] = Role.EVADER,
-        session: Optional[str] = None,
-        opponent: Optional[str] = None,
-        seed: Optional[int] = None,
-        settings: Optional[Mapping[str, Any]] = None,
-        observation_scaling: Optional[str] = None,
-        autoreset_mode: Union[str, AutoresetMode, GymAutoresetMode] = AutoresetMode.NEXT_STEP,
+        role: Role | str = Role.EVADER,
+        session: str | None = None,
+        opponent: str | None = None,
+        seed: int | None = None,
+        settings: Mapping[str, Any] | None = None,
+        observation_scaling: str | None = None,
+        autoreset_mode: str | AutoresetMode | GymAutoresetMode = AutoresetMode.NEXT_STEP,
         dtype=np.float64,
         clip_actions: bool = False,
         timeout: float = 30.0,
         partner_wait: float = 60.0,
         label: str = "",
-        render_mode: Optional[str] = None,
+        render_mode: str | None = None,
     ):
         """Connect, create (or join) the session(s) and build the spaces."""
         if render_mode is not None:
@@ -381,7 +382,11 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
             else:
                 scen = Scenario.parse(scenario)
                 roles = _agent_roles(scen, self.role, opponent)
-                base_seed = int(np.random.SeedSequence().generate_state(1, np.uint64)[0] >> np.uint64(1)) if seed is None else int(seed)
+                base_seed = (
+                    int(np.random.SeedSequence().generate_state(1, np.uint64)[0] >> np.uint64(1))
+                    if seed is None
+                    else int(seed)
+                )
                 sizes = [len(c) for c in np.array_split(np.arange(num_envs), len(addresses))]
                 for j, (addr, n) in enumerate(zip(addresses, sizes)):
                     client = Client(addr, timeout=timeout)
@@ -433,7 +438,7 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
         """The underlying :class:`uavsim.Agent` (or :class:`uavsim.client.ShardedAgent`)."""
         return self._agent
 
-    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Reset every world (or ``options["reset_mask"]``); ``seed`` re-seeds them.
 
         Returns ``(observations [N, 13], infos)`` with ``dt_min`` in ``infos``.
@@ -459,7 +464,7 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
         res: StepResult = self._agent.step(np.asarray(actions, dtype=np.float64))
         n = self.num_envs
         every = np.ones(n, dtype=bool)
-        infos: Dict[str, Any] = {
+        infos: dict[str, Any] = {
             "dt_min": res.dt_min,
             "_dt_min": every,
             "outcome": res.outcome,

@@ -17,8 +17,6 @@ Invalid actions caught on the client side (wrong shape, not finite, outside
 
 from __future__ import annotations
 
-from typing import Optional
-
 import grpc
 
 __all__ = [
@@ -68,10 +66,9 @@ class UavsimError(Exception):
     """
 
     #: The status code this class stands for (``None`` for the base class).
-    status_code: Optional[grpc.StatusCode] = None
+    status_code: grpc.StatusCode | None = None
 
-    def __init__(self, code: grpc.StatusCode, details: str, rpc: Optional[str] = None,
-                 reason: Optional[str] = None):
+    def __init__(self, code: grpc.StatusCode, details: str, rpc: str | None = None, reason: str | None = None):
         """Build the error from a status code, a message, the RPC's name and the reason."""
         self.code = code
         self.details = details
@@ -226,14 +223,15 @@ def status_code_from_int(value: int) -> grpc.StatusCode:
     return _CODE_BY_INT.get(int(value), grpc.StatusCode.UNKNOWN)
 
 
-def error_for_code(code: grpc.StatusCode, details: str, rpc: Optional[str] = None,
-                   reason: Optional[str] = None) -> UavsimError:
+def error_for_code(
+    code: grpc.StatusCode, details: str, rpc: str | None = None, reason: str | None = None
+) -> UavsimError:
     """Build the :class:`UavsimError` subclass instance for ``code``."""
     cls = _BY_CODE.get(code, UavsimError)
     return cls(code, details, rpc, reason)
 
 
-def reason_from_status_details(raw: Optional[bytes]) -> Optional[str]:
+def reason_from_status_details(raw: bytes | None) -> str | None:
     """The ``ErrorInfo.reason`` in a serialized ``google.rpc.Status``
     (the ``grpc-status-details-bin`` trailer), if the server put one there."""
     if not raw:
@@ -251,7 +249,7 @@ def reason_from_status_details(raw: Optional[bytes]) -> Optional[str]:
     return None
 
 
-def _reason_of(err: grpc.RpcError) -> Optional[str]:
+def _reason_of(err: grpc.RpcError) -> str | None:
     reason = getattr(err, "reason", None)
     if callable(reason):  # a native transport error carries it directly
         return reason()
@@ -262,7 +260,7 @@ def _reason_of(err: grpc.RpcError) -> Optional[str]:
     return None
 
 
-def from_rpc_error(err: grpc.RpcError, rpc: Optional[str] = None, address: Optional[str] = None) -> UavsimError:
+def from_rpc_error(err: grpc.RpcError, rpc: str | None = None, address: str | None = None) -> UavsimError:
     """Convert a :class:`grpc.RpcError` into the matching :class:`UavsimError`.
 
     For UNAVAILABLE the message names the address that could not be reached.

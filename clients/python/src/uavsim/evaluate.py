@@ -26,10 +26,9 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable, Dict, List, Optional
 
 import numpy as np
 
@@ -79,8 +78,9 @@ class Pilot:
         """Rotor commands [N, 2] in [0, 1] for raw observations [N, 13]: fly to the target, slowing on the approach."""
         obs = np.atleast_2d(np.asarray(obs, dtype=np.float64))
         los = obs[:, 7] + obs[:, 3]
-        v_cmd = np.minimum(self.cruise_speed,
-                           np.sqrt(2.0 * self.approach_decel * np.maximum(obs[:, 5] - 3.0, 0.0)) + 1.0)
+        v_cmd = np.minimum(
+            self.cruise_speed, np.sqrt(2.0 * self.approach_decel * np.maximum(obs[:, 5] - 3.0, 0.0)) + 1.0
+        )
         return self.track(obs, np.cos(los) * v_cmd, np.sin(los) * v_cmd)
 
     def act_as(self, role: Role, obs: np.ndarray) -> np.ndarray:
@@ -130,6 +130,7 @@ class Pilot:
 
 # ------------------------------------------------------------------ policies
 
+
 def actor_policy(actor) -> Callable[[np.ndarray], np.ndarray]:
     """A deterministic numpy policy (normalized observations -> actions in [0, 1]) from a torchrl actor."""
     import torch
@@ -138,7 +139,9 @@ def actor_policy(actor) -> Callable[[np.ndarray], np.ndarray]:
 
     def act(obs_normalized: np.ndarray) -> np.ndarray:
         with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-            td = TensorDict({"observation": torch.as_tensor(obs_normalized, dtype=torch.float32)}, batch_size=[len(obs_normalized)])
+            td = TensorDict(
+                {"observation": torch.as_tensor(obs_normalized, dtype=torch.float32)}, batch_size=[len(obs_normalized)]
+            )
             a = actor(td).get("action").double().numpy()
         return np.clip(a, 0.0, 1.0)  # float32 rounding only; the squashing keeps it in [0, 1]
 
@@ -153,19 +156,35 @@ def checkpoint_policy(path) -> Callable[[np.ndarray], np.ndarray]:
     return actor_policy(actor)
 
 
-def run_episodes(address: str, scenario: Scenario, episodes: int, seed: int,
-                 policies: Dict[Role, Callable], *, settings=None, record: int = 0, max_steps: int = 10**6) -> dict:
+def run_episodes(
+    address: str,
+    scenario: Scenario,
+    episodes: int,
+    seed: int,
+    policies: dict[Role, Callable],
+    *,
+    settings=None,
+    record: int = 0,
+    max_steps: int = 10**6,
+) -> dict:
     """One episode in each of ``episodes`` worlds; ``policies`` maps each agent role to a raw-observation policy.
 
     Returns per-world arrays (outcome, length, return, final reward per role) and,
     with ``record`` > 0, the raw observations / dt_min of the first ``record`` worlds.
     """
-    from .client import Client, step_together, reset_together
+    from .client import Client, reset_together, step_together
 
     roles = list(policies)
     with Client(address, timeout=60.0) as client:
-        with client.create_session(scenario, num_worlds=episodes, seed=seed, settings=settings,
-                                   autoreset=AutoresetMode.NEXT_STEP, agent_roles=roles, label="uavsim.evaluate") as sess:
+        with client.create_session(
+            scenario,
+            num_worlds=episodes,
+            seed=seed,
+            settings=settings,
+            autoreset=AutoresetMode.NEXT_STEP,
+            agent_roles=roles,
+            label="uavsim.evaluate",
+        ) as sess:
             agents = [sess.join(r) for r in roles]
             res = reset_together(agents) if len(agents) > 1 else [agents[0].reset()]
             obs = {r: np.asarray(x[0]) for r, x in zip(roles, res)}
@@ -176,7 +195,11 @@ def run_episodes(address: str, scenario: Scenario, episodes: int, seed: int,
             ret = {r: np.zeros(episodes) for r in roles}
             final = {r: np.zeros(episodes) for r in roles}
             dt0 = dtm[roles[0]].copy()
-            traj = {r: {"obs": [obs[r][:record].copy()], "dt_min": [dtm[r][:record].copy()]} for r in roles} if record else None
+            traj = (
+                {r: {"obs": [obs[r][:record].copy()], "dt_min": [dtm[r][:record].copy()]} for r in roles}
+                if record
+                else None
+            )
             steps = 0
             while active.any() and steps < max_steps:
                 acts = [np.clip(np.asarray(policies[r](obs[r]), dtype=np.float64), 0.0, 1.0) for r in roles]
@@ -195,12 +218,19 @@ def run_episodes(address: str, scenario: Scenario, episodes: int, seed: int,
                     final[r][ended] = o.rewards[ended]
                 outcome[ended] = out[0].outcome[ended]
                 active &= ~done
-            result = {"outcome": outcome, "length": length, "return": ret, "final": final, "dt_min0": dt0,
-                      "control_period": sess.spec.control_period}
+            result = {
+                "outcome": outcome,
+                "length": length,
+                "return": ret,
+                "final": final,
+                "dt_min0": dt0,
+                "control_period": sess.spec.control_period,
+            }
             if traj is not None:
                 keep = int(length[:record].max()) + 1  # the recorded worlds' episodes, not the slowest world's
-                result["traj"] = {r: {k: np.stack(v[:keep], axis=1).astype(np.float32) for k, v in d.items()}
-                                  for r, d in traj.items()}
+                result["traj"] = {
+                    r: {k: np.stack(v[:keep], axis=1).astype(np.float32) for k, v in d.items()} for r, d in traj.items()
+                }
                 result["traj_length"] = length[:record].copy()
             return result
 
@@ -209,8 +239,10 @@ def summarize(result: dict, role: Role) -> dict:
     """Rates and means of one evaluation, seen from ``role``."""
     o = result["outcome"]
     n = len(o)
-    crash = {Role.EVADER: (Outcome.EVADER_OUT_OF_BOUNDS, Outcome.EVADER_SPIN),
-             Role.INTERCEPTOR: (Outcome.INTERCEPTOR_OUT_OF_BOUNDS, Outcome.INTERCEPTOR_SPIN)}[role]
+    crash = {
+        Role.EVADER: (Outcome.EVADER_OUT_OF_BOUNDS, Outcome.EVADER_SPIN),
+        Role.INTERCEPTOR: (Outcome.INTERCEPTOR_OUT_OF_BOUNDS, Outcome.INTERCEPTOR_SPIN),
+    }[role]
     reached = o == Outcome.REACHED
     success = reached if role == Role.EVADER else o == Outcome.INTERCEPTED
     t = result["length"] * result["control_period"]
@@ -224,7 +256,9 @@ def summarize(result: dict, role: Role) -> dict:
         "timeout_rate": float((o == Outcome.TIME_LIMIT).mean()),
         "unfinished_rate": float((o == Outcome.RUNNING).mean()),
         "mean_time_to_target_s": float(t[reached].mean()) if reached.any() else float("nan"),
-        "mean_time_to_intercept_s": float(t[o == Outcome.INTERCEPTED].mean()) if (o == Outcome.INTERCEPTED).any() else float("nan"),
+        "mean_time_to_intercept_s": float(t[o == Outcome.INTERCEPTED].mean())
+        if (o == Outcome.INTERCEPTED).any()
+        else float("nan"),
         "mean_final_reward": float(result["final"][role].mean()) if role in result["final"] else float("nan"),
         "mean_return": float(result["return"][role].mean()) if role in result["return"] else float("nan"),
     }
@@ -246,14 +280,29 @@ def obs_scale(address: str, scenario: Scenario, role: Role, settings=None, *, wi
             return (scale, s.spec.config) if with_config else scale
 
 
-def evaluate(address: str, scenario, episodes: int, seed: int, checkpoint: Optional[str] = None, *,
-             role="evader", opponent_checkpoint: Optional[str] = None, settings=None, pilot: bool = True,
-             trajectories: Optional[str] = None, num_trajectories: int = 4, max_steps: int = 10**6) -> dict:
+def evaluate(
+    address: str,
+    scenario,
+    episodes: int,
+    seed: int,
+    checkpoint: str | None = None,
+    *,
+    role="evader",
+    opponent_checkpoint: str | None = None,
+    settings=None,
+    pilot: bool = True,
+    trajectories: str | None = None,
+    num_trajectories: int = 4,
+    max_steps: int = 10**6,
+) -> dict:
     """Evaluate a checkpoint (and the pilot) and return a report dict."""
     scenario = Scenario.parse(scenario)
     role = Role.parse(role)
     other = Role.INTERCEPTOR if role == Role.EVADER else Role.EVADER
-    scale = {r: obs_scale(address, scenario, r, settings) for r in ([role, other] if scenario == Scenario.INTERCEPT else [role])}
+    scale = {
+        r: obs_scale(address, scenario, r, settings)
+        for r in ([role, other] if scenario == Scenario.INTERCEPT else [role])
+    }
     report: dict = {"scenario": scenario.short_name, "role": role.short_name, "episodes": episodes, "seed": seed}
     trajs = {}
     cases = []
@@ -269,7 +318,7 @@ def evaluate(address: str, scenario, episodes: int, seed: int, checkpoint: Optio
         res = run_episodes(address, scenario, episodes, seed, pol, settings=settings, record=rec, max_steps=max_steps)
         report[name] = summarize(res, role)
         if scenario == Scenario.INTERCEPT:
-            report[name]["opponent"] = ("checkpoint" if other in pol else "server pilot")
+            report[name]["opponent"] = "checkpoint" if other in pol else "server pilot"
             if other in pol:
                 report[name]["opponent_view"] = summarize(res, other)
         if rec:
@@ -284,13 +333,18 @@ def evaluate(address: str, scenario, episodes: int, seed: int, checkpoint: Optio
     return report
 
 
-def main(argv: Optional[List[str]] = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m uavsim.evaluate", description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(
+        prog="python -m uavsim.evaluate",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     p.add_argument("--checkpoint", help="policy_<role>.pt / checkpoint_<role>.pt from uavsim.train (omit: pilot only)")
     p.add_argument("--scenario", choices=["fly_to_point", "evade", "intercept"], required=True)
     p.add_argument("--role", choices=["evader", "interceptor"], default="evader")
-    p.add_argument("--opponent-checkpoint", help="intercept: checkpoint flying the other role (else the server's pilot)")
+    p.add_argument(
+        "--opponent-checkpoint", help="intercept: checkpoint flying the other role (else the server's pilot)"
+    )
     p.add_argument("--episodes", type=int, default=200)
     p.add_argument("--seed", type=int, default=1000, help="session seed of the fixed episode set")
     g = p.add_mutually_exclusive_group()
@@ -301,9 +355,17 @@ def main(argv: Optional[List[str]] = None) -> int:
     p.add_argument("--trajectories", help="write the first --num-trajectories episodes' raw observations here (.npz)")
     p.add_argument("--num-trajectories", type=int, default=4)
     p.add_argument("--json", type=Path, help="also write the report here")
-    p.add_argument("--max-steps", type=int, default=10**6, help="stop after this many steps (unfinished episodes count as running)")
-    p.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE",
-                   help="server setting override (must match the training run's)")
+    p.add_argument(
+        "--max-steps", type=int, default=10**6, help="stop after this many steps (unfinished episodes count as running)"
+    )
+    p.add_argument(
+        "--set",
+        dest="settings",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="server setting override (must match the training run's)",
+    )
     p.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
     args = p.parse_args(argv)
     if args.checkpoint or args.opponent_checkpoint:
@@ -319,10 +381,20 @@ def main(argv: Optional[List[str]] = None) -> int:
         from .envs import resolve_address
 
         address = resolve_address(address)
-        report = evaluate(address, args.scenario, args.episodes, args.seed, args.checkpoint, role=args.role,
-                          opponent_checkpoint=args.opponent_checkpoint, pilot=not args.no_pilot,
-                          trajectories=args.trajectories, num_trajectories=args.num_trajectories,
-                          settings=_parse_settings(args.settings) or None, max_steps=args.max_steps)
+        report = evaluate(
+            address,
+            args.scenario,
+            args.episodes,
+            args.seed,
+            args.checkpoint,
+            role=args.role,
+            opponent_checkpoint=args.opponent_checkpoint,
+            pilot=not args.no_pilot,
+            trajectories=args.trajectories,
+            num_trajectories=args.num_trajectories,
+            settings=_parse_settings(args.settings) or None,
+            max_steps=args.max_steps,
+        )
     text = json.dumps(report, indent=1)
     print(text)
     if args.json:

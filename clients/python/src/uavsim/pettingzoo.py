@@ -15,15 +15,16 @@ together (the interceptor's ends when the evader's does).
 
 from __future__ import annotations
 
-from typing import Any, Dict, Mapping, Optional
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
 from .client import Client, reset_together, step_together
-from .envs import _boxes, resolve_address
 from .enums import AutoresetMode, Outcome, Role, Scenario
+from .envs import _boxes, resolve_address
 
 __all__ = ["UavParallelEnv", "parallel_env", "env", "AGENTS"]
 
@@ -55,16 +56,16 @@ class UavParallelEnv(ParallelEnv):
 
     def __init__(
         self,
-        address: Optional[str] = None,
+        address: str | None = None,
         *,
-        seed: Optional[int] = None,
-        settings: Optional[Mapping[str, Any]] = None,
-        observation_scaling: Optional[str] = None,
+        seed: int | None = None,
+        settings: Mapping[str, Any] | None = None,
+        observation_scaling: str | None = None,
         dtype=np.float64,
         clip_actions: bool = False,
         timeout: float = 30.0,
         label: str = "",
-        render_mode: Optional[str] = None,
+        render_mode: str | None = None,
     ):
         """Connect, create the session and join both roles."""
         if render_mode is not None:
@@ -116,15 +117,18 @@ class UavParallelEnv(ParallelEnv):
         """The (cached) action Box of ``agent``."""
         return self._act_spaces[agent]
 
-    def reset(self, seed: Optional[int] = None, options: Optional[dict] = None):
+    def reset(self, seed: int | None = None, options: dict | None = None):
         """Reset the world (both roles in one reset tick); returns ``(observations, infos)``."""
         results = reset_together([self._agents[a] for a in AGENTS], seed=seed)
         self.agents = list(AGENTS)
         obs = {a: r.observations[0].astype(self._dtype) for a, r in zip(AGENTS, results)}
-        infos = {a: {"dt_min": float(r.dt_min[0]), "outcome": Outcome.RUNNING, "episode_steps": 0} for a, r in zip(AGENTS, results)}
+        infos = {
+            a: {"dt_min": float(r.dt_min[0]), "outcome": Outcome.RUNNING, "episode_steps": 0}
+            for a, r in zip(AGENTS, results)
+        }
         return obs, infos
 
-    def step(self, actions: Dict[str, Any]):
+    def step(self, actions: dict[str, Any]):
         """Step both roles together; returns the five per-agent dictionaries.
 
         Every live agent needs an action; an agent already done (never the
@@ -178,11 +182,11 @@ class UavParallelEnv(ParallelEnv):
             self._client.close()
 
 
-def parallel_env(address: Optional[str] = None, **kwargs) -> UavParallelEnv:
+def parallel_env(address: str | None = None, **kwargs) -> UavParallelEnv:
     """The intercept scenario as a PettingZoo parallel env (see :class:`UavParallelEnv`)."""
     return UavParallelEnv(address, **kwargs)
 
 
-def env(address: Optional[str] = None, **kwargs):
+def env(address: str | None = None, **kwargs):
     """The intercept scenario as a PettingZoo AEC env (``parallel_to_aec`` of :func:`parallel_env`)."""
     return parallel_to_aec(parallel_env(address, **kwargs))

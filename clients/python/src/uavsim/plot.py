@@ -45,7 +45,6 @@ import json
 import sys
 from collections import defaultdict
 from pathlib import Path
-from typing import Dict, List, Optional
 
 import numpy as np
 
@@ -73,7 +72,7 @@ def _save(plt, fig, path: Path, dpi: int) -> Path:
     return path
 
 
-def _files(patterns: List[str]) -> List[str]:
+def _files(patterns: list[str]) -> list[str]:
     """The files the patterns (globs or plain paths) name, sorted, each once."""
     return sorted({f for p in patterns for f in (glob.glob(p) or ([p] if Path(p).is_file() else []))})
 
@@ -90,17 +89,17 @@ def log_name(path) -> str:
     return Path(path).name.removesuffix(".gz").removesuffix(".csv")
 
 
-def _by_scenario(groups: Dict[tuple, List[dict]]):
+def _by_scenario(groups: dict[tuple, list[dict]]):
     """(scenario, {role: [(algo, seed, file, rows)]}, roles in panel order: the evader first) per scenario."""
-    by_scen: Dict[str, Dict[str, list]] = defaultdict(lambda: defaultdict(list))
+    by_scen: dict[str, dict[str, list]] = defaultdict(lambda: defaultdict(list))
     for (scen, role, algo, seed, f), rows in groups.items():
         by_scen[scen][role].append((algo, seed, f, rows))
     return [(scen, roles, sorted(roles, key=lambda r: (r != "evader", r))) for scen, roles in by_scen.items()]
 
 
-def read_csvs(patterns: List[str]) -> Dict[tuple, List[dict]]:
+def read_csvs(patterns: list[str]) -> dict[tuple, list[dict]]:
     """Rows grouped by (scenario, role, algo, seed, file), in episode order (``.csv`` or ``.csv.gz``)."""
-    groups: Dict[tuple, List[dict]] = defaultdict(list)
+    groups: dict[tuple, list[dict]] = defaultdict(list)
     files = _files(patterns)
     for f in files:
         with _open_log(f) as fh:
@@ -114,13 +113,13 @@ def rolling(values: np.ndarray, window: int = WINDOW):
     n = len(values)
     mean, lo, hi = np.empty(n), np.empty(n), np.empty(n)
     for i in range(n):
-        w = values[max(0, i - window + 1): i + 1]
+        w = values[max(0, i - window + 1) : i + 1]
         mean[i] = w.mean()
         lo[i], hi[i] = np.percentile(w, [2.5, 97.5])
     return mean, lo, hi
 
 
-def race_summary(rows: List[dict], window: int = WINDOW, step: int = 10) -> dict:
+def race_summary(rows: list[dict], window: int = WINDOW, step: int = 10) -> dict:
     """Interceptions against arrivals along one training log (the rows of one CSV).
 
     Percentages of episodes ending ``intercepted`` and ``reached`` over episodes 1-1000, over
@@ -139,14 +138,14 @@ def race_summary(rows: List[dict], window: int = WINDOW, step: int = 10) -> dict
     starts = range(0, max(1, n - window + 1), step)
     peak, peak_end = -1.0, 0
     for lo in starts:
-        v = pct(caught[lo:lo + window])
+        v = pct(caught[lo : lo + window])
         if v > peak:
             peak, peak_end = v, min(n, lo + window)
     if n == 0:
         peak = float("nan")
     overtaken = None
     for lo in starts:
-        if lo + window >= peak_end and reached[lo:lo + window].sum() > caught[lo:lo + window].sum():
+        if lo + window >= peak_end and reached[lo : lo + window].sum() > caught[lo : lo + window].sum():
             overtaken = min(n, lo + window)
             break
     return {
@@ -159,10 +158,11 @@ def race_summary(rows: List[dict], window: int = WINDOW, step: int = 10) -> dict
     }
 
 
-def training_summary(rows: List[dict], window: int = WINDOW, first: int = 2000) -> dict:
+def training_summary(rows: list[dict], window: int = WINDOW, first: int = 2000) -> dict:
     """One training log's figures: episodes, frames and wall time at its last row, and the
     success, interception and crash rates over the last ``window`` episodes, plus the success
     rate over episodes 1-``first`` (the paper's 2,000-episode mark)."""
+
     def rate(part, key):
         return float(np.mean([int(r[key]) for r in part])) if part else float("nan")
 
@@ -178,7 +178,7 @@ def training_summary(rows: List[dict], window: int = WINDOW, first: int = 2000) 
     }
 
 
-def run_summary(csv_path: str, role: str, runs: Optional[Path]) -> Optional[dict]:
+def run_summary(csv_path: str, role: str, runs: Path | None) -> dict | None:
     """The ``summary.json`` of the run that wrote a log, looked up in ``runs`` by the log's
     name (``intercept-td3-s0``) or that name without its role (``intercept-td3-single-s2`` for
     ``intercept-td3-single-evader-s2``); None where there is none."""
@@ -195,8 +195,7 @@ def run_summary(csv_path: str, role: str, runs: Optional[Path]) -> Optional[dict
     return None
 
 
-def training_row(csv_path: str, role: str, rows: List[dict], runs: Optional[Path] = None,
-                 window: int = WINDOW) -> str:
+def training_row(csv_path: str, role: str, rows: list[dict], runs: Path | None = None, window: int = WINDOW) -> str:
     """A markdown row of results/README.md's training table for one log."""
     t = training_summary(rows, window)
     s = run_summary(csv_path, role, runs)
@@ -207,9 +206,11 @@ def training_row(csv_path: str, role: str, rows: List[dict], runs: Optional[Path
         stop = str(s.get("stop_reason", "-"))
         if int(s.get("segment", 0)):
             stop += f" ({int(s['segment'])} resume{'s' if int(s['segment']) > 1 else ''})"
-    return (f"| {log_name(csv_path)} ({role}) | {t['episodes']} | {t['frames']:,} | {updates} | {wall} | "
-            f"{t['success_last']:.3f} | {t['success_first']:.3f} | {t['intercepted_last']:.3f} | "
-            f"{t['crashed_last']:.3f} | {stop} |")
+    return (
+        f"| {log_name(csv_path)} ({role}) | {t['episodes']} | {t['frames']:,} | {updates} | {wall} | "
+        f"{t['success_last']:.3f} | {t['success_first']:.3f} | {t['intercepted_last']:.3f} | "
+        f"{t['crashed_last']:.3f} | {stop} |"
+    )
 
 
 def _seed_style(seed) -> str:
@@ -221,17 +222,23 @@ def _seed_style(seed) -> str:
         return "-"
 
 
-def learning_curves(groups: Dict[tuple, List[dict]], out: Path, window: int = WINDOW) -> List[Path]:
+def learning_curves(groups: dict[tuple, list[dict]], out: Path, window: int = WINDOW) -> list[Path]:
     """The paper's figures 3-5 from the CSV rows; returns the written PNG paths."""
     plt = _plt()
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for scen, roles, names in _by_scenario(groups):
-        fig, axes = plt.subplots(2, len(names), figsize=(6.5 * len(names), 7), squeeze=False,
-                                 gridspec_kw={"height_ratios": [2, 1]}, sharex="col")
+        fig, axes = plt.subplots(
+            2,
+            len(names),
+            figsize=(6.5 * len(names), 7),
+            squeeze=False,
+            gridspec_kw={"height_ratios": [2, 1]},
+            sharex="col",
+        )
         for j, role in enumerate(names):
             ax, ax2 = axes[0, j], axes[1, j]
-            for algo, seed, f, rows in sorted(roles[role], key=lambda t: t[:2]):
+            for algo, seed, _f, rows in sorted(roles[role], key=lambda t: t[:2]):
                 final = np.array([float(r["final_reward"]) for r in rows])
                 succ = np.array([float(r["success"]) for r in rows])
                 ep = np.arange(1, len(final) + 1)
@@ -255,12 +262,12 @@ def learning_curves(groups: Dict[tuple, List[dict]], out: Path, window: int = WI
     return written
 
 
-def read_evals(patterns: List[str]) -> Dict[tuple, List[dict]]:
+def read_evals(patterns: list[str]) -> dict[tuple, list[dict]]:
     """``eval.csv`` rows grouped by (scenario, role, algo, seed, file); the labels come from the
     ``config.json`` beside each file."""
     import json
 
-    groups: Dict[tuple, List[dict]] = defaultdict(list)
+    groups: dict[tuple, list[dict]] = defaultdict(list)
     files = _files(patterns)
     for f in files:
         cfg_path = Path(f).with_name("config.json")
@@ -276,7 +283,7 @@ def read_evals(patterns: List[str]) -> Dict[tuple, List[dict]]:
     return groups
 
 
-def evaluation_curves(groups: Dict[tuple, List[dict]], out: Path) -> List[Path]:
+def evaluation_curves(groups: dict[tuple, list[dict]], out: Path) -> list[Path]:
     """Success and interception rates of the periodic evaluations; returns the written PNG paths."""
     plt = _plt()
     out.mkdir(parents=True, exist_ok=True)
@@ -285,7 +292,7 @@ def evaluation_curves(groups: Dict[tuple, List[dict]], out: Path) -> List[Path]:
         fig, axes = plt.subplots(1, len(names), figsize=(6.5 * len(names), 4.2), squeeze=False)
         for j, role in enumerate(names):
             ax = axes[0, j]
-            for algo, seed, f, rows in sorted(roles[role], key=lambda t: t[:2]):
+            for algo, seed, _f, rows in sorted(roles[role], key=lambda t: t[:2]):
                 ep = np.array([int(r["episodes"]) for r in rows])
                 succ = np.array([float(r["success_rate"]) for r in rows])
                 icpt = np.array([float(r["interception_rate"]) for r in rows])
@@ -309,6 +316,7 @@ def evaluation_curves(groups: Dict[tuple, List[dict]], out: Path) -> List[Path]:
 
 
 # ------------------------------------------------------------------ trajectories
+
 
 def _wrap(a):
     return np.mod(a + np.pi, 2 * np.pi) - np.pi
@@ -336,10 +344,10 @@ def bezier(a, va, d, vd, t, n=60):
     tau = np.linspace(0.0, 1.0, n)[:, None]
     b = a + va * t / 3.0
     c = d - vd * t / 3.0
-    return (1 - tau) ** 3 * a + 3 * tau * (1 - tau) ** 2 * b + 3 * tau ** 2 * (1 - tau) * c + tau ** 3 * d
+    return (1 - tau) ** 3 * a + 3 * tau * (1 - tau) ** 2 * b + 3 * tau**2 * (1 - tau) * c + tau**3 * d
 
 
-def trajectory_plots(npz_path: Path, out: Path, prefix: Optional[str] = None) -> List[Path]:
+def trajectory_plots(npz_path: Path, out: Path, prefix: str | None = None) -> list[Path]:
     """One PNG per recorded episode and case (policy / pilot) of an evaluation's ``.npz``."""
     plt = _plt()
     out.mkdir(parents=True, exist_ok=True)
@@ -366,13 +374,30 @@ def trajectory_plots(npz_path: Path, out: Path, prefix: Optional[str] = None) ->
             span = max(np.ptp(r["A"][:, 0]), np.ptp(r["A"][:, 1]), 100.0)
             vd = r["vD"][0]
             arrow = vd * (0.1 * span / max(np.linalg.norm(vd), 1e-9))
-            ax.quiver([r["D"][0]], [r["D"][1]], [arrow[0]], [arrow[1]], angles="xy", scale_units="xy", scale=1,
-                      color="tab:green", width=0.006, zorder=5,
-                      label=f"required velocity v_D ({np.linalg.norm(vd):.1f} m/s, direction)")
+            ax.quiver(
+                [r["D"][0]],
+                [r["D"][1]],
+                [arrow[0]],
+                [arrow[1]],
+                angles="xy",
+                scale_units="xy",
+                scale=1,
+                color="tab:green",
+                width=0.006,
+                zorder=5,
+                label=f"required velocity v_D ({np.linalg.norm(vd):.1f} m/s, direction)",
+            )
             for k, i in enumerate(np.unique(np.linspace(0, n - 1, 4).astype(int)[:-1])):
                 curve = bezier(r["A"][i], r["v"][i], r["D"], r["vD"][i], r["dt_min"][i])
-                ax.plot(curve[:, 0], curve[:, 1], "--", color="tab:purple", alpha=0.4 + 0.2 * k, lw=1,
-                        label="Bezier estimate (T = dt_min)" if k == 0 else None)
+                ax.plot(
+                    curve[:, 0],
+                    curve[:, 1],
+                    "--",
+                    color="tab:purple",
+                    alpha=0.4 + 0.2 * k,
+                    lw=1,
+                    label="Bezier estimate (T = dt_min)" if k == 0 else None,
+                )
                 ax.text(*r["A"][i], f" t={i * 0.05:.0f}s, dt_min={r['dt_min'][i]:.0f}s", fontsize=7, color="tab:purple")
             from .enums import Outcome
 
@@ -386,46 +411,58 @@ def trajectory_plots(npz_path: Path, out: Path, prefix: Optional[str] = None) ->
     return written
 
 
-def main(argv: Optional[List[str]] = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m uavsim.plot", description=__doc__.split("\n\n")[0])
-    p.add_argument("--csv", nargs="*", default=[], help="episode CSVs (globs allowed; .csv or .csv.gz) from "
-                                                        "uavsim.train")
+    p.add_argument(
+        "--csv", nargs="*", default=[], help="episode CSVs (globs allowed; .csv or .csv.gz) from uavsim.train"
+    )
     p.add_argument("--trajectories", nargs="*", default=[], help=".npz files from uavsim.evaluate --trajectories")
-    p.add_argument("--evals", nargs="*", default=[], help="eval.csv files (globs allowed) from uavsim.train "
-                                                          "--eval-every-episodes")
+    p.add_argument(
+        "--evals", nargs="*", default=[], help="eval.csv files (globs allowed) from uavsim.train --eval-every-episodes"
+    )
     p.add_argument("--window", type=int, default=WINDOW)
-    p.add_argument("--summary", action="store_true",
-                   help="print race_summary (interceptions vs arrivals) of each --csv instead of plotting it")
-    p.add_argument("--table", action="store_true",
-                   help="print a markdown training-table row for each --csv instead of plotting it")
-    p.add_argument("--runs", type=Path, help="with --table: the folder of the runs' summary.json files "
-                                             "(results/runs)")
-    p.add_argument("--after-episode", type=int, default=0, metavar="K",
-                   help="with --summary: only the episodes after episode K of each log (a resumed segment, say); "
-                        "episode numbers stay the log's")
+    p.add_argument(
+        "--summary",
+        action="store_true",
+        help="print race_summary (interceptions vs arrivals) of each --csv instead of plotting it",
+    )
+    p.add_argument(
+        "--table", action="store_true", help="print a markdown training-table row for each --csv instead of plotting it"
+    )
+    p.add_argument("--runs", type=Path, help="with --table: the folder of the runs' summary.json files (results/runs)")
+    p.add_argument(
+        "--after-episode",
+        type=int,
+        default=0,
+        metavar="K",
+        help="with --summary: only the episodes after episode K of each log (a resumed segment, say); "
+        "episode numbers stay the log's",
+    )
     p.add_argument("--out", type=Path, default=Path("figures"))
     args = p.parse_args(argv)
-    written: List[Path] = []
+    written: list[Path] = []
     if args.csv:
         groups = read_csvs(args.csv)
         if not groups:
             print("no CSV rows found", file=sys.stderr)
             return 1
         if args.table:
-            for (scen, role, algo, seed, f), rows in sorted(groups.items(), key=lambda kv: kv[0][4]):
+            for (_scen, role, _algo, _seed, f), rows in sorted(groups.items(), key=lambda kv: kv[0][4]):
                 print(training_row(f, role, rows, args.runs, args.window))
         elif args.summary:
             k = args.after_episode
-            for (scen, role, algo, seed, f), rows in sorted(groups.items(), key=lambda kv: kv[0][4]):
+            for (_scen, role, algo, _seed, f), rows in sorted(groups.items(), key=lambda kv: kv[0][4]):
                 r = race_summary([row for row in rows if int(row["episode"]) > k], args.window)
                 peak, peak_end = r["peak_intercepted"]
                 ahead = r["evader_ahead_from"]
-                print(f"{f} ({algo} {role}): {r['episodes']} episodes{f' after episode {k}' if k else ''}; "
-                      f"intercepted vs reached: episodes {k + 1}-{k + 1000} %.1f%% vs %.1f%%, all %.1f%% vs %.1f%%, "
-                      % (r["first_1000"] + r["all"])
-                      + f"last {args.window} %.1f%% vs %.1f%%; " % r["last"]
-                      + f"peak {peak:.1f}% interceptions (window ending at episode {peak_end + k}); "
-                      + f"arrivals ahead from episode {None if ahead is None else ahead + k}")
+                print(
+                    f"{f} ({algo} {role}): {r['episodes']} episodes{f' after episode {k}' if k else ''}; "
+                    f"intercepted vs reached: episodes {k + 1}-{k + 1000} %.1f%% vs %.1f%%, all %.1f%% vs %.1f%%, "
+                    % (r["first_1000"] + r["all"])
+                    + f"last {args.window} %.1f%% vs %.1f%%; " % r["last"]
+                    + f"peak {peak:.1f}% interceptions (window ending at episode {peak_end + k}); "
+                    + f"arrivals ahead from episode {None if ahead is None else ahead + k}"
+                )
         else:
             written += learning_curves(groups, args.out, args.window)
     if args.evals:

@@ -35,8 +35,8 @@ import socket
 import subprocess
 import threading
 import time
+from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Iterator, List, Optional, Sequence
 
 __all__ = [
     "ServerProcess",
@@ -65,7 +65,7 @@ class ServerNotFound(FileNotFoundError):
     """No uavsim-server binary could be found (the message lists where it looked)."""
 
 
-def find_repo_root(start: Optional[Path] = None) -> Optional[Path]:
+def find_repo_root(start: Path | None = None) -> Path | None:
     """The uavsim repository root above ``start`` (default: cwd, then this file), or ``None``.
 
     A directory counts as the root when it holds ``proto/uavsim/v1/uavsim.proto``.
@@ -78,13 +78,13 @@ def find_repo_root(start: Optional[Path] = None) -> Optional[Path]:
     return None
 
 
-def find_server_binary(binary: Optional[os.PathLike] = None) -> Path:
+def find_server_binary(binary: os.PathLike | None = None) -> Path:
     """Locate the ``uavsim-server`` binary (see the module docstring for the order).
 
     Raises:
         ServerNotFound: nothing found; the message lists the places searched.
     """
-    looked: List[str] = []
+    looked: list[str] = []
     if binary is not None:
         p = Path(binary)
         if p.is_file():
@@ -148,14 +148,14 @@ class ServerProcess:
 
     def __init__(
         self,
-        binary: Optional[os.PathLike] = None,
+        binary: os.PathLike | None = None,
         *,
         host: str = "127.0.0.1",
-        port: Optional[int] = 0,
+        port: int | None = 0,
         args: Sequence[str] = (),
-        env: Optional[dict] = None,
+        env: dict | None = None,
         startup_timeout: float = 60.0,
-        token: Optional[str] = None,
+        token: str | None = None,
     ):
         """Configure (does not start; call :meth:`start` or use ``with``)."""
         self.token = token
@@ -165,12 +165,12 @@ class ServerProcess:
         self.args = list(args)
         self.env = dict(env or {})
         self.startup_timeout = float(startup_timeout)
-        self.address: Optional[str] = None
-        self.process: Optional[subprocess.Popen] = None
-        self._lines: "collections.deque[str]" = collections.deque(maxlen=2000)
-        self._bound: Optional[str] = None
+        self.address: str | None = None
+        self.process: subprocess.Popen | None = None
+        self._lines: collections.deque[str] = collections.deque(maxlen=2000)
+        self._bound: str | None = None
         self._bound_event = threading.Event()
-        self._reader: Optional[threading.Thread] = None
+        self._reader: threading.Thread | None = None
 
     # -- output ------------------------------------------------------------
 
@@ -196,7 +196,7 @@ class ServerProcess:
 
     # -- lifetime ------------------------------------------------------------
 
-    def start(self) -> "ServerProcess":
+    def start(self) -> ServerProcess:
         """Start the server and wait until it answers ``GetServerInfo``.
 
         Raises:
@@ -232,7 +232,7 @@ class ServerProcess:
         self._reader.start()
         deadline = time.monotonic() + self.startup_timeout
         address = listen if port != 0 else None
-        last_err: Optional[BaseException] = None
+        last_err: BaseException | None = None
         while time.monotonic() < deadline:
             if self.process.poll() is not None:
                 self._reader.join(timeout=1.0)
@@ -258,7 +258,7 @@ class ServerProcess:
             f"within {self.startup_timeout} s (last error: {last_err}):\n" + self.output()[-4000:]
         )
 
-    def stop(self, timeout: float = 10.0) -> Optional[int]:
+    def stop(self, timeout: float = 10.0) -> int | None:
         """Stop the server (SIGTERM, then SIGKILL after ``timeout``); returns its exit code."""
         p = self.process
         if p is None:
@@ -279,7 +279,7 @@ class ServerProcess:
         """True while the child process is alive."""
         return self.process is not None and self.process.poll() is None
 
-    def __enter__(self) -> "ServerProcess":
+    def __enter__(self) -> ServerProcess:
         """Start the server."""
         return self.start()
 
@@ -293,7 +293,7 @@ class ServerProcess:
 
 
 @contextlib.contextmanager
-def running_server(binary: Optional[os.PathLike] = None, **kwargs) -> Iterator[ServerProcess]:
+def running_server(binary: os.PathLike | None = None, **kwargs) -> Iterator[ServerProcess]:
     """Context manager: start a :class:`ServerProcess`, yield it, stop it."""
     server = ServerProcess(binary, **kwargs)
     server.start()

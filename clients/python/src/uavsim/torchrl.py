@@ -25,7 +25,8 @@ physics itself is f64 on the server). Actions are validated (finite, in
 
 from __future__ import annotations
 
-from typing import Any, Mapping, Optional, Sequence, Union
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -40,8 +41,8 @@ except ImportError as _exc:  # pragma: no cover - depends on the install
     ) from _exc
 
 from .client import Agent, Client, ShardedAgent, reset_together, step_together
-from .envs import _agent_roles, resolve_address
 from .enums import AutoresetMode, Outcome, Role, Scenario
+from .envs import _agent_roles, resolve_address
 
 __all__ = ["UavEnv", "UavMultiAgentEnv"]
 
@@ -53,18 +54,19 @@ def _obs_spec(role_spec, shape_prefix, obs_size, dtype, device):
     high = torch.as_tensor(role_spec.observation.high, dtype=dtype)
     shape = (*shape_prefix, obs_size)
     if low.numel() == obs_size and torch.isfinite(low).all() and torch.isfinite(high).all():
-        return Bounded(low=low.expand(shape).clone(), high=high.expand(shape).clone(), shape=shape, dtype=dtype, device=device)
+        return Bounded(
+            low=low.expand(shape).clone(), high=high.expand(shape).clone(), shape=shape, dtype=dtype, device=device
+        )
     return Unbounded(shape=shape, dtype=dtype, device=device)
 
 
 def _done_specs(shape, device):
     return {
-        k: Categorical(n=2, shape=shape, dtype=torch.bool, device=device)
-        for k in ("done", "terminated", "truncated")
+        k: Categorical(n=2, shape=shape, dtype=torch.bool, device=device) for k in ("done", "terminated", "truncated")
     }
 
 
-def _reset_mask(tensordict: Optional[TensorDictBase], keys, n: int) -> Optional[np.ndarray]:
+def _reset_mask(tensordict: TensorDictBase | None, keys, n: int) -> np.ndarray | None:
     """World mask from the ``_reset`` entries present, or ``None`` for a full reset."""
     if tensordict is None:
         return None
@@ -111,18 +113,18 @@ class UavEnv(EnvBase):
 
     def __init__(
         self,
-        address: Union[str, Sequence[str], None] = None,
-        scenario: Union[Scenario, str] = Scenario.FLY_TO_POINT,
+        address: str | Sequence[str] | None = None,
+        scenario: Scenario | str = Scenario.FLY_TO_POINT,
         num_envs: int = 1,
         *,
-        role: Union[Role, str] = Role.EVADER,
-        session: Optional[str] = None,
-        opponent: Optional[str] = None,
-        seed: Optional[int] = None,
-        settings: Optional[Mapping[str, Any]] = None,
-        observation_scaling: Optional[str] = None,
+        role: Role | str = Role.EVADER,
+        session: str | None = None,
+        opponent: str | None = None,
+        seed: int | None = None,
+        settings: Mapping[str, Any] | None = None,
+        observation_scaling: str | None = None,
         dtype: torch.dtype = torch.float32,
-        device: Union[str, torch.device, None] = None,
+        device: str | torch.device | None = None,
         clip_actions: bool = False,
         timeout: float = 30.0,
         partner_wait: float = 60.0,
@@ -147,7 +149,11 @@ class UavEnv(EnvBase):
             else:
                 scen = Scenario.parse(scenario)
                 roles = _agent_roles(scen, self.role, opponent)
-                base = int(np.random.SeedSequence().generate_state(1, np.uint64)[0] >> np.uint64(1)) if seed is None else int(seed)
+                base = (
+                    int(np.random.SeedSequence().generate_state(1, np.uint64)[0] >> np.uint64(1))
+                    if seed is None
+                    else int(seed)
+                )
                 sizes = [len(c) for c in np.array_split(np.arange(int(num_envs)), len(addresses))]
                 if min(sizes) < 1:
                     raise ValueError(f"num_envs={num_envs} is smaller than the number of servers ({len(addresses)})")
@@ -184,7 +190,7 @@ class UavEnv(EnvBase):
         self._dtype = dtype
         self._obs_size = spec.observation_size
         self._act_size = spec.action_size
-        self._pending_seed: Optional[int] = None
+        self._pending_seed: int | None = None
         super().__init__(device=device, batch_size=torch.Size([self.num_envs]))
         n = self.num_envs
         dev = self.device
@@ -200,18 +206,18 @@ class UavEnv(EnvBase):
         self.done_spec = Composite(**_done_specs((n, 1), dev), shape=(n,), device=dev)
 
     @property
-    def agent(self) -> Union[Agent, ShardedAgent]:
+    def agent(self) -> Agent | ShardedAgent:
         """The underlying :class:`uavsim.Agent` (or :class:`uavsim.ShardedAgent`)."""
         return self._agent
 
-    def _set_seed(self, seed: Optional[int]) -> None:
+    def _set_seed(self, seed: int | None) -> None:
         """Re-seed the worlds at the next reset (world i's episodes derive from (seed, i, k))."""
         self._pending_seed = None if seed is None else int(seed)
 
     def _tensor(self, arr: np.ndarray, dtype=None) -> torch.Tensor:
         return torch.from_numpy(np.ascontiguousarray(arr)).to(device=self.device, dtype=dtype or self._dtype)
 
-    def _reset(self, tensordict: Optional[TensorDictBase] = None, **kwargs) -> TensorDictBase:
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         n = self.num_envs
         mask = _reset_mask(tensordict, ["_reset"], n)
         seed, self._pending_seed = self._pending_seed, None
@@ -294,14 +300,14 @@ class UavMultiAgentEnv(EnvBase):
 
     def __init__(
         self,
-        address: Optional[str] = None,
+        address: str | None = None,
         num_envs: int = 1,
         *,
-        seed: Optional[int] = None,
-        settings: Optional[Mapping[str, Any]] = None,
-        observation_scaling: Optional[str] = None,
+        seed: int | None = None,
+        settings: Mapping[str, Any] | None = None,
+        observation_scaling: str | None = None,
         dtype: torch.dtype = torch.float32,
-        device: Union[str, torch.device, None] = None,
+        device: str | torch.device | None = None,
         clip_actions: bool = False,
         timeout: float = 30.0,
         label: str = "",
@@ -337,7 +343,7 @@ class UavMultiAgentEnv(EnvBase):
         self._dtype = dtype
         self._obs_size = spec.observation_size
         self._act_size = spec.action_size
-        self._pending_seed: Optional[int] = None
+        self._pending_seed: int | None = None
         super().__init__(device=device, batch_size=torch.Size([self.num_envs]))
         n, dev = self.num_envs, self.device
         obs, act, rew, done = {}, {}, {}, {}
@@ -366,14 +372,14 @@ class UavMultiAgentEnv(EnvBase):
         self.reward_spec = Composite(**rew, shape=(n,), device=dev)
         self.done_spec = Composite(**_done_specs((n, 1), dev), **done, shape=(n,), device=dev)
 
-    def _set_seed(self, seed: Optional[int]) -> None:
+    def _set_seed(self, seed: int | None) -> None:
         """Re-seed the worlds at the next reset."""
         self._pending_seed = None if seed is None else int(seed)
 
     def _tensor(self, arr: np.ndarray, dtype=None) -> torch.Tensor:
         return torch.from_numpy(np.ascontiguousarray(arr)).to(device=self.device, dtype=dtype or self._dtype)
 
-    def _reset(self, tensordict: Optional[TensorDictBase] = None, **kwargs) -> TensorDictBase:
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         n = self.num_envs
         keys = ["_reset"] + [(g, "_reset") for g in self.group_map]
         mask = _reset_mask(tensordict, keys, n)

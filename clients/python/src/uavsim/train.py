@@ -110,7 +110,6 @@ import time
 import uuid
 from dataclasses import asdict, replace
 from pathlib import Path
-from typing import Dict, List, Optional
 
 import numpy as np
 import torch
@@ -119,8 +118,8 @@ from . import _rl
 from .enums import Role, Scenario
 
 
-def _parse_settings(items: List[str]) -> Dict[str, float]:
-    out: Dict[str, object] = {}
+def _parse_settings(items: list[str]) -> dict[str, float]:
+    out: dict[str, object] = {}
     for it in items or []:
         if "=" not in it:
             raise SystemExit(f"--set expects KEY=VALUE, got {it!r}")
@@ -150,58 +149,115 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--address", help="HOST:PORT of a running uavsim server (default $UAVSIM_ADDRESS)")
     g.add_argument("--spawn-server", action="store_true", help="start a local server (uavsim.testing) for this run")
     p.add_argument("--server-bin", help="server binary for --spawn-server (default: uavsim.testing's search)")
-    p.add_argument("--transport", choices=["grpcio", "native"],
-                   help="how steps reach the server: uavsim.Client's transport (default $UAVSIM_TRANSPORT, else grpcio)")
+    p.add_argument(
+        "--transport",
+        choices=["grpcio", "native"],
+        help="how steps reach the server: uavsim.Client's transport (default $UAVSIM_TRANSPORT, else grpcio)",
+    )
     p.add_argument("--role", choices=["evader", "interceptor"], default="evader")
-    p.add_argument("--create-session", action="store_true", help="intercept: leave the other role to an agent and print the session's join ticket")
-    p.add_argument("--session", help="intercept: join the session of this join ticket (printed by another process's --create-session)")
+    p.add_argument(
+        "--create-session",
+        action="store_true",
+        help="intercept: leave the other role to an agent and print the session's join ticket",
+    )
+    p.add_argument(
+        "--session",
+        help="intercept: join the session of this join ticket (printed by another process's --create-session)",
+    )
     p.add_argument("--self-play", choices=["single"], help="intercept: train both roles in this process")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--num-worlds", type=int, default=128, help="worlds per session (the env's batch size)")
-    p.add_argument("--steps-per-batch", type=int, default=16, help="collector steps per batch (frames = worlds x steps)")
-    p.add_argument("--updates-per-frame", type=float, default=1 / 32,
-                   help="gradient steps per collected frame (0: no learning)")
+    p.add_argument(
+        "--steps-per-batch", type=int, default=16, help="collector steps per batch (frames = worlds x steps)"
+    )
+    p.add_argument(
+        "--updates-per-frame", type=float, default=1 / 32, help="gradient steps per collected frame (0: no learning)"
+    )
     for r in ("evader", "interceptor"):
         # Two learning speeds in self-play: the faster learner meets a
         # slowly changing partner (a two-timescale schedule).
-        p.add_argument(f"--{r}-updates-per-frame", type=float, default=None, metavar="RATE",
-                       help=f"the {r}'s own gradient steps per collected frame (None: --updates-per-frame; "
-                            "0: it acts but does not learn; a resume may change it)")
+        p.add_argument(
+            f"--{r}-updates-per-frame",
+            type=float,
+            default=None,
+            metavar="RATE",
+            help=f"the {r}'s own gradient steps per collected frame (None: --updates-per-frame; "
+            "0: it acts but does not learn; a resume may change it)",
+        )
     for r, where in (("evader", "last"), ("interceptor", "first")):
         # A scripted opponent for the other role, and demonstrations for this one.
-        p.add_argument(f"--{r}-pilot-worlds", type=int, default=None, metavar="K",
-                       help=f"--self-play single: the baseline pilot flies the {r} in the {where} K worlds "
-                            "(uavsim.evaluate.Pilot; both learners still learn from every world); their "
-                            f"episodes go to episodes_<role>_pilot.csv (default 0; a resume keeps the run's)")
+        p.add_argument(
+            f"--{r}-pilot-worlds",
+            type=int,
+            default=None,
+            metavar="K",
+            help=f"--self-play single: the baseline pilot flies the {r} in the {where} K worlds "
+            "(uavsim.evaluate.Pilot; both learners still learn from every world); their "
+            f"episodes go to episodes_<role>_pilot.csv (default 0; a resume keeps the run's)",
+        )
     p.add_argument("--init-random-frames", type=int, default=20_000, help="uniform random actions before learning")
-    p.add_argument("--max-episodes", type=int, default=2000, help="stop after this many finished episodes (of the evader/this role)")
+    p.add_argument(
+        "--max-episodes",
+        type=int,
+        default=2000,
+        help="stop after this many finished episodes (of the evader/this role)",
+    )
     p.add_argument("--max-frames", type=int, default=0, help="stop after this many frames (0: no limit)")
     p.add_argument("--max-wall-minutes", type=float, default=0.0, help="stop after this wall time (0: no limit)")
     p.add_argument("--checkpoint-minutes", type=float, default=5.0)
     p.add_argument("--out", type=Path, help="output folder")
-    p.add_argument("--resume", type=Path, metavar="DIR",
-                   help="continue the run in DIR from its checkpoint_<role>.pt files (writes into DIR; "
-                        "the replay buffer comes back if the run saved it with --save-buffer, else it starts "
-                        "empty; --max-episodes/--max-frames count the whole run, --max-wall-minutes this process)")
-    p.add_argument("--overwrite", action="store_true",
-                   help="start a new run in --out although it holds one (its outputs are removed)")
+    p.add_argument(
+        "--resume",
+        type=Path,
+        metavar="DIR",
+        help="continue the run in DIR from its checkpoint_<role>.pt files (writes into DIR; "
+        "the replay buffer comes back if the run saved it with --save-buffer, else it starts "
+        "empty; --max-episodes/--max-frames count the whole run, --max-wall-minutes this process)",
+    )
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="start a new run in --out although it holds one (its outputs are removed)",
+    )
     # These four default to None so that a resume can tell "not given" (keep
     # the run's value) from a given value; _carry_run_options fills them in.
-    p.add_argument("--save-buffer", action=argparse.BooleanOptionalAction, default=None,
-                   help="save the replay buffer with every checkpoint (buffer_<role>/, the whole --buffer-size "
-                        "storage: ~126 MB at 1M) so that --resume restores it (default: off; a resume keeps "
-                        "the run's choice unless given)")
-    p.add_argument("--eval-every-episodes", type=int, default=None,
-                   help="evaluate the deterministic policy every this many training episodes, log eval.csv and keep "
-                        "the best as policy_<role>_best.pt (default 0: off; a resume keeps the run's value "
-                        "unless given)")
-    p.add_argument("--eval-episodes", type=int, default=None,
-                   help="episodes (worlds) of each evaluation (default 100; a resume keeps the run's)")
-    p.add_argument("--eval-seed", type=int, default=None,
-                   help="session seed of the evaluation episodes (default 3000; a resume keeps the run's)")
+    p.add_argument(
+        "--save-buffer",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="save the replay buffer with every checkpoint (buffer_<role>/, the whole --buffer-size "
+        "storage: ~126 MB at 1M) so that --resume restores it (default: off; a resume keeps "
+        "the run's choice unless given)",
+    )
+    p.add_argument(
+        "--eval-every-episodes",
+        type=int,
+        default=None,
+        help="evaluate the deterministic policy every this many training episodes, log eval.csv and keep "
+        "the best as policy_<role>_best.pt (default 0: off; a resume keeps the run's value "
+        "unless given)",
+    )
+    p.add_argument(
+        "--eval-episodes",
+        type=int,
+        default=None,
+        help="episodes (worlds) of each evaluation (default 100; a resume keeps the run's)",
+    )
+    p.add_argument(
+        "--eval-seed",
+        type=int,
+        default=None,
+        help="session seed of the evaluation episodes (default 3000; a resume keeps the run's)",
+    )
     p.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
-    p.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE",
-                   help="server setting override (changes the task: label such results)")
+    p.add_argument(
+        "--set",
+        dest="settings",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="server setting override (changes the task: label such results)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no tqdm bar (prints a line per checkpoint instead)")
     c = _rl.AlgoConfig()
     for name, val in asdict(c).items():
@@ -242,7 +298,7 @@ def updates_due(frames: int, rate: float) -> int:
     return int(math.floor(frames * rate + 1e-9))
 
 
-def _finite(losses: Dict[str, float]) -> bool:
+def _finite(losses: dict[str, float]) -> bool:
     return all(math.isfinite(v) for v in losses.values())
 
 
@@ -261,8 +317,16 @@ def _environment(name: str, value: str):
 
 
 # What a run writes into its folder (removed when --overwrite starts a new one there).
-_RUN_OUTPUTS = ("checkpoint_*.pt", "policy_*.pt", "episodes*.csv", "eval.csv", "config.json", "config-resume-*.json",
-                "summary.json", "buffer_*")
+_RUN_OUTPUTS = (
+    "checkpoint_*.pt",
+    "policy_*.pt",
+    "episodes*.csv",
+    "eval.csv",
+    "config.json",
+    "config-resume-*.json",
+    "summary.json",
+    "buffer_*",
+)
 
 # Session-seed offset of resumed segment k (a prime, far from any seed a user would pick next).
 _RESUME_SEED_STRIDE = 1_000_003
@@ -270,11 +334,17 @@ _RESUME_SEED_STRIDE = 1_000_003
 
 # Options a resume carries over from the run unless given again, with their
 # defaults for a fresh run.
-CARRIED_OPTIONS = {"save_buffer": False, "eval_every_episodes": 0, "eval_episodes": 100, "eval_seed": 3000,
-                   "evader_pilot_worlds": 0, "interceptor_pilot_worlds": 0}
+CARRIED_OPTIONS = {
+    "save_buffer": False,
+    "eval_every_episodes": 0,
+    "eval_episodes": 100,
+    "eval_seed": 3000,
+    "evader_pilot_worlds": 0,
+    "interceptor_pilot_worlds": 0,
+}
 
 
-def pilot_worlds(num_worlds: int, evader: int, interceptor: int) -> Dict[Role, np.ndarray]:
+def pilot_worlds(num_worlds: int, evader: int, interceptor: int) -> dict[Role, np.ndarray]:
     """The worlds (bool [N]) where the baseline pilot flies each role: the
     interceptor in the first ``interceptor`` worlds, the evader in the last
     ``evader``, so that the two never share a world."""
@@ -297,7 +367,7 @@ def _segment_config(d: Path, segment: int) -> dict:
     return {}
 
 
-def _carry_run_options(args, latest: dict) -> Dict[str, object]:
+def _carry_run_options(args, latest: dict) -> dict[str, object]:
     """Fill the options of CARRIED_OPTIONS left out: from ``latest`` (a resumed run's
     latest arguments) where it has them, else the defaults. Returns those taken from
     the run."""
@@ -313,7 +383,7 @@ def _carry_run_options(args, latest: dict) -> Dict[str, object]:
     return carried
 
 
-def _load_resume(args) -> Optional[dict]:
+def _load_resume(args) -> dict | None:
     """The checkpoints of ``--resume DIR`` by role, and the counters they agree on."""
     if not args.resume:
         return None
@@ -339,23 +409,37 @@ def _load_resume(args) -> Optional[dict]:
     # transport may change. (Adam would silently restore the old learning
     # rates, for one.)
     now = vars(args)
-    fixed = ["algo", "scenario", "seed", "role", "self_play", "create_session", "num_worlds", "steps_per_batch",
-             "updates_per_frame", *asdict(_rl.AlgoConfig())]
+    fixed = [
+        "algo",
+        "scenario",
+        "seed",
+        "role",
+        "self_play",
+        "create_session",
+        "num_worlds",
+        "steps_per_batch",
+        "updates_per_frame",
+        *asdict(_rl.AlgoConfig()),
+    ]
     # An AlgoConfig field newer than the run had its default then (a run
     # made before --bc-states existed cloned the pilot's flights).
     algo_defaults = asdict(_rl.AlgoConfig())
-    differ = [k for k in fixed
-              if (k in before or k in algo_defaults) and before.get(k, algo_defaults.get(k)) != now.get(k)]
+    differ = [
+        k for k in fixed if (k in before or k in algo_defaults) and before.get(k, algo_defaults.get(k)) != now.get(k)
+    ]
     if sorted(before.get("settings") or []) != sorted(args.settings or []):
         differ.append("set")
     if differ:
-        was = " ".join(f"--{k.replace('_', '-')} "
-                       f"{before.get('settings') if k == 'set' else before.get(k, algo_defaults.get(k))}"
-                       for k in differ)
+        was = " ".join(
+            f"--{k.replace('_', '-')} {before.get('settings') if k == 'set' else before.get(k, algo_defaults.get(k))}"
+            for k in differ
+        )
         raise SystemExit(f"--resume {d}: the run was made with {was}; resume it with the same arguments")
     if args.max_episodes and int(first["episodes"]) >= args.max_episodes:
-        raise SystemExit(f"--resume {d}: the run already has {first['episodes']} episodes (--max-episodes "
-                         f"{args.max_episodes}); raise the limit to go on")
+        raise SystemExit(
+            f"--resume {d}: the run already has {first['episodes']} episodes (--max-episodes "
+            f"{args.max_episodes}); raise the limit to go on"
+        )
     for role, ck in cks.items():
         log = d / ("episodes.csv" if len(cks) == 1 else f"episodes_{role}.csv")
         if not log.exists():
@@ -371,20 +455,37 @@ def _load_resume(args) -> Optional[dict]:
     }
 
 
-EVAL_FIELDS = ["episodes", "frames", "updates", "wall_time_s", "role", "eval_seed", "eval_episodes", "success_rate",
-               "reached_rate", "interception_rate", "crash_rate", "timeout_rate", "mean_final_reward",
-               "mean_time_to_target_s", "mean_time_to_intercept_s", "eval_wall_s", "best"]
+EVAL_FIELDS = [
+    "episodes",
+    "frames",
+    "updates",
+    "wall_time_s",
+    "role",
+    "eval_seed",
+    "eval_episodes",
+    "success_rate",
+    "reached_rate",
+    "interception_rate",
+    "crash_rate",
+    "timeout_rate",
+    "mean_final_reward",
+    "mean_time_to_target_s",
+    "mean_time_to_intercept_s",
+    "eval_wall_s",
+    "best",
+]
 _EVAL_RATES = EVAL_FIELDS[7:15]
 _EVAL_INTS = ("episodes", "frames", "updates", "eval_seed", "eval_episodes", "best")
 
 
 def _typed_eval_row(row: dict) -> dict:
     # (empty: a column the first version of the file did not have)
-    return {k: (v if k == "role" or v in ("", None) else int(v) if k in _EVAL_INTS else float(v))
-            for k, v in row.items()}
+    return {
+        k: (v if k == "role" or v in ("", None) else int(v) if k in _EVAL_INTS else float(v)) for k, v in row.items()
+    }
 
 
-def trim_eval_log(path: Path, episodes: int) -> List[dict]:
+def trim_eval_log(path: Path, episodes: int) -> list[dict]:
     """Keep the rows of ``eval.csv`` up to ``episodes`` (a resumed checkpoint's count); returns them typed."""
     if not path.exists():
         return []
@@ -399,7 +500,7 @@ def trim_eval_log(path: Path, episodes: int) -> List[dict]:
     return [_typed_eval_row(r) for r in kept]
 
 
-def resume_best(out: Path, roles: List[Role], checkpoints: Dict[str, dict], rows: List[dict]) -> Dict[str, dict]:
+def resume_best(out: Path, roles: list[Role], checkpoints: dict[str, dict], rows: list[dict]) -> dict[str, dict]:
     """The best evaluation of each role as of the resumed checkpoints, and
     ``policy_<role>_best.pt`` rewritten (or removed) to match them.
 
@@ -422,8 +523,9 @@ def resume_best(out: Path, roles: List[Role], checkpoints: Dict[str, dict], rows
                     st = {"row": flagged[-1], "actor": ck["actor"], "algo": ck["algo"], "meta": meta}
         if st is None:
             if path.exists():
-                print(f"warning: {path.name} is not the resumed checkpoint's best; removed", file=sys.stderr,
-                      flush=True)
+                print(
+                    f"warning: {path.name} is not the resumed checkpoint's best; removed", file=sys.stderr, flush=True
+                )
                 path.unlink()
             continue
         _rl.save_policy_state(path, st["algo"], st["actor"], st["meta"])
@@ -443,9 +545,21 @@ class PeriodicEval:
     checkpoint then agree even after a kill between two checkpoints.
     """
 
-    def __init__(self, out: Path, address: str, scenario: Scenario, roles: List[Role], *, every: int, episodes: int,
-                 seed: int, settings, training_config: Optional[dict] = None,
-                 restore: Optional[Dict[str, dict]] = None, start_episode: int = 0):
+    def __init__(
+        self,
+        out: Path,
+        address: str,
+        scenario: Scenario,
+        roles: list[Role],
+        *,
+        every: int,
+        episodes: int,
+        seed: int,
+        settings,
+        training_config: dict | None = None,
+        restore: dict[str, dict] | None = None,
+        start_episode: int = 0,
+    ):
         from .evaluate import obs_scale
 
         if every <= 0 or episodes <= 0:
@@ -457,17 +571,19 @@ class PeriodicEval:
             with open(self.path, "w", newline="") as f:
                 csv.DictWriter(f, fieldnames=EVAL_FIELDS).writeheader()
         # (a resumed run trimmed eval.csv to its checkpoint already)
-        self.best: Dict[str, dict] = {}
-        self._best_actor: Dict[str, dict] = {}
-        self._algo: Dict[str, str] = {}
-        self._meta: Dict[str, dict] = {}
+        self.best: dict[str, dict] = {}
+        self._best_actor: dict[str, dict] = {}
+        self._algo: dict[str, str] = {}
+        self._meta: dict[str, dict] = {}
         for name, st in (restore or {}).items():
             row = st["row"]
             was = (row.get("eval_seed"), row.get("eval_episodes"))
             if was[0] is not None and was != (seed, episodes):
-                raise SystemExit(f"the run's best {name} policy was evaluated with --eval-seed {was[0]} "
-                                 f"--eval-episodes {was[1]}; its evaluations can only go on with the same "
-                                 "(or start a new run)")
+                raise SystemExit(
+                    f"the run's best {name} policy was evaluated with --eval-seed {was[0]} "
+                    f"--eval-episodes {was[1]}; its evaluations can only go on with the same "
+                    "(or start a new run)"
+                )
             self.best[name] = row
             self._best_actor[name] = st["actor"]
             self._algo[name] = st["algo"]
@@ -482,8 +598,10 @@ class PeriodicEval:
         for r in roles:
             self.scale[r], config = obs_scale(address, scenario, r, settings, with_config=True)
             if training_config is not None and config != training_config:
-                raise SystemExit("the evaluation sessions would not run the training session's task: pass "
-                                 "the same --set as the process that created the session")
+                raise SystemExit(
+                    "the evaluation sessions would not run the training session's task: pass "
+                    "the same --set as the process that created the session"
+                )
 
     @staticmethod
     def _key(row: dict):
@@ -498,16 +616,21 @@ class PeriodicEval:
         """Give up the evaluation due at ``episodes`` (it failed): the next one is at the next point."""
         self.next = (episodes // self.every + 1) * self.every
 
-    def state(self, role: Role) -> Optional[dict]:
+    def state(self, role: Role) -> dict | None:
         """The best row and actor of ``role`` so far, for a training checkpoint (None: none yet)."""
         name = role.short_name
         if name not in self.best:
             return None
-        return {"row": self.best[name], "actor": self._best_actor[name], "algo": self._algo[name],
-                "meta": self._meta[name]}
+        return {
+            "row": self.best[name],
+            "actor": self._best_actor[name],
+            "algo": self._algo[name],
+            "meta": self._meta[name],
+        }
 
-    def run(self, learners: Dict[Role, "_rl.Learner"], episodes: int, frames: int, wall_time_s: float,
-            meta: dict) -> Dict[str, dict]:
+    def run(
+        self, learners: dict[Role, _rl.Learner], episodes: int, frames: int, wall_time_s: float, meta: dict
+    ) -> dict[str, dict]:
         """Evaluate every role now; returns the rows written, by role name."""
         from .evaluate import _normalized, actor_policy, run_episodes, summarize
 
@@ -515,13 +638,22 @@ class PeriodicEval:
         for r in self.roles:
             t = time.monotonic()
             policy = _normalized(actor_policy(learners[r].actor), self.scale[r])
-            res = run_episodes(self.address, self.scenario, self.episodes, self.seed, {r: policy},
-                               settings=self.settings)
+            res = run_episodes(
+                self.address, self.scenario, self.episodes, self.seed, {r: policy}, settings=self.settings
+            )
             s = summarize(res, r)
-            row = {"episodes": episodes, "frames": frames, "updates": learners[r].num_updates,
-                   "wall_time_s": round(wall_time_s, 2), "role": r.short_name, "eval_seed": self.seed,
-                   "eval_episodes": self.episodes, **{k: round(s[k], 6) for k in _EVAL_RATES},
-                   "eval_wall_s": round(time.monotonic() - t, 2), "best": 0}
+            row = {
+                "episodes": episodes,
+                "frames": frames,
+                "updates": learners[r].num_updates,
+                "wall_time_s": round(wall_time_s, 2),
+                "role": r.short_name,
+                "eval_seed": self.seed,
+                "eval_episodes": self.episodes,
+                **{k: round(s[k], 6) for k in _EVAL_RATES},
+                "eval_wall_s": round(time.monotonic() - t, 2),
+                "best": 0,
+            }
             name = r.short_name
             prev = self.best.get(name)
             if prev is None or self._key(row) > self._key(prev):
@@ -529,11 +661,17 @@ class PeriodicEval:
                 self.best[name] = row
                 self._best_actor[name] = {k: v.detach().clone() for k, v in learners[r].actor.state_dict().items()}
                 self._algo[name] = learners[r].algo
-                self._meta[name] = {**meta, "role": name, "episodes": episodes, "frames": frames,
-                                    "updates": learners[r].num_updates,
-                                    "eval": {"seed": self.seed, "episodes": self.episodes, **s}}
-                _rl.save_policy_state(self.out / f"policy_{name}_best.pt", learners[r].algo,
-                                      self._best_actor[name], self._meta[name])
+                self._meta[name] = {
+                    **meta,
+                    "role": name,
+                    "episodes": episodes,
+                    "frames": frames,
+                    "updates": learners[r].num_updates,
+                    "eval": {"seed": self.seed, "episodes": self.episodes, **s},
+                }
+                _rl.save_policy_state(
+                    self.out / f"policy_{name}_best.pt", learners[r].algo, self._best_actor[name], self._meta[name]
+                )
             with open(self.path, "a", newline="") as f:
                 csv.DictWriter(f, fieldnames=EVAL_FIELDS).writerow(row)
             rows[name] = row
@@ -551,15 +689,19 @@ def train(args) -> dict:
     resumed = _load_resume(args)
     carried = _carry_run_options(args, resumed["latest_config"] if resumed else {})
     if carried:
-        print("resume keeps the run's " + ", ".join(f"--{k.replace('_', '-')} {v}" for k, v in carried.items()),
-              flush=True)
+        print(
+            "resume keeps the run's " + ", ".join(f"--{k.replace('_', '-')} {v}" for k, v in carried.items()),
+            flush=True,
+        )
     if args.bc_weight and args.algo == "sac":
         raise SystemExit("--bc-weight applies to td3 and ddpg (TD3+BC's normalisation)")
     if not (math.isfinite(args.bc_weight) and args.bc_weight >= 0):
         raise SystemExit(f"--bc-weight must be a finite number >= 0, not {args.bc_weight}")
     if args.bc_weight and not (args.evader_pilot_worlds or args.interceptor_pilot_worlds):
-        raise SystemExit("--bc-weight clones the pilot for the role(s) it flies in some worlds: give "
-                         "--interceptor-pilot-worlds or --evader-pilot-worlds")
+        raise SystemExit(
+            "--bc-weight clones the pilot for the role(s) it flies in some worlds: give "
+            "--interceptor-pilot-worlds or --evader-pilot-worlds"
+        )
     if args.bc_states != "pilot" and not args.bc_weight:
         raise SystemExit(f"--bc-states {args.bc_states} chooses what --bc-weight clones: give --bc-weight")
     stand_ins = {Role.EVADER: args.evader_pilot_worlds, Role.INTERCEPTOR: args.interceptor_pilot_worlds}
@@ -567,9 +709,11 @@ def train(args) -> dict:
         if args.self_play != "single":
             raise SystemExit("--evader-pilot-worlds/--interceptor-pilot-worlds apply to --self-play single only")
         if min(stand_ins.values()) < 0 or sum(stand_ins.values()) >= args.num_worlds:
-            raise SystemExit(f"--evader-pilot-worlds {stand_ins[Role.EVADER]} and --interceptor-pilot-worlds "
-                             f"{stand_ins[Role.INTERCEPTOR]} must be >= 0 and leave at least one of the "
-                             f"{args.num_worlds} worlds to the two learners")
+            raise SystemExit(
+                f"--evader-pilot-worlds {stand_ins[Role.EVADER]} and --interceptor-pilot-worlds "
+                f"{stand_ins[Role.INTERCEPTOR]} must be >= 0 and leave at least one of the "
+                f"{args.num_worlds} worlds to the two learners"
+            )
     segment = resumed["segment"] if resumed else 0
     torch.manual_seed(args.seed + segment)
     np.random.seed(args.seed + segment)
@@ -596,12 +740,15 @@ def train(args) -> dict:
         args.out = args.resume
         # (algo, scenario and seed were compared with the run's config.json.)
         if set(resumed["roles"]) != {r.short_name for r in roles}:
-            raise SystemExit(f"{args.resume} holds checkpoints for {sorted(resumed['roles'])}; this run trains "
-                             f"{sorted(r.short_name for r in roles)}")
+            raise SystemExit(
+                f"{args.resume} holds checkpoints for {sorted(resumed['roles'])}; this run trains "
+                f"{sorted(r.short_name for r in roles)}"
+            )
     for key in PER_ROLE_RATES:
         if getattr(args, key, None) is not None and key.split("_")[0] not in {r.short_name for r in roles}:
-            raise SystemExit(f"--{key.replace('_', '-')}: this run trains the "
-                             f"{' and '.join(r.short_name for r in roles)} only")
+            raise SystemExit(
+                f"--{key.replace('_', '-')}: this run trains the {' and '.join(r.short_name for r in roles)} only"
+            )
     if args.eval_every_episodes < 0 or args.eval_episodes <= 0:
         raise SystemExit("--eval-every-episodes must be >= 0 and --eval-episodes > 0")
     out = args.out or Path("runs") / f"{scenario.short_name}-{args.algo}-{tag}-s{args.seed}"
@@ -611,7 +758,7 @@ def train(args) -> dict:
     # Identifies the run across its segments (the buffer stamps carry it;
     # checkpoints of the first version have none).
     run_id = first_ck.get("run_id") or uuid.uuid4().hex
-    best_states: Dict[str, dict] = {}
+    best_states: dict[str, dict] = {}
     if resumed:
         # Evaluations after the checkpoint belong to a branch the resume drops.
         kept_evals = trim_eval_log(out / "eval.csv", int(first_ck["episodes"]))
@@ -628,16 +775,16 @@ def train(args) -> dict:
             from .testing import running_server
 
             address = stack.enter_context(running_server(binary=args.server_bin)).address
-        common = dict(address=address, seed=args.seed, observation_scaling=_rl.OBS_SCALING,
-                      settings=settings or None)
+        common = dict(address=address, seed=args.seed, observation_scaling=_rl.OBS_SCALING, settings=settings or None)
         if single:
             env = UavMultiAgentEnv(num_envs=args.num_worlds, **common)
         elif args.session:
             env = UavEnv(address=address, session=args.session, role=role, partner_wait=600.0)
         else:
             opponent = ("agent" if args.create_session else "baseline") if scenario == Scenario.INTERCEPT else None
-            env = UavEnv(scenario=scenario, num_envs=args.num_worlds, role=role, opponent=opponent,
-                         partner_wait=600.0, **common)
+            env = UavEnv(
+                scenario=scenario, num_envs=args.num_worlds, role=role, opponent=opponent, partner_wait=600.0, **common
+            )
         stack.callback(env.close)
         if not resumed:
             # A new run in an old folder (--overwrite): nothing of the old
@@ -664,10 +811,14 @@ def train(args) -> dict:
             pilot = Pilot(interceptor_guards=guards)
         # --bc-weight clones the pilot's flights: a role the pilot does not fly keeps its plain loss.
         # Under --bc-states all the pilot labels every observation its learner samples.
-        learners = {r: _rl.Learner(args.algo, cfg if flown[r].any() else replace(cfg, bc_weight=0.0),
-                                   expert=_pilot_expert(pilot, r, env.spec_info.role(r).observation.scale)
-                                   if flown[r].any() else None)
-                    for r in roles}
+        learners = {
+            r: _rl.Learner(
+                args.algo,
+                cfg if flown[r].any() else replace(cfg, bc_weight=0.0),
+                expert=_pilot_expert(pilot, r, env.spec_info.role(r).observation.scale) if flown[r].any() else None,
+            )
+            for r in roles
+        }
         rates = {r: role_updates_per_frame(args, r) for r in roles}
         if resumed:
             # (Runs from before the per-role rates have none: their rate is --updates-per-frame.)
@@ -676,8 +827,10 @@ def train(args) -> dict:
                 prior = was.get(f"{r.short_name}_updates_per_frame")
                 prior = was.get("updates_per_frame", args.updates_per_frame) if prior is None else prior
                 if prior != rates[r]:
-                    print(f"resume changes the {r.short_name}'s gradient steps per frame from {prior} to {rates[r]}",
-                          flush=True)
+                    print(
+                        f"resume changes the {r.short_name}'s gradient steps per frame from {prior} to {rates[r]}",
+                        flush=True,
+                    )
         # Frames collected while each role learns, and its steps taken (this segment).
         learn_frames = {r: 0 for r in roles}
         taken = {r: 0 for r in roles}
@@ -687,12 +840,13 @@ def train(args) -> dict:
                 acting[r.short_name] = learners[r].explore
                 if flown[r].any():
                     scale = env.spec_info.role(r).observation.scale
-                    acting[r.short_name] = _rl.StandInPolicy(learners[r].explore, lambda o, r=r: pilot.act_as(r, o),
-                                                             flown[r], scale)
+                    acting[r.short_name] = _rl.StandInPolicy(
+                        learners[r].explore, lambda o, r=r: pilot.act_as(r, o), flown[r], scale
+                    )
             policy = _rl.GroupPolicy(acting)
         else:
             policy = learners[role].explore
-        restored_buffers: Dict[str, int] = {}
+        restored_buffers: dict[str, int] = {}
         if resumed:
             for r in roles:
                 learners[r].load_state_dict(resumed["roles"][r.short_name]["train_state"])
@@ -706,34 +860,63 @@ def train(args) -> dict:
                     if found != folder:  # (killed between checkpoint and swap) the swap now
                         _rl.commit_buffer(folder)
                 elif others:
-                    print(f"warning: {folder} was saved with another checkpoint ({others[0]}, this one is {want}); "
-                          "the replay buffer starts empty", file=sys.stderr, flush=True)
+                    print(
+                        f"warning: {folder} was saved with another checkpoint ({others[0]}, this one is {want}); "
+                        "the replay buffer starts empty",
+                        file=sys.stderr,
+                        flush=True,
+                    )
         env.set_seed(args.seed + segment * _RESUME_SEED_STRIDE)
         fpb = n * args.steps_per_batch
         warm_up = 0 if resumed else args.init_random_frames  # (frames the collector acts at random)
         collector = SyncDataCollector(
-            env, policy, frames_per_batch=fpb, total_frames=-1, init_random_frames=warm_up, device="cpu",
+            env,
+            policy,
+            frames_per_batch=fpb,
+            total_frames=-1,
+            init_random_frames=warm_up,
+            device="cpu",
         )
         stack.callback(collector.shutdown)
         t_start = time.monotonic()
         # Wall time and frames count the whole run, across resumed segments.
         t0 = t_start - (resumed["wall_time_s"] if resumed else 0.0)
-        logs = {r: _rl.EpisodeLog(out / "episodes.csv" if len(roles) == 1 else out / f"episodes_{r.short_name}.csv",
-                                  n, algo=args.algo, scenario=scenario.short_name, role=r, seed=args.seed, t0=t0,
-                                  start_episode=resumed["roles"][r.short_name]["episodes"] if resumed else 0,
-                                  worlds=~stand_in_worlds)
-                for r in roles}
+        logs = {
+            r: _rl.EpisodeLog(
+                out / "episodes.csv" if len(roles) == 1 else out / f"episodes_{r.short_name}.csv",
+                n,
+                algo=args.algo,
+                scenario=scenario.short_name,
+                role=r,
+                seed=args.seed,
+                t0=t0,
+                start_episode=resumed["roles"][r.short_name]["episodes"] if resumed else 0,
+                worlds=~stand_in_worlds,
+            )
+            for r in roles
+        }
         # The episodes of the worlds a pilot flies, apart: the learned-vs-learned
         # log above (and --max-episodes, the evaluations) count none of them.
         # (a segment without pilot worlds carries the count on for a later one)
-        pilot_episodes = {r: int(resumed["roles"][r.short_name].get("pilot_episodes", 0)) if resumed else 0
-                          for r in roles}
+        pilot_episodes = {
+            r: int(resumed["roles"][r.short_name].get("pilot_episodes", 0)) if resumed else 0 for r in roles
+        }
         pilot_logs = {}
         if stand_in_worlds.any():
-            pilot_logs = {r: _rl.EpisodeLog(out / f"episodes_{r.short_name}_pilot.csv", n, algo=args.algo,
-                                            scenario=scenario.short_name, role=r, seed=args.seed, t0=t0,
-                                            start_episode=pilot_episodes[r], worlds=stand_in_worlds)
-                          for r in roles}
+            pilot_logs = {
+                r: _rl.EpisodeLog(
+                    out / f"episodes_{r.short_name}_pilot.csv",
+                    n,
+                    algo=args.algo,
+                    scenario=scenario.short_name,
+                    role=r,
+                    seed=args.seed,
+                    t0=t0,
+                    start_episode=pilot_episodes[r],
+                    worlds=stand_in_worlds,
+                )
+                for r in roles
+            }
         for lg in [*logs.values(), *pilot_logs.values()]:
             stack.callback(lg.close)
         evaluator = None
@@ -741,12 +924,26 @@ def train(args) -> dict:
             from .envs import resolve_address
 
             where = resolve_address(address)  # (a list of replicas: the first serves the evaluations)
-            evaluator = PeriodicEval(out, where if isinstance(where, str) else where[0], scenario, roles,
-                                     every=args.eval_every_episodes, episodes=args.eval_episodes, seed=args.eval_seed,
-                                     settings=settings or None, training_config=env.spec_info.config,
-                                     restore=best_states, start_episode=logs[roles[0]].episodes)
-        meta = {"scenario": scenario.short_name, "seed": args.seed, "config": asdict(cfg), "segment": segment,
-                "run_id": run_id}
+            evaluator = PeriodicEval(
+                out,
+                where if isinstance(where, str) else where[0],
+                scenario,
+                roles,
+                every=args.eval_every_episodes,
+                episodes=args.eval_episodes,
+                seed=args.eval_seed,
+                settings=settings or None,
+                training_config=env.spec_info.config,
+                restore=best_states,
+                start_episode=logs[roles[0]].episodes,
+            )
+        meta = {
+            "scenario": scenario.short_name,
+            "seed": args.seed,
+            "config": asdict(cfg),
+            "segment": segment,
+            "run_id": run_id,
+        }
         config = {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()}
         # A --session join ticket carries the session's join secret: the
         # files keep only its session id.
@@ -763,18 +960,26 @@ def train(args) -> dict:
         if not args.no_progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=args.max_episodes, unit="ep", dynamic_ncols=True, desc=f"{args.algo} {scenario.short_name} {tag}")
+            bar = tqdm(
+                total=args.max_episodes, unit="ep", dynamic_ncols=True, desc=f"{args.algo} {scenario.short_name} {tag}"
+            )
         frames = resumed["frames"] if resumed else 0
         last_ck = t_start
         all_finite = True
-        losses_seen: Dict[str, Dict[str, float]] = {}
+        losses_seen: dict[str, dict[str, float]] = {}
         stop_reason = "max_episodes"
 
         def checkpoint(final: bool = False) -> None:
             for r in roles:
-                m = {**meta, "role": r.short_name, "frames": frames, "episodes": logs[r].episodes,
-                     "pilot_episodes": pilot_logs[r].episodes if r in pilot_logs else pilot_episodes[r],
-                     "updates": learners[r].num_updates, "wall_time_s": time.monotonic() - t0}
+                m = {
+                    **meta,
+                    "role": r.short_name,
+                    "frames": frames,
+                    "episodes": logs[r].episodes,
+                    "pilot_episodes": pilot_logs[r].episodes if r in pilot_logs else pilot_episodes[r],
+                    "updates": learners[r].num_updates,
+                    "wall_time_s": time.monotonic() - t0,
+                }
                 _rl.save_policy(out / f"policy_{r.short_name}.pt", learners[r], m)
                 # The best evaluation so far travels with the training state
                 # (and passes through a segment that does not evaluate).
@@ -785,8 +990,9 @@ def train(args) -> dict:
                 dumped = None
                 if args.save_buffer:
                     try:
-                        dumped = _rl.dump_buffer(buf, learners[r], {"run_id": run_id, "segment": segment,
-                                                                    "frames": frames})
+                        dumped = _rl.dump_buffer(
+                            buf, learners[r], {"run_id": run_id, "segment": segment, "frames": frames}
+                        )
                     except (OSError, RuntimeError) as exc:  # (disk full, say): the checkpoint still goes
                         print(f"warning: the replay buffer could not be saved: {exc}", file=sys.stderr, flush=True)
                 _rl.save_full(out / f"checkpoint_{r.short_name}.pt", learners[r], {**m, "best_eval": best})
@@ -803,13 +1009,17 @@ def train(args) -> dict:
             try:
                 ev = evaluator.run(learners, logs[lead].episodes, frames, time.monotonic() - t0, meta)
             except UavsimError as exc:
-                print(f"warning: evaluation at {logs[lead].episodes} episodes failed: {exc}", file=sys.stderr,
-                      flush=True)
+                print(
+                    f"warning: evaluation at {logs[lead].episodes} episodes failed: {exc}", file=sys.stderr, flush=True
+                )
                 evaluator.skip(logs[lead].episodes)
                 return
             if bar is None:
-                print(f"[{(time.monotonic() - t0) / 60:.1f} min] eval at {logs[lead].episodes} episodes: "
-                      + " ".join(f"{k} success={v['success_rate']:.2f}" for k, v in ev.items()), flush=True)
+                print(
+                    f"[{(time.monotonic() - t0) / 60:.1f} min] eval at {logs[lead].episodes} episodes: "
+                    + " ".join(f"{k} success={v['success_rate']:.2f}" for k, v in ev.items()),
+                    flush=True,
+                )
 
         from .errors import UavsimError
 
@@ -846,8 +1056,12 @@ def train(args) -> dict:
                 nxt = flat.get("next")
                 for lg in (logs[r], pilot_logs.get(r)):
                     if lg is not None:
-                        lg.add(nxt.get("reward").squeeze(-1).numpy(), nxt.get("done").squeeze(-1).numpy(),
-                               batch.get(("next", "outcome")).squeeze(-1).numpy(), frames)
+                        lg.add(
+                            nxt.get("reward").squeeze(-1).numpy(),
+                            nxt.get("done").squeeze(-1).numpy(),
+                            batch.get(("next", "outcome")).squeeze(-1).numpy(),
+                            frames,
+                        )
                 learners[r].extend(flat)
                 if frames >= args.init_random_frames and len(learners[r].buffer) >= cfg.batch_size:
                     learn_frames[r] += batch.numel()
@@ -878,8 +1092,11 @@ def train(args) -> dict:
                 checkpoint()
                 last_ck = time.monotonic()
                 if bar is None:
-                    print(f"[{el / 60:.1f} min] frames={frames} episodes={eps} success={logs[lead].rate('success'):.3f} "
-                          f"losses={losses_seen}", flush=True)
+                    print(
+                        f"[{el / 60:.1f} min] frames={frames} episodes={eps} success={logs[lead].rate('success'):.3f} "
+                        f"losses={losses_seen}",
+                        flush=True,
+                    )
             if eps >= args.max_episodes:
                 break
             if args.max_frames and frames >= args.max_frames:
@@ -894,15 +1111,19 @@ def train(args) -> dict:
             evaluate_now()
         checkpoint(final=True)
         summary = {
-            "stop_reason": stop_reason, "frames": frames, "wall_time_s": round(time.monotonic() - t0, 1),
-            "segment": segment, "restored_buffer": restored_buffers,
+            "stop_reason": stop_reason,
+            "frames": frames,
+            "wall_time_s": round(time.monotonic() - t0, 1),
+            "segment": segment,
+            "restored_buffer": restored_buffers,
             "episodes": {r.short_name: logs[r].episodes for r in roles},
             "updates": {r.short_name: learners[r].num_updates for r in roles},
             "updates_per_frame": {r.short_name: rates[r] for r in roles},
             "pilot_worlds": {r.short_name: int(flown[r].sum()) for r in roles},
             "pilot_episodes": {r.short_name: lg.episodes for r, lg in pilot_logs.items()},
             "success_last200": {r.short_name: logs[r].rate("success") for r in roles},
-            "losses": losses_seen, "losses_finite": bool(all_finite),
+            "losses": losses_seen,
+            "losses_finite": bool(all_finite),
             "best_eval": dict(evaluator.best) if evaluator is not None else None,
             "out": str(out),
         }
@@ -914,7 +1135,7 @@ def _sigterm(signum, frame):  # pragma: no cover - signal path
     raise SystemExit(128 + signum)
 
 
-def main(argv: Optional[List[str]] = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     import signal
 
