@@ -64,7 +64,18 @@ async fn child_interceptor() {
         .parse()
         .unwrap();
     let mut c = connect(&addr).await;
-    let a = join(&mut c, &session, pb::Role::Interceptor).await;
+    // The parent created the session: its join secret arrives with the id.
+    let secret = std::env::var("UAVSIM_FAULT_SECRET").unwrap();
+    let a = c
+        .join_session(pb::JoinSessionRequest {
+            session_id: session.clone(),
+            role: pb::Role::Interceptor as i32,
+            credential: secret,
+        })
+        .await
+        .expect("join with the join secret")
+        .into_inner()
+        .agent_id;
     reset(&mut c, &session, &a).await.unwrap();
     for _ in 0..ticks {
         step(&mut c, &session, &a, actions(2)).await.unwrap();
@@ -80,7 +91,13 @@ async fn killed_client_aborts_partner_and_session_is_reaped() {
     cfg.barrier_deadline = Duration::from_secs(10);
     let server = start_with(cfg).await;
     let mut c = client(&server).await;
-    let s = create(&mut c, create_req(pb::Scenario::Intercept, 2, 9)).await;
+    let created = c
+        .create_session(create_req(pb::Scenario::Intercept, 2, 9))
+        .await
+        .unwrap()
+        .into_inner();
+    remember(&created);
+    let s = created.session_id.clone();
     let e = join(&mut c, &s, pb::Role::Evader).await;
     const TICKS: u64 = 5;
     let mut child = Command::new(std::env::current_exe().unwrap())
@@ -94,6 +111,7 @@ async fn killed_client_aborts_partner_and_session_is_reaped() {
         ])
         .env("UAVSIM_FAULT_ADDR", server.local_addr().to_string())
         .env("UAVSIM_FAULT_SESSION", &s)
+        .env("UAVSIM_FAULT_SECRET", &created.join_secret)
         .env("UAVSIM_FAULT_TICKS", TICKS.to_string())
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
@@ -101,10 +119,14 @@ async fn killed_client_aborts_partner_and_session_is_reaped() {
         .unwrap();
     // Play the episode together with the child.
     tokio::time::sleep(Duration::from_millis(100)).await;
+    let joined_by = Instant::now() + Duration::from_secs(60);
     let r = loop {
-        // The child may not have joined yet: retry the reset until it has.
+        // The child may not have joined yet: retry the reset until it has
+        // (bounded, so that a child that failed cannot hang the suite).
         match reset(&mut c, &s, &e).await {
-            Err(st) if st.code() == Code::DeadlineExceeded => continue,
+            Err(st) if st.code() == Code::DeadlineExceeded && Instant::now() < joined_by => {
+                continue
+            }
             r => break r,
         }
     };
