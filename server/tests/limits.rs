@@ -59,7 +59,11 @@ async fn per_connection_limit_sheds_with_resource_exhausted() {
         .get_server_info(pb::GetServerInfoRequest {})
         .await
         .map(|_| ());
-    assert_status(r, Code::ResourceExhausted, "Too many active requests");
+    assert_status(
+        r,
+        Code::ResourceExhausted,
+        "this connection is at its limit",
+    );
     assert!(
         t0.elapsed() < Duration::from_millis(500),
         "{:?}",

@@ -42,7 +42,10 @@ async fn a_thousand_concurrent_sessions() {
     let elapsed = t0.elapsed();
     assert_eq!(results.len(), SESSIONS);
     let listed = clients[0]
-        .list_sessions(list_req())
+        .list_sessions(uavsim_proto::v1::ListSessionsRequest {
+            page_size: 1000,
+            page_token: String::new(),
+        })
         .await
         .unwrap()
         .into_inner();

@@ -16,6 +16,7 @@ async fn pilot_flies_the_roles_no_agent_takes() {
     let mut req = create_req(pb::Scenario::Intercept, 2, 21);
     req.agent_roles = vec![pb::Role::Evader as i32];
     let created = c.create_session(req).await.unwrap().into_inner();
+    remember(&created);
     let spec = created.spec.unwrap();
     assert_eq!(spec.roles.len(), 2);
     assert!(spec.roles[0].agent_controlled);

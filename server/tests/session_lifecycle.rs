@@ -26,6 +26,7 @@ async fn session_lifecycle() {
     let mut req = create_req(pb::Scenario::FlyToPoint, 3, 42);
     req.label = "lifecycle".into();
     let created = c.create_session(req).await.unwrap().into_inner();
+    remember(&created);
     let s = created.session_id.clone();
     let spec = created.spec.unwrap();
     assert_eq!(spec.num_worlds, 3);
