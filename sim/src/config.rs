@@ -8,6 +8,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::ConfigError;
+pub use crate::intercept::{InterceptParams, InterceptorObjective};
 
 /// A closed interval `[min, max]` a value is drawn from uniformly.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -174,22 +175,6 @@ pub enum TerminalBonusKind {
     None,
 }
 
-/// What the interceptor of scenario 3 flies to: its dt_min reward and, unless
-/// `intercept.observe_evader_target` says otherwise, its target terms.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum InterceptorTarget {
-    /// The paper's: the evader's current position, with a required velocity of
-    /// `speed_ratio` |v_evader| along the line of sight (a pursuit reward).
-    #[default]
-    Evader,
-    /// The evader's target point D with zero required velocity: a guarding
-    /// task, not the paper's. The interception (+100) and, when set,
-    /// `arrival_penalty` still pay for stopping the evader there. The
-    /// server's pilot interceptor flies to D under this setting too.
-    EvaderTarget,
-}
-
 /// Settings of the terminal bonus.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -337,43 +322,6 @@ impl Default for EvadeParams {
             min_spawn_distance: 200.0,
             guidance: Guidance::LeadPursuit,
             pn_gain: 3.0,
-        }
-    }
-}
-
-/// The learned interceptor of scenario 3.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct InterceptParams {
-    /// It starts uniformly within this distance of the evader's target D, m.
-    pub spawn_radius: f64,
-    /// Its required speed at its target is this times the evader's speed
-    /// (`target: evader` only).
-    pub speed_ratio: f64,
-    /// What it flies to (its reward and its target terms).
-    pub target: InterceptorTarget,
-    /// What the interceptor's target terms (L_D, |v_D|, phi_D, gamma_D) describe.
-    /// `false`: its own `target`; with the paper's `evader`, the evader with
-    /// the required velocity above, which repeats what its opponent terms
-    /// already say. `true`: the evader's target point D and required velocity
-    /// v_D, which the paper's interceptor cannot see and a guarding interceptor
-    /// needs. Its reward is computed towards its `target` either way.
-    pub observe_evader_target: bool,
-    /// Taken from the interceptor's reward on the step the evader reaches D.
-    /// The paper names no such penalty (its interceptor only misses the +100),
-    /// so the default is 0; `penalty` (100) makes the terminal outcomes
-    /// symmetric, which gives the interceptor a reason to guard D.
-    pub arrival_penalty: f64,
-}
-
-impl Default for InterceptParams {
-    fn default() -> Self {
-        Self {
-            spawn_radius: 500.0,
-            speed_ratio: 1.2,
-            target: InterceptorTarget::Evader,
-            observe_evader_target: false,
-            arrival_penalty: 0.0,
         }
     }
 }

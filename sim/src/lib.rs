@@ -28,6 +28,7 @@ pub mod bezier;
 pub mod config;
 pub mod dynamics;
 pub mod error;
+pub mod intercept;
 pub mod interceptor;
 pub mod observation;
 pub mod pilot;

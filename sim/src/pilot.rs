@@ -10,7 +10,8 @@
 //! for learned policies, not a competitor.
 
 use crate::atmosphere;
-use crate::config::{AtmosphereParams, InterceptorTarget, SimConfig, UavParams};
+use crate::config::{AtmosphereParams, SimConfig, UavParams};
+use crate::intercept::Aim;
 use crate::observation::wrap_angle;
 
 /// The baseline controller's gains and the model constants it uses.
@@ -19,7 +20,7 @@ pub struct Pilot {
     uav: UavParams,
     atmosphere: AtmosphereParams,
     floor: f64,
-    /// `intercept.target: evader_target`: the interceptor guards D.
+    /// The interceptor's objective aims at D at rest (`guard`).
     interceptor_guards: bool,
     /// Cruise speed, m/s.
     pub cruise_speed: f64,
@@ -44,7 +45,7 @@ impl Pilot {
             uav: cfg.uav.clone(),
             atmosphere: cfg.atmosphere.clone(),
             floor: cfg.arena.h.min,
-            interceptor_guards: cfg.intercept.target == InterceptorTarget::EvaderTarget,
+            interceptor_guards: cfg.intercept.objective.aim() == Aim::TargetAtRest,
             cruise_speed: 25.0,
             approach_decel: 2.0,
             velocity_gain: 1.0,
@@ -68,7 +69,7 @@ impl Pilot {
     /// Rotor commands for one raw observation row of `role`. The interceptor
     /// pursues without slowing down: 28 m/s along the line of sight plus the
     /// evader's own velocity (read from the M terms), capped at 34 m/s. Under
-    /// `intercept.target: evader_target` it flies to its target terms, D at
+    /// `intercept.objective: guard` it flies to its target terms, D at
     /// rest, as the evader flies to its own: it guards D.
     pub fn act_as(&self, role: crate::Role, obs: &[f64]) -> [f64; 2] {
         match role {

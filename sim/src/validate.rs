@@ -365,6 +365,13 @@ impl SimConfig {
         if t.factor == 0.0 && t.margin == 0.0 {
             return err("time_limit", "factor and margin cannot both be 0");
         }
+        let i = &self.intercept;
+        if i.arrival_penalty != 0.0 && !i.objective.has_arrival_penalty() {
+            return err(
+                "intercept.arrival_penalty",
+                "applies to the defend and guard objectives only; the paper's pursue has none",
+            );
+        }
         check_spawn_geometry(self)?;
         check_opponent_spawn(self)
     }

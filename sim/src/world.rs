@@ -9,8 +9,9 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::atmosphere;
 use crate::bezier::{dt_min, DtMinLimits};
-use crate::config::{AccelBound, InterceptorTarget, SimConfig, TerminalBonusKind};
+use crate::config::{AccelBound, SimConfig, TerminalBonusKind};
 use crate::dynamics::{Dynamics, UavState};
+use crate::intercept::Aim;
 use crate::interceptor::ScriptedInterceptor;
 use crate::observation::{observe, Mover, OBS_SIZE};
 use crate::spawn::{draw, draw_start_and_target, spawn_near, spawn_uav, MAX_SPAWN_DRAWS};
@@ -260,17 +261,16 @@ impl World {
     /// The target (position, required velocity) of a role: the evader flies to
     /// D with v_D; the interceptor of scenario 3 flies to the evader's current
     /// position with a required velocity of `speed_ratio` |v_evader| along its
-    /// line of sight to the evader, or under `intercept.target: evader_target`
-    /// to D with zero velocity.
+    /// line of sight to the evader, or to D at rest when its objective
+    /// ([`InterceptorObjective`](crate::intercept::InterceptorObjective))
+    /// aims there.
     pub fn role_target(&self, ctx: &WorldContext, role: Role) -> Mover {
         match role {
             Role::Evader => self.target,
-            Role::Interceptor if ctx.cfg.intercept.target == InterceptorTarget::EvaderTarget => {
-                Mover {
-                    pos: self.target.pos,
-                    vel: [0.0, 0.0],
-                }
-            }
+            Role::Interceptor if ctx.cfg.intercept.objective.aim() == Aim::TargetAtRest => Mover {
+                pos: self.target.pos,
+                vel: [0.0, 0.0],
+            },
             Role::Interceptor => {
                 let e = &self.uav[0];
                 let i = &self.uav[1];
@@ -291,10 +291,11 @@ impl World {
     }
 
     /// Writes a role's 13 raw observations. The target terms are the role's
-    /// [`World::role_target`], except for the interceptor under
-    /// `intercept.observe_evader_target`, which sees the evader's target.
+    /// [`World::role_target`], except for an interceptor whose objective
+    /// shows it the evader's target (`defend`).
     pub fn observe_role(&self, ctx: &WorldContext, role: Role, out: &mut [f64]) {
-        let seen = if role == Role::Interceptor && ctx.cfg.intercept.observe_evader_target {
+        let seen = if role == Role::Interceptor && ctx.cfg.intercept.objective.sees_evader_target()
+        {
             Role::Evader
         } else {
             role
@@ -466,7 +467,7 @@ impl World {
             Outcome::Reached => {
                 reward[0] += self.terminal_bonus(ctx, now[0]);
                 if two_uavs {
-                    reward[1] -= cfg.intercept.arrival_penalty;
+                    reward[1] -= cfg.intercept.arrival_penalty();
                 }
             }
             Outcome::Intercepted => {

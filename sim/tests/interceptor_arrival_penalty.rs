@@ -1,8 +1,10 @@
-//! Under `intercept.arrival_penalty` the interceptor loses that amount on the
-//! step the evader reaches D (and only then); the default 0 keeps the paper's
-//! reward, and the evader's reward never changes.
+//! Under the `defend` and `guard` objectives the interceptor loses
+//! `intercept.arrival_penalty` on the step the evader reaches D (and only
+//! then); the paper's `pursue` has no such penalty and refuses one, and the
+//! evader's reward never changes.
 
 use uavsim::dynamics::UavState;
+use uavsim::intercept::InterceptorObjective;
 use uavsim::observation::Mover;
 use uavsim::{Outcome, Role, Scenario, SimConfig, World, WorldContext};
 
@@ -44,6 +46,7 @@ fn the_interceptor_pays_the_penalty_when_the_evader_arrives() {
     let paper = SimConfig::default();
     assert_eq!(paper.intercept.arrival_penalty, 0.0, "the paper's default");
     let mut guarded = paper.clone();
+    guarded.intercept.objective = InterceptorObjective::Defend;
     guarded.intercept.arrival_penalty = 100.0;
     let a = hover(&paper);
     let actions = [[a, a], [a, a]];
@@ -73,6 +76,7 @@ fn the_interceptor_pays_the_penalty_when_the_evader_arrives() {
 #[test]
 fn no_penalty_on_any_other_outcome_or_in_other_scenarios() {
     let mut cfg = SimConfig::default();
+    cfg.intercept.objective = InterceptorObjective::Defend;
     cfg.intercept.arrival_penalty = 100.0;
     let a = hover(&cfg);
     let actions = [[a, a], [a, a]];
@@ -152,13 +156,41 @@ fn a_negative_or_non_finite_penalty_is_refused() {
     let cfg = SimConfig::default();
     for bad in ["-1", "1e400", "\"x\""] {
         assert!(
-            cfg.with_overrides([("intercept.arrival_penalty", bad)])
-                .is_err(),
+            cfg.with_overrides([
+                ("intercept.objective", "defend"),
+                ("intercept.arrival_penalty", bad)
+            ])
+            .is_err(),
             "{bad} accepted"
         );
     }
-    let ok = cfg
+    // Either order of the two settings gives the same task.
+    for pair in [
+        [
+            ("intercept.objective", "guard"),
+            ("intercept.arrival_penalty", "100"),
+        ],
+        [
+            ("intercept.arrival_penalty", "100"),
+            ("intercept.objective", "guard"),
+        ],
+    ] {
+        let ok = cfg.with_overrides(pair).unwrap();
+        assert_eq!(ok.intercept.arrival_penalty, 100.0);
+        assert_eq!(ok.intercept.objective, InterceptorObjective::Guard);
+    }
+}
+
+#[test]
+fn the_papers_pursuit_refuses_a_penalty() {
+    let err = SimConfig::default()
         .with_overrides([("intercept.arrival_penalty", "100")])
+        .unwrap_err();
+    assert_eq!(err.field, "intercept.arrival_penalty", "{err}");
+    assert!(err.to_string().contains("pursue"), "{err}");
+    // Zero is the paper's value and stays accepted.
+    let paper = SimConfig::default()
+        .with_overrides([("intercept.arrival_penalty", "0")])
         .unwrap();
-    assert_eq!(ok.intercept.arrival_penalty, 100.0);
+    assert_eq!(paper, SimConfig::default());
 }

@@ -1,24 +1,24 @@
-//! Under `intercept.target: evader_target` the interceptor's reward and target
+//! Under `intercept.objective: guard` the interceptor's reward and target
 //! terms are those of a flight to the evader's D with zero required velocity
 //! (a guard); its opponent terms and the evader's world are unchanged.
 
 use nalgebra::Vector2;
-use uavsim::config::InterceptorTarget;
 use uavsim::dynamics::UavState;
+use uavsim::intercept::InterceptorObjective;
 use uavsim::observation::{observe, Mover};
 use uavsim::{dt_min, Outcome, Pilot, Role, Scenario, SimConfig, World, WorldContext};
 
 fn contexts() -> (WorldContext, WorldContext) {
     let paper = SimConfig::default();
     assert_eq!(
-        paper.intercept.target,
-        InterceptorTarget::Evader,
+        paper.intercept.objective,
+        InterceptorObjective::Pursue,
         "the paper's default"
     );
     let guard = paper
-        .with_overrides([("intercept.target", "evader_target")])
+        .with_overrides([("intercept.objective", "guard")])
         .expect("a valid setting");
-    assert_eq!(guard.intercept.target, InterceptorTarget::EvaderTarget);
+    assert_eq!(guard.intercept.objective, InterceptorObjective::Guard);
     (
         WorldContext::new(paper, Scenario::Intercept),
         WorldContext::new(guard, Scenario::Intercept),

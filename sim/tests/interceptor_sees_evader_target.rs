@@ -1,16 +1,21 @@
-//! Under `intercept.observe_evader_target` the interceptor's target terms
+//! Under `intercept.objective: defend` the interceptor's target terms
 //! describe the evader's target D and v_D (its opponent terms still the
 //! evader), while its reward stays the dt_min reward towards the evader; off,
 //! the paper's observation is unchanged.
 
+use uavsim::intercept::InterceptorObjective;
 use uavsim::observation::observe;
 use uavsim::{Role, Scenario, SimConfig, World, WorldContext};
 
 fn contexts() -> (WorldContext, WorldContext) {
     let paper = SimConfig::default();
-    assert!(!paper.intercept.observe_evader_target, "off by default");
+    assert_eq!(
+        paper.intercept.objective,
+        InterceptorObjective::Pursue,
+        "the paper's by default"
+    );
     let mut seeing = paper.clone();
-    seeing.intercept.observe_evader_target = true;
+    seeing.intercept.objective = InterceptorObjective::Defend;
     (
         WorldContext::new(paper, Scenario::Intercept),
         WorldContext::new(seeing, Scenario::Intercept),
@@ -79,7 +84,7 @@ fn interceptor_target_terms_describe_d_and_the_reward_does_not_change() {
 #[test]
 fn the_setting_does_not_touch_other_scenarios() {
     let mut cfg = SimConfig::default();
-    cfg.intercept.observe_evader_target = true;
+    cfg.intercept.objective = InterceptorObjective::Defend;
     for scenario in [Scenario::FlyToPoint, Scenario::Evade] {
         let on = WorldContext::new(cfg.clone(), scenario);
         let off = WorldContext::new(SimConfig::default(), scenario);

@@ -22,11 +22,11 @@ fn settings_in_use_validate() {
             ("evade.lateral_accel.max", "20"),
         ],
         &[
-            ("intercept.observe_evader_target", "true"),
+            ("intercept.objective", "defend"),
             ("intercept.arrival_penalty", "100"),
         ],
         &[
-            ("intercept.target", "evader_target"),
+            ("intercept.objective", "guard"),
             ("intercept.arrival_penalty", "100"),
         ],
         // The numpy benchmark's small spawn boxes.

@@ -101,7 +101,7 @@ class Outcome(_ParsableEnum):
     #: The episode goes on.
     RUNNING = 0
     #: The evader came within L_stop of its target (terminated; the arrival
-    #: bonus for the evader, ``-intercept.arrival_penalty`` for a scenario-3
+    #: bonus for the evader, ``-intercept.arrival_penalty`` for a defending or guarding
     #: interceptor).
     REACHED = 1
     #: The interceptor came within the interception radius (terminated).
