@@ -33,11 +33,12 @@ $(VENV)/.installed: clients/python/pyproject.toml
 	$(PIP) install -q -e './clients/python[torch,test]'
 	touch $@
 
-# The native unary transport (uavsim.Client(transport="native")): a pyo3
-# extension that maturin builds (about 2 minutes from scratch on 2 cores),
+# The native unary transport (uavsim.Client(transport="native")) and the
+# sim's pilot and Bezier curve (uavsim.pilot): a pyo3 extension that maturin builds (about 2 minutes from scratch on 2 cores),
 # kept in target/native so that a rebuild reuses it.
 NATIVE_SRC := clients/python/native/Cargo.toml clients/python/native/Cargo.lock \
-	clients/python/native/pyproject.toml clients/python/native/src/lib.rs
+	clients/python/native/pyproject.toml $(wildcard clients/python/native/src/*.rs) \
+	sim/Cargo.toml $(wildcard sim/src/*.rs)
 $(VENV)/.native-installed: $(VENV)/.installed $(NATIVE_SRC)
 	CARGO_TARGET_DIR=$(CURDIR)/target/native $(PIP) install -q ./clients/python/native
 	touch $@

@@ -107,6 +107,24 @@ impl IntervalSet {
     }
 }
 
+/// The point r(tau) of the cubic Bezier curve from (A, v_A) to (D, v_D) flown
+/// in time T: the curve whose flight time [`dt_min`] minimises (the module's
+/// formula, with B = A + v_A T/3 and C = D - v_D T/3). tau runs from 0 (A)
+/// to 1 (D).
+pub fn curve_point<const N: usize>(
+    a: &SVector<f64, N>,
+    v_a: &SVector<f64, N>,
+    d: &SVector<f64, N>,
+    v_d: &SVector<f64, N>,
+    t: f64,
+    tau: f64,
+) -> SVector<f64, N> {
+    let b = a + v_a * (t / 3.0);
+    let c = d - v_d * (t / 3.0);
+    let u = 1.0 - tau;
+    a * (u * u * u) + b * (3.0 * tau * u * u) + c * (3.0 * tau * tau * u) + d * (tau * tau * tau)
+}
+
 /// The smallest feasible flight time from (A, v_A) to (D, v_D), seconds.
 ///
 /// Exact up to floating-point rounding (the tests hold it to 1e-6 relative

@@ -12,6 +12,8 @@
 //! protobuf classes and parses the replies the same way, so both transports
 //! share every message definition and all decoding.
 //!
+//! It also exposes the sim's baseline pilot and Bezier curve (`world`).
+//!
 //! Failures raise [`RpcFailure`] with the gRPC status code, message and reason; a
 //! call cut off by a broken connection is UNAVAILABLE, as the Rust client
 //! reports it.
@@ -31,6 +33,8 @@ use tonic::codec::{Codec, DecodeBuf, Decoder, EncodeBuf, Encoder, Streaming};
 use tonic::metadata::{AsciiMetadataValue, MetadataKey};
 use tonic::transport::{Channel as TonicChannel, Endpoint};
 use tonic::Status;
+
+mod world;
 
 create_exception!(
     uavsim_native,
@@ -505,11 +509,14 @@ fn add_metadata<T>(
     Ok(())
 }
 
-/// The module: [`Channel`], [`Stream`] and [`RpcFailure`].
+/// The module: [`Channel`], [`Stream`], [`RpcFailure`], and the sim's
+/// [`world::Pilot`] and [`world::bezier_curve`].
 #[pymodule]
 fn uavsim_native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Channel>()?;
     m.add_class::<Stream>()?;
+    m.add_class::<world::Pilot>()?;
+    m.add_function(wrap_pyfunction!(world::bezier_curve, m)?)?;
     m.add("RpcFailure", m.py().get_type::<RpcFailure>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
