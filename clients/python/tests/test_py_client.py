@@ -194,7 +194,7 @@ def test_stream_error_response_keeps_stream_open(any_client):
             st.reset()
             bad = agent._step_request(_actions(2, HOVER))
             bad.actions = np.array([0.5, 2.0, 0.5, 0.5], "<f8").tobytes()
-            st._send("step", step=bad)
+            st._send(step=bad)
             with pytest.raises(uavsim.InvalidArgument):
                 st.recv()
             assert st.step(_actions(2, HOVER)).episode_steps.tolist() == [1, 1]

@@ -6,6 +6,7 @@ import time
 import pytest
 
 import uavsim
+from uavsim._proto.uavsim.v1 import uavsim_pb2 as pb
 from uavsim.client import TRANSPORTS
 from uavsim.testing import running_server
 
@@ -21,7 +22,7 @@ def test_reasons_from_a_real_server(uavsim_server, transport):
             assert e.value.reason == "ROLE_TAKEN"
             t0 = time.monotonic()
             with pytest.raises(uavsim.DeadlineExceeded) as e:
-                c._call("Reset", uavsim.client.pb.ResetRequest(session_id=s.session_id, agent_id=ev.agent_id))
+                c._call("Reset", pb.ResetRequest(session_id=s.session_id, agent_id=ev.agent_id))
             assert e.value.reason == "BARRIER_TIMEOUT" and e.value.barrier
             assert time.monotonic() - t0 < 5
             with pytest.raises(uavsim.InvalidArgument) as e:

@@ -12,6 +12,8 @@ import pytest
 import uavsim_native  # noqa: E402
 
 import uavsim
+from uavsim._proto.uavsim.v1 import uavsim_pb2 as pb
+from uavsim.client.stream import NativePipe
 from uavsim.testing import HOVER, SPIN, ServerProcess, free_port, running_server
 
 TRANSPORTS = ("grpcio", "native")
@@ -198,7 +200,7 @@ def test_deadline_kind_comes_from_the_reason(address):
                 with pytest.raises(uavsim.DeadlineExceeded) as e:
                     c._call(
                         "Reset",
-                        uavsim.client.pb.ResetRequest(session_id=s.session_id, agent_id=ev.agent_id),
+                        pb.ResetRequest(session_id=s.session_id, agent_id=ev.agent_id),
                         timeout=2.0,
                     )
                 assert e.value.reason == reason and e.value.barrier is barrier, (t, reason)
@@ -242,7 +244,7 @@ def test_stream_and_futures_on_the_native_client(address):
         r1 = a.step(np.full((2, 2), 0.6))
         r2 = a.step_async(np.full((2, 2), 0.6)).result(timeout=10)
         with a.stream() as st:
-            assert st._native is not None
+            assert isinstance(st._pipe, NativePipe)
             r3 = st.step(np.full((2, 2), 0.6))
         r4 = a.step(np.full((2, 2), 0.6))
         assert (r1.tick, r2.tick, r3.tick, r4.tick) == (2, 3, 4, 5)
@@ -315,7 +317,7 @@ def test_stream_receivers_do_not_block_each_other(address):
             waiting.start()
             time.sleep(0.3)
             with pytest.raises(RuntimeError, match="another thread"):
-                st._native.recv(0.1)
+                st._pipe._stream.recv(0.1)
             ic.reset(seed=1)
             waiting.join(10)
             assert got and got[0].observations.shape == (1, 13)
@@ -443,7 +445,7 @@ def test_ctrl_c_interrupts_a_stream_wait_and_loses_nothing(address, sigint_after
     with uavsim.Client(address, transport="native") as c, c.create_session("intercept", num_worlds=1, seed=4) as s:
         ev, ic = s.join("evader"), s.join("interceptor")
         with ev.stream() as st:
-            assert st._native is not None
+            assert isinstance(st._pipe, NativePipe)
             st.send_reset(seed=5)  # waits for the interceptor
             _assert_interrupted(sigint_after, lambda: st.recv(timeout=20.0))
             ic.reset(seed=5)  # completes the tick
