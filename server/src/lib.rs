@@ -36,15 +36,17 @@
 pub mod admission;
 pub mod auth;
 pub mod conn;
-pub mod convert;
+pub mod edge;
 pub mod error;
 #[doc(hidden)]
 pub mod harness;
 pub mod ids;
 pub mod metrics;
 pub mod registry;
+pub mod reply;
 pub mod service;
 pub mod session;
+pub mod stream;
 
 use std::net::SocketAddr;
 use std::sync::Arc;

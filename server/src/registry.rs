@@ -5,30 +5,14 @@ use std::ops::Bound;
 use std::sync::{Arc, RwLock};
 use std::time::Duration;
 
-use uavsim::{Batch, BatchOptions, SimConfig};
-use uavsim_proto::v1 as pb;
+use uavsim::Batch;
 
 use crate::auth::Tenant;
-use crate::convert;
+use crate::edge::{CreateLimits, NewSession};
 use crate::error::{Error, Reason, Result};
 use crate::ids::show;
 use crate::metrics::{Load, Metrics};
 use crate::session::{Ownership, Session, SessionOptions, TickHook};
-
-/// Bytes a step reply takes per world at most (13 observations and 13 final
-/// observations as F64LE, reward, dt_min, final dt_min, the U8 flags and the
-/// U32 step count), used to refuse sessions whose replies would not fit.
-pub const REPLY_BYTES_PER_WORLD: usize = 2 * 13 * 8 + 3 * 8 + 4 + 4;
-/// Slack for field tags and headers in a reply.
-const REPLY_OVERHEAD_BYTES: usize = 1024;
-/// Longest session label, bytes (labels are kept for the session's life).
-pub const MAX_LABEL_BYTES: usize = 1024;
-/// Most settings overrides in one CreateSession.
-pub const MAX_SETTINGS: usize = 256;
-/// ListSessions' page size when the request names none.
-pub const DEFAULT_PAGE_SIZE: usize = 100;
-/// ListSessions' largest page.
-pub const MAX_PAGE_SIZE: usize = 1000;
 
 /// Caps and behaviour of the registry.
 #[derive(Clone, Copy, Debug)]
@@ -115,82 +99,22 @@ impl Registry {
         self.len() == 0
     }
 
-    /// Validates `req`, builds its batch and registers the new session as
-    /// `tenant`'s.
-    pub fn create(&self, req: &pb::CreateSessionRequest, tenant: &Tenant) -> Result<Arc<Session>> {
+    /// The caps a CreateSession is checked against at the edge.
+    pub fn create_limits(&self) -> CreateLimits {
+        CreateLimits {
+            max_worlds_per_session: self.limits.max_worlds_per_session,
+            max_message_bytes: self.limits.max_message_bytes,
+        }
+    }
+
+    /// Builds the batch of `new` (checked at the edge) and registers the new
+    /// session as `tenant`'s, within the server's caps and the tenant's quota.
+    pub fn create(&self, new: NewSession, tenant: &Tenant) -> Result<Arc<Session>> {
         self.check_serving()?;
-        let scenario = convert::scenario_from_pb(req.scenario)?;
-        let autoreset = convert::autoreset_from_pb(req.autoreset)?;
-        let scaling = convert::scaling_from_pb(req.observation_scaling)?;
-        let mut agent_roles = Vec::with_capacity(req.agent_roles.len());
-        for (i, &r) in req.agent_roles.iter().enumerate() {
-            agent_roles.push(convert::role_from_pb(&format!("agent_roles[{i}]"), r)?);
-        }
-        if req.label.len() > MAX_LABEL_BYTES {
-            return Err(Error::invalid(
-                "label",
-                format!(
-                    "{} bytes is longer than {MAX_LABEL_BYTES} bytes",
-                    req.label.len()
-                ),
-            ));
-        }
-        if req.settings.len() > MAX_SETTINGS {
-            return Err(Error::invalid(
-                "settings",
-                format!(
-                    "{} overrides are more than {MAX_SETTINGS}",
-                    req.settings.len()
-                ),
-            ));
-        }
-        let n = req.num_worlds as usize;
-        if n == 0 {
-            return Err(Error::invalid("num_worlds", "must be at least 1"));
-        }
-        if req.first_world_index.checked_add(n as u64).is_none() {
-            return Err(Error::invalid(
-                "first_world_index",
-                format!(
-                    "{} + num_worlds {n} overflows a u64 world index",
-                    req.first_world_index
-                ),
-            ));
-        }
-        if n > self.limits.max_worlds_per_session {
-            return Err(Error::refused(
-                Reason::ServerLimit,
-                format!(
-                    "num_worlds: {n} exceeds the server's max_worlds_per_session of {}",
-                    self.limits.max_worlds_per_session
-                ),
-            ));
-        }
-        let reply_bytes = n * REPLY_BYTES_PER_WORLD + REPLY_OVERHEAD_BYTES;
-        if reply_bytes > self.limits.max_message_bytes {
-            return Err(Error::refused(Reason::ServerLimit, format!(
-                "num_worlds: a step reply for {n} worlds takes up to {reply_bytes} bytes, over the max message size of {} bytes",
-                self.limits.max_message_bytes
-            )));
-        }
-        // Sorted so that the error for a bad setting does not depend on map order.
-        let mut settings: Vec<(&str, &str)> = req
-            .settings
-            .iter()
-            .map(|(k, v)| (k.as_str(), v.as_str()))
-            .collect();
-        settings.sort_unstable();
-        let cfg = SimConfig::default()
-            .with_overrides(settings)
-            .map_err(uavsim::SimError::from)?;
+        let n = new.options.num_worlds;
         if self.len() >= self.limits.max_sessions {
             return Err(self.too_many());
         }
-        let mut opts = BatchOptions::new(scenario, n, req.seed);
-        opts.autoreset = autoreset;
-        opts.scaling = scaling;
-        opts.agent_roles = agent_roles;
-        opts.first_world_index = req.first_world_index;
         if self.total_worlds() + n > self.limits.max_total_worlds {
             return Err(self.too_many_worlds(n));
         }
@@ -199,7 +123,7 @@ impl Registry {
             tenant,
             n,
         )?;
-        let batch = Batch::new(cfg, opts)?;
+        let batch = Batch::new(new.config, new.options)?;
         let hook = self
             .tick_hook
             .read()
@@ -207,7 +131,7 @@ impl Registry {
             .clone();
         let session = Arc::new(Session::owned(
             batch,
-            req.label.clone(),
+            new.label,
             self.limits.session,
             self.metrics.clone(),
             Ownership::new(Arc::clone(&tenant.name)),
@@ -281,7 +205,9 @@ impl Registry {
         )
     }
 
-    fn check_serving(&self) -> Result<()> {
+    /// Refuses every request once the server is shutting down (the service
+    /// asks first, so that shutdown wins over a request's own faults).
+    pub fn check_serving(&self) -> Result<()> {
         if self
             .shutting_down
             .load(std::sync::atomic::Ordering::Acquire)
@@ -320,25 +246,15 @@ impl Registry {
             .collect()
     }
 
-    /// One page of the sessions `tenant` may see (all for an admin), in id
-    /// order after `page_token`, and the token of the next page (empty on
-    /// the last). `page_size` 0 means [`DEFAULT_PAGE_SIZE`].
+    /// One page of at most `size` sessions that `tenant` may see (all for
+    /// an admin), in id order after `page_token`, and the token of the next
+    /// page (empty on the last).
     pub fn list_page(
         &self,
         tenant: &Tenant,
-        page_size: usize,
+        size: usize,
         page_token: &str,
-    ) -> Result<(Vec<Arc<Session>>, String)> {
-        let size = match page_size {
-            0 => DEFAULT_PAGE_SIZE,
-            n if n > MAX_PAGE_SIZE => {
-                return Err(Error::invalid(
-                    "page_size",
-                    format!("{n} is more than {MAX_PAGE_SIZE}"),
-                ))
-            }
-            n => n,
-        };
+    ) -> (Vec<Arc<Session>>, String) {
         let start = if page_token.is_empty() {
             Bound::Unbounded
         } else {
@@ -355,7 +271,7 @@ impl Registry {
             (Some(_), Some(last)) => last.id().to_string(),
             _ => String::new(),
         };
-        Ok((page, next))
+        (page, next)
     }
 
     /// Removes and closes session `id` for a caller holding `owner_token`

@@ -1,31 +1,32 @@
-//! The `uavsim.v1.Simulator` gRPC service: decodes and validates requests at
-//! the edge, delegates to the [`Registry`] and [`Session`]s, and maps errors
-//! to statuses (through `From<Error> for Status` only).
+//! The `uavsim.v1.Simulator` gRPC service: each handler turns its request
+//! into domain arguments at the edge ([`crate::edge`]), delegates to the
+//! [`Registry`] and [`Session`]s, and maps what they return onto the
+//! protocol's messages (tick replies come ready from [`crate::reply`];
+//! session descriptions are mapped here). Errors become statuses through
+//! `From<Error> for Status` only; StepStream is scheduled by [`crate::stream`].
 
-use std::pin::Pin;
 use std::sync::Arc;
 
-use tokio::sync::mpsc;
-use tokio_stream::wrappers::ReceiverStream;
-use tokio_stream::{Stream, StreamExt};
 use tokio_util::sync::CancellationToken;
 use tonic::{Request, Response, Status, Streaming};
 use tracing::Instrument;
-use uavsim::{SimConfig, ACTION_SIZE};
+use uavsim::{
+    AutoresetMode, ObservationScaling, Role, Scenario, SimConfig, ACTION_NAMES, ACTION_SIZE,
+    OBS_SIZE,
+};
 use uavsim_proto::v1 as pb;
 use uavsim_proto::v1::simulator_server::Simulator;
 
 use crate::admission::{conn_of, reserve, Reservation};
 use crate::auth::Tenant;
 use crate::conn::ConnInfo;
-use crate::convert;
-use crate::error::{Error, Reason, Result};
+use crate::edge::{self, Actions, REPLY_BYTES_PER_WORLD};
+use crate::error::{Error, Result};
 use crate::metrics::Metrics;
-use crate::registry::{Registry, REPLY_BYTES_PER_WORLD};
-use crate::session::{Reply, Session, TickKind};
+use crate::registry::Registry;
+use crate::session::{Session, SessionInfo, SessionSpec, TickKind};
+use crate::stream::{self, ResponseStream, StreamOut};
 
-/// Responses a StepStream keeps queued before it stops reading requests.
-const STREAM_QUEUE: usize = 16;
 /// Bytes a reply takes beyond its per-world arrays, at most.
 const REPLY_OVERHEAD: usize = 256;
 
@@ -93,15 +94,13 @@ impl SimulatorService {
     ) -> Result<(pb::ResetResponse, Option<Arc<Reservation>>)> {
         let session = self.registry.get(&req.session_id)?;
         let reservation = reserve_on(conn, tick_reply_bytes(&session))?;
-        let mask = convert::decode_mask(&req.mask, session.num_worlds())?;
+        let mask = edge::reset_mask(&req.mask, session.num_worlds())?;
         let kind = TickKind::Reset {
             mask,
             seed: req.seed,
         };
-        match session.submit(&req.agent_id, kind, Vec::new()).await? {
-            Reply::Reset(r) => Ok((r, reservation)),
-            Reply::Step(_) => Err(Error::refused(Reason::Internal, "a reset got a step reply")),
-        }
+        let reply = session.submit(&req.agent_id, kind, Vec::new()).await?;
+        Ok((reply.into_reset()?, reservation))
     }
 
     async fn step_inner(
@@ -126,18 +125,16 @@ impl SimulatorService {
     ) -> Result<(pb::StepResponse, Option<Arc<Reservation>>)> {
         let session = self.registry.get(&req.session_id)?;
         let reservation = reserve_on(conn, tick_reply_bytes(&session))?;
-        if let Some(reply) = session.step_single(&req.agent_id, &req.actions) {
-            return reply.map(|r| (r, reservation));
-        }
-        let actions =
-            convert::decode_f64le("actions", &req.actions, session.num_worlds() * ACTION_SIZE)?;
-        match session
-            .submit(&req.agent_id, TickKind::Step, actions)
-            .await?
-        {
-            Reply::Step(r) => Ok((r, reservation)),
-            Reply::Reset(_) => Err(Error::refused(Reason::Internal, "a step got a reset reply")),
-        }
+        let actions = Actions::checked(&req.actions, session.num_worlds())?;
+        let reply = match session.step_single(&req.agent_id, actions) {
+            Some(reply) => reply?,
+            None => {
+                session
+                    .submit(&req.agent_id, TickKind::Step, actions.to_vec())
+                    .await?
+            }
+        };
+        Ok((reply.into_step()?, reservation))
     }
 
     /// Answers one stream request; the reply's bytes stay reserved on the
@@ -188,137 +185,6 @@ impl SimulatorService {
                 message: e.message(),
                 reason: e.reason().as_str().to_string(),
             })),
-        }
-    }
-}
-
-/// A stream reply and the reservation of its bytes.
-type StreamOut = (pb::StreamResponse, Option<Arc<Reservation>>);
-
-/// Why streams end, and requests read but not begun are refused, at shutdown.
-const SHUTTING_DOWN: &str = "the server is shutting down";
-
-/// Requests in flight on one StepStream, oldest first.
-///
-/// Responses go out in request order, but the requests of different agents
-/// (the evader's and the interceptor's of one session, say) run at the same
-/// time: served one by one, a stream carrying both roles of a two-agent
-/// session would wait at the step barrier for the partner request queued
-/// behind it until the barrier deadline. Requests of the same agent, and any
-/// without one, still run one after the other, so a pipelined agent's steps
-/// apply in the order sent.
-#[derive(Default)]
-struct Pipeline {
-    slots: std::collections::VecDeque<Slot>,
-}
-
-/// One request of a [`Pipeline`]: its session and agent, and the future that
-/// answers it until it has.
-struct Slot {
-    session_id: String,
-    agent_id: String,
-    answer: Answer,
-}
-
-// At most STREAM_MAX_IN_FLIGHT of these live at once: boxing the response
-// would cost an allocation per request to save a few hundred bytes.
-#[allow(clippy::large_enum_variant)]
-enum Answer {
-    Pending(Pin<Box<dyn std::future::Future<Output = StreamOut> + Send>>),
-    Ready(StreamOut),
-}
-
-/// Requests a stream holds at once, running or answered and waiting their
-/// turn to be sent: as many as the reply queue, so a stream may lead with the
-/// evader's requests of up to this many two-agent sessions before their
-/// interceptors' (more wait at the barrier until the deadline).
-const STREAM_MAX_IN_FLIGHT: usize = STREAM_QUEUE;
-
-fn request_agent(req: &pb::StreamRequest) -> (&str, &str) {
-    match &req.kind {
-        Some(pb::stream_request::Kind::Step(s)) => (&s.session_id, &s.agent_id),
-        Some(pb::stream_request::Kind::Reset(r)) => (&r.session_id, &r.agent_id),
-        None => ("", ""),
-    }
-}
-
-impl Pipeline {
-    fn is_empty(&self) -> bool {
-        self.slots.is_empty()
-    }
-
-    /// Whether `req` may start now: there is room, and no request still
-    /// running is of the same agent of the same session (or lacks an agent).
-    /// One that has finished and waits for its turn to be sent does not count:
-    /// its effect is already in the session.
-    fn admits(&self, req: &pb::StreamRequest) -> bool {
-        let (session, agent) = request_agent(req);
-        self.slots.len() < STREAM_MAX_IN_FLIGHT
-            && self.slots.iter().all(|s| {
-                matches!(s.answer, Answer::Ready(_))
-                    || s.session_id != session
-                    || (!agent.is_empty() && !s.agent_id.is_empty() && s.agent_id != agent)
-            })
-    }
-
-    /// Queues an answer that needs no work (a request refused as it arrives).
-    fn push_ready(&mut self, resp: pb::StreamResponse) {
-        self.slots.push_back(Slot {
-            session_id: String::new(),
-            agent_id: String::new(),
-            answer: Answer::Ready((resp, None)),
-        });
-    }
-
-    fn push(
-        &mut self,
-        session_id: String,
-        agent_id: String,
-        answer: Pin<Box<dyn std::future::Future<Output = StreamOut> + Send>>,
-    ) {
-        self.slots.push_back(Slot {
-            session_id,
-            agent_id,
-            answer: Answer::Pending(answer),
-        });
-    }
-
-    /// Drives every request in flight. Ready with the oldest one's response
-    /// once it has one (a younger one that finishes first keeps its response
-    /// until its turn), or with `None` when only a younger one finished: a
-    /// request held back by it may start now.
-    fn poll_oldest(
-        &mut self,
-        cx: &mut std::task::Context<'_>,
-    ) -> std::task::Poll<Option<StreamOut>> {
-        let mut finished = false;
-        for slot in &mut self.slots {
-            if let Answer::Pending(fut) = &mut slot.answer {
-                if let std::task::Poll::Ready(resp) = fut.as_mut().poll(cx) {
-                    slot.answer = Answer::Ready(resp);
-                    finished = true;
-                }
-            }
-        }
-        if matches!(
-            self.slots.front(),
-            Some(Slot {
-                answer: Answer::Ready(_),
-                ..
-            })
-        ) {
-            if let Some(Slot {
-                answer: Answer::Ready(resp),
-                ..
-            }) = self.slots.pop_front()
-            {
-                return std::task::Poll::Ready(Some(resp));
-            }
-        }
-        if finished {
-            std::task::Poll::Ready(None)
-        } else {
-            std::task::Poll::Pending
         }
     }
 }
@@ -403,27 +269,32 @@ impl Simulator for SimulatorService {
         let req = request.into_inner();
         let span = tracing::info_span!("CreateSession", session_id = tracing::field::Empty);
         let _e = span.enter();
-        let r = self.registry.create(&req, &tenant).and_then(|s| {
-            span.record("session_id", s.id());
-            tracing::info!(
-                num_worlds = s.num_worlds(),
-                label = %s.label(),
-                tenant = %s.ownership().tenant,
-                "session created"
-            );
-            let reply = pb::CreateSessionResponse {
-                session_id: s.id().to_string(),
-                spec: Some(s.spec().clone()),
-                owner_token: s.ownership().owner_token().to_string(),
-                join_secret: s.ownership().join_secret().to_string(),
-            };
-            budgeted(conn.as_ref(), reply).inspect_err(|_| {
-                // Nobody will learn its credentials: it must not linger.
-                let _ = self
-                    .registry
-                    .close(s.id(), "was closed: its reply could not be sent");
-            })
-        });
+        let r = self
+            .registry
+            .check_serving()
+            .and_then(|()| edge::create_session(&req, self.registry.create_limits()))
+            .and_then(|new| self.registry.create(new, &tenant))
+            .and_then(|s| {
+                span.record("session_id", s.id());
+                tracing::info!(
+                    num_worlds = s.num_worlds(),
+                    label = %s.label(),
+                    tenant = %s.ownership().tenant,
+                    "session created"
+                );
+                let reply = pb::CreateSessionResponse {
+                    session_id: s.id().to_string(),
+                    spec: Some(session_spec(s.spec())),
+                    owner_token: s.ownership().owner_token().to_string(),
+                    join_secret: s.ownership().join_secret().to_string(),
+                };
+                budgeted(conn.as_ref(), reply).inspect_err(|_| {
+                    // Nobody will learn its credentials: it must not linger.
+                    let _ = self
+                        .registry
+                        .close(s.id(), "was closed: its reply could not be sent");
+                })
+            });
         log_result(&r);
         Ok(r?)
     }
@@ -438,7 +309,7 @@ impl Simulator for SimulatorService {
         let r = self
             .registry
             .get(&req.session_id)
-            .and_then(|s| budgeted(conn.as_ref(), s.info()));
+            .and_then(|s| budgeted(conn.as_ref(), session_info(&s.info())));
         log_result(&r);
         Ok(r?)
     }
@@ -451,16 +322,14 @@ impl Simulator for SimulatorService {
         let conn = conn_of(request.extensions()).cloned();
         let req = request.into_inner();
         let _e = tracing::debug_span!("ListSessions").entered();
-        let r = self
-            .registry
-            .list_page(&tenant, req.page_size as usize, &req.page_token)
-            .and_then(|(page, next_page_token)| {
-                let reply = pb::ListSessionsResponse {
-                    sessions: page.iter().map(|s| s.info()).collect(),
-                    next_page_token,
-                };
-                budgeted(conn.as_ref(), reply)
-            });
+        let r = edge::page_size(req.page_size).and_then(|size| {
+            let (page, next_page_token) = self.registry.list_page(&tenant, size, &req.page_token);
+            let reply = pb::ListSessionsResponse {
+                sessions: page.iter().map(|s| session_info(&s.info())).collect(),
+                next_page_token,
+            };
+            budgeted(conn.as_ref(), reply)
+        });
         log_result(&r);
         Ok(r?)
     }
@@ -492,10 +361,10 @@ impl Simulator for SimulatorService {
         let _e = tracing::info_span!("JoinSession", session_id = %req.session_id).entered();
         let r = (|| {
             let session = self.registry.get(&req.session_id)?;
-            let role = convert::role_from_pb("role", req.role)?;
+            let role = edge::role("role", req.role)?;
             let reply = pb::JoinSessionResponse {
                 agent_id: String::new(),
-                spec: Some(session.spec().clone()),
+                spec: Some(session_spec(session.spec())),
             };
             // Reserved before joining, so that a refusal takes no role.
             let reservation = reserve_on(conn.as_ref(), prost::Message::encoded_len(&reply) + 64)?;
@@ -563,100 +432,113 @@ impl Simulator for SimulatorService {
         Ok(with_reservation(reply, reservation))
     }
 
-    type StepStreamStream =
-        Pin<Box<dyn Stream<Item = Result<pb::StreamResponse, Status>> + Send + 'static>>;
+    type StepStreamStream = ResponseStream;
 
     async fn step_stream(
         &self,
         request: Request<Streaming<pb::StreamRequest>>,
     ) -> Result<Response<Self::StepStreamStream>, Status> {
         let conn = conn_of(request.extensions()).cloned();
-        let mut inbound = request.into_inner();
-        let (tx, rx) = mpsc::channel::<Result<StreamOut, Status>>(STREAM_QUEUE);
-        let svc = self.clone();
-        let span = tracing::debug_span!("StepStream");
-        let guard_tx = tx.clone();
-        let task = tokio::spawn(
-            async move {
-                let mut pipeline = Pipeline::default();
-                // Read, not started yet: it waits for a conflicting request.
-                let mut held: Option<pb::StreamRequest> = None;
-                // Set once no more requests will be read: None when the client
-                // finished sending, else the status that ends the stream after
-                // the responses owed.
-                let mut input_end: Option<Option<Status>> = None;
-                loop {
-                    if let Some(req) = held.take() {
-                        if pipeline.admits(&req) {
-                            let (session, agent) = request_agent(&req);
-                            let (session, agent) = (session.to_owned(), agent.to_owned());
-                            let svc = svc.clone();
-                            let conn = conn.clone();
-                            pipeline.push(
-                                session,
-                                agent,
-                                Box::pin(async move { svc.stream_one(req, conn).await }),
-                            );
-                        } else {
-                            held = Some(req);
-                        }
-                    }
-                    if held.is_none() && pipeline.is_empty() {
-                        if let Some(end) = input_end.take() {
-                            if let Some(status) = end {
-                                let _ = tx.send(Err(status)).await;
-                            }
-                            break;
-                        }
-                    }
-                    tokio::select! {
-                        biased;
-                        _ = svc.shutting_down.cancelled(), if input_end.is_none() => {
-                            // Requests already started are answered; one read but not
-                            // begun is refused, so that every request read gets its reply.
-                            if let Some(req) = held.take() {
-                                let refused = svc.refusal(req.request_id, Error::refused(Reason::ShuttingDown, SHUTTING_DOWN));
-                                pipeline.push_ready(refused);
-                            }
-                            input_end = Some(Some(Error::refused(Reason::ShuttingDown, SHUTTING_DOWN).into()));
-                        }
-                        resp = std::future::poll_fn(|cx| pipeline.poll_oldest(cx)), if !pipeline.is_empty() => {
-                            // (None: a younger request finished; the loop retries the held one)
-                            if let Some(resp) = resp {
-                                if tx.send(Ok(resp)).await.is_err() {
-                                    break; // the client went away
-                                }
-                            }
-                        }
-                        m = inbound.message(), if held.is_none() && input_end.is_none() => match m {
-                            Ok(Some(req)) => held = Some(req),
-                            Ok(None) => input_end = Some(None), // the client finished sending
-                            Err(status) => {
-                                // A malformed frame or a reset stream cannot be answered in order.
-                                tracing::debug!("stream ended by a transport error: {status}");
-                                input_end = Some(Some(status));
-                            }
-                        },
-                    }
-                }
-            }
-            .instrument(span),
+        let (answering, refusing) = (self.clone(), self.clone());
+        let responses = stream::serve(
+            request.into_inner(),
+            self.shutting_down.clone(),
+            move |req| {
+                let (svc, conn) = (answering.clone(), conn.clone());
+                async move { svc.stream_one(req, conn).await }
+            },
+            move |request_id, e| refusing.refusal(request_id, e),
         );
-        // A panic in the stream's task ends the stream with INTERNAL, not
-        // with the clean end a dropped sender would look like.
-        tokio::spawn(async move {
-            if task.await.is_err_and(|e| e.is_panic()) {
-                tracing::error!("a StepStream task panicked; ending the stream with INTERNAL");
-                let bug = Error::refused(
-                    Reason::Internal,
-                    "the server failed on this stream (a bug); it goes on serving",
-                );
-                let _ = guard_tx.send(Err(bug.into())).await;
-            }
-        });
-        // The reservation is released as the encoder takes the reply (its
-        // bytes are then counted by the admission layer's body).
-        let out = ReceiverStream::new(rx).map(|r| r.map(|(reply, _reservation)| reply));
-        Ok(Response::new(Box::pin(out)))
+        Ok(Response::new(responses))
+    }
+}
+
+/// A session's spec as the protocol sends it (CreateSession, JoinSession,
+/// GetSession, ListSessions).
+fn session_spec(spec: &SessionSpec) -> pb::SessionSpec {
+    let opts = &spec.options;
+    let os = &spec.observation;
+    let observation = pb::ArraySpec {
+        names: os.names.iter().map(|s| s.to_string()).collect(),
+        low: os.low.to_vec(),
+        high: os.high.to_vec(),
+        scale: os.scale.to_vec(),
+        units: os.units.iter().map(|s| s.to_string()).collect(),
+    };
+    let action = pb::ArraySpec {
+        names: ACTION_NAMES.iter().map(|s| s.to_string()).collect(),
+        low: vec![0.0; ACTION_SIZE],
+        high: vec![1.0; ACTION_SIZE],
+        scale: vec![1.0; ACTION_SIZE],
+        units: vec!["1".to_string(); ACTION_SIZE],
+    };
+    let roles = spec
+        .roles
+        .iter()
+        .map(|&(role, agent_controlled)| pb::RoleSpec {
+            role: role_to_pb(role) as i32,
+            agent_controlled,
+            observation: Some(observation.clone()),
+            action: Some(action.clone()),
+        })
+        .collect();
+    pb::SessionSpec {
+        scenario: scenario_to_pb(opts.scenario) as i32,
+        num_worlds: opts.num_worlds as u32,
+        seed: opts.seed,
+        first_world_index: opts.first_world_index,
+        autoreset: autoreset_to_pb(opts.autoreset) as i32,
+        observation_scaling: scaling_to_pb(opts.scaling) as i32,
+        control_period: spec.control_period,
+        roles,
+        config_json: spec.config_json.clone(),
+        observation_size: OBS_SIZE as u32,
+        action_size: ACTION_SIZE as u32,
+    }
+}
+
+/// A session's description as GetSession and ListSessions send it.
+fn session_info(info: &SessionInfo<'_>) -> pb::SessionInfo {
+    pb::SessionInfo {
+        session_id: info.id.to_string(),
+        spec: Some(session_spec(info.spec)),
+        joined_roles: info
+            .joined_roles
+            .iter()
+            .map(|&r| role_to_pb(r) as i32)
+            .collect(),
+        ticks: info.ticks,
+        label: info.label.to_string(),
+        idle_ms: info.idle.as_millis() as u64,
+    }
+}
+
+fn role_to_pb(r: Role) -> pb::Role {
+    match r {
+        Role::Evader => pb::Role::Evader,
+        Role::Interceptor => pb::Role::Interceptor,
+    }
+}
+
+fn scenario_to_pb(s: Scenario) -> pb::Scenario {
+    match s {
+        Scenario::FlyToPoint => pb::Scenario::FlyToPoint,
+        Scenario::Evade => pb::Scenario::Evade,
+        Scenario::Intercept => pb::Scenario::Intercept,
+    }
+}
+
+fn autoreset_to_pb(m: AutoresetMode) -> pb::AutoresetMode {
+    match m {
+        AutoresetMode::NextStep => pb::AutoresetMode::NextStep,
+        AutoresetMode::SameStep => pb::AutoresetMode::SameStep,
+        AutoresetMode::Disabled => pb::AutoresetMode::Disabled,
+    }
+}
+
+fn scaling_to_pb(s: ObservationScaling) -> pb::ObservationScaling {
+    match s {
+        ObservationScaling::Raw => pb::ObservationScaling::Raw,
+        ObservationScaling::Normalized => pb::ObservationScaling::Normalized,
     }
 }

@@ -1,13 +1,15 @@
 //! A single-agent step gives the same reply and the same error (code and
 //! message) whether it takes the inline fast path (`Session::step_single`)
-//! or the general tick barrier (`Session::submit`).
+//! or the general tick barrier (`Session::submit`), each behind the edge's
+//! action check as the service drives them.
 
 use std::sync::Arc;
 use std::time::Duration;
 
 use uavsim::{Batch, BatchOptions, Role, Scenario, SimConfig, ACTION_SIZE};
 use uavsim_proto::v1 as pb;
-use uavsim_server::session::{Reply, Session, SessionOptions, TickKind};
+use uavsim_server::edge::Actions;
+use uavsim_server::session::{Session, SessionOptions, TickKind};
 use uavsim_server::Error;
 
 const N: usize = 3;
@@ -32,17 +34,26 @@ fn le(values: &[f64]) -> Vec<u8> {
     values.iter().flat_map(|v| v.to_le_bytes()).collect()
 }
 
-/// The general path as the service drives it: decode, then submit.
+/// The fast path as the service drives it: check at the edge, then step
+/// (`None`: the session wants the general path).
+fn via_fast(s: &Session, agent: &str, bytes: &[u8]) -> Option<Result<pb::StepResponse, Error>> {
+    let actions = match Actions::checked(bytes, N) {
+        Ok(a) => a,
+        Err(e) => return Some(Err(e)),
+    };
+    s.step_single(agent, actions)
+        .map(|r| r.and_then(|reply| reply.into_step()))
+}
+
+/// The general path as the service drives it: check and decode at the
+/// edge, then submit.
 async fn via_barrier(
     s: &Arc<Session>,
     agent: &str,
     bytes: &[u8],
 ) -> Result<pb::StepResponse, Error> {
-    let actions = uavsim_server::convert::decode_f64le("actions", bytes, N * ACTION_SIZE)?;
-    match s.submit(agent, TickKind::Step, actions).await? {
-        Reply::Step(r) => Ok(r),
-        Reply::Reset(_) => panic!("a step got a reset reply"),
-    }
+    let actions = Actions::checked(bytes, N)?.to_vec();
+    s.submit(agent, TickKind::Step, actions).await?.into_step()
 }
 
 fn outcome(r: Result<pb::StepResponse, Error>) -> Result<pb::StepResponse, (tonic::Code, String)> {
@@ -59,12 +70,8 @@ async fn same_replies_and_same_errors_on_both_paths() {
     let (sa, _l2) = slow
         .join(Role::Evader, slow.ownership().owner_token())
         .unwrap();
-    assert!(fast
-        .step_single(&fa, &le(&[0.5; N * ACTION_SIZE]))
-        .is_some());
-    assert!(slow
-        .step_single(&sa, &le(&[0.5; N * ACTION_SIZE]))
-        .is_none());
+    assert!(via_fast(&fast, &fa, &le(&[0.5; N * ACTION_SIZE])).is_some());
+    assert!(via_fast(&slow, &sa, &le(&[0.5; N * ACTION_SIZE])).is_none());
 
     let good = le(&[0.6; N * ACTION_SIZE]);
     let mut nan = [0.6; N * ACTION_SIZE];
@@ -97,7 +104,7 @@ async fn same_replies_and_same_errors_on_both_paths() {
             } else {
                 ("a-nobody", "a-nobody")
             };
-            let f = outcome(fast.step_single(fa, bytes).unwrap());
+            let f = outcome(via_fast(&fast, fa, bytes).unwrap());
             let s = outcome(via_barrier(&slow, sa, bytes).await);
             match (&f, &s) {
                 (Err((fc, fm)), Err((sc, sm))) => {
@@ -117,7 +124,7 @@ async fn same_replies_and_same_errors_on_both_paths() {
     // Good steps: identical replies (the two sessions share seed and actions).
     for k in 0..200 {
         let a = le(&[if (k / 9) % 2 == 0 { 0.3 } else { 0.9 }; N * ACTION_SIZE]);
-        let f = fast.step_single(&fa, &a).unwrap().unwrap();
+        let f = via_fast(&fast, &fa, &a).unwrap().unwrap();
         let s = via_barrier(&slow, &sa, &a).await.unwrap();
         assert_eq!(f, s, "step {k}");
     }
@@ -125,7 +132,7 @@ async fn same_replies_and_same_errors_on_both_paths() {
     // A closed session answers alike.
     fast.close("closed by the test");
     slow.close("closed by the test");
-    let f = outcome(fast.step_single(&fa, &good).unwrap()).unwrap_err();
+    let f = outcome(via_fast(&fast, &fa, &good).unwrap()).unwrap_err();
     let s = outcome(via_barrier(&slow, &sa, &good).await).unwrap_err();
     assert_eq!(f.0, s.0);
     assert_eq!(f.0, tonic::Code::NotFound);

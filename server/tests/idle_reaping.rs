@@ -112,10 +112,14 @@ fn reap_idle_removes_closed_and_idle_sessions() {
         Some(Arc::clone(&metrics)),
     );
     let req = create_req(pb::Scenario::FlyToPoint, 1, 0);
-    let idle = registry.create(&req, &Default::default()).unwrap();
-    let broken = registry.create(&req, &Default::default()).unwrap();
+    let create = || {
+        let new = uavsim_server::edge::create_session(&req, registry.create_limits()).unwrap();
+        registry.create(new, &Default::default()).unwrap()
+    };
+    let idle = create();
+    let broken = create();
     std::thread::sleep(Duration::from_millis(60));
-    let fresh = registry.create(&req, &Default::default()).unwrap();
+    let fresh = create();
     broken.close("failed: the simulation panicked");
     let reaped = registry.reap_idle(Duration::from_millis(40));
     assert_eq!(reaped, vec![idle.id().to_string()]);

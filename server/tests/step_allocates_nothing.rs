@@ -1,6 +1,7 @@
 //! A warm single-agent step allocates nothing in the server's own code: the
-//! session decodes the actions into a reused buffer, steps inline and builds
-//! the reply's arrays from one reclaimed buffer (`Session::step_single`).
+//! edge checks the actions' length, the session decodes them into a reused
+//! buffer, steps inline and builds the reply's arrays from one reclaimed
+//! buffer (`Session::step_single`).
 //!
 //! Allocations are counted per thread by a wrapping global allocator, so the
 //! figure covers exactly the calls made on the test's thread.
@@ -9,6 +10,8 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use uavsim::{AutoresetMode, Batch, BatchOptions, Role, Scenario, SimConfig, ACTION_SIZE};
+use uavsim_proto::v1 as pb;
+use uavsim_server::edge::Actions;
 use uavsim_server::metrics::Metrics;
 use uavsim_server::session::{Session, SessionOptions, TickKind};
 
@@ -29,6 +32,16 @@ fn session(scenario: Scenario, n: usize, autoreset: AutoresetMode) -> Arc<Sessio
         },
         Some(Arc::new(Metrics::new())),
     ))
+}
+
+/// One step as the service drives the hot path: the edge's length check,
+/// then the session (`None`: it wants the general path).
+fn step(s: &Session, agent: &str, bytes: &[u8]) -> Option<pb::StepResponse> {
+    let actions = Actions::checked(bytes, s.num_worlds()).expect("actions of the right length");
+    s.step_single(agent, actions).map(|r| {
+        r.and_then(|reply| reply.into_step())
+            .expect("step succeeds")
+    })
 }
 
 /// Steps `steps` times through the hot path; returns the allocations made by
@@ -56,10 +69,8 @@ fn allocations_while_stepping(
         if k == warm {
             before = allocations();
         }
-        let reply = s
-            .step_single(agent, &bytes[(k / 7) % 2])
-            .expect("a single-agent inline session takes the fast path")
-            .expect("step succeeds");
+        let reply = step(s, agent, &bytes[(k / 7) % 2])
+            .expect("a single-agent inline session takes the fast path");
         dones += reply.terminated.iter().filter(|&&b| b == 1).count() as u64;
         assert_eq!(
             reply.tick,
@@ -98,11 +109,11 @@ async fn warm_single_agent_steps_allocate_nothing() {
                 .flat_map(|_| 0.59f64.to_le_bytes())
                 .collect();
             for _ in 0..5 {
-                drop(s.step_single(&agent, &bytes).unwrap().unwrap());
+                drop(step(&s, &agent, &bytes).unwrap());
             }
             let before = allocations();
             for _ in 0..50 {
-                drop(s.step_single(&agent, &bytes).unwrap().unwrap());
+                drop(step(&s, &agent, &bytes).unwrap());
             }
             assert_eq!(allocations() - before, 0, "{scenario:?} {autoreset:?}");
             continue;
@@ -129,20 +140,20 @@ async fn a_reply_kept_alive_costs_a_fresh_buffer_not_a_wrong_reply() {
         .flat_map(|_| 0.7f64.to_le_bytes())
         .collect();
     // A whole reply held across the next steps.
-    let first = s.step_single(&agent, &bytes).unwrap().unwrap();
+    let first = step(&s, &agent, &bytes).unwrap();
     let copy = first.clone();
     let copied_bytes = (first.observations.to_vec(), first.rewards.to_vec());
     // Only one field of another reply held (the rest dropped at once).
-    let kept_rewards = s.step_single(&agent, &bytes).unwrap().unwrap().rewards;
+    let kept_rewards = step(&s, &agent, &bytes).unwrap().rewards;
     let kept_copy = kept_rewards.to_vec();
     for _ in 0..20 {
-        drop(s.step_single(&agent, &bytes).unwrap().unwrap());
+        drop(step(&s, &agent, &bytes).unwrap());
     }
     assert_eq!(first, copy);
     assert_eq!(first.observations.to_vec(), copied_bytes.0);
     assert_eq!(first.rewards.to_vec(), copied_bytes.1);
     assert_eq!(kept_rewards.to_vec(), kept_copy);
-    let last = s.step_single(&agent, &bytes).unwrap().unwrap();
+    let last = step(&s, &agent, &bytes).unwrap();
     assert_ne!(
         first.observations, last.observations,
         "the UAVs moved between steps"
@@ -153,12 +164,10 @@ async fn a_reply_kept_alive_costs_a_fresh_buffer_not_a_wrong_reply() {
 async fn two_agent_and_large_sessions_take_the_barrier_path() {
     let s = session(Scenario::Intercept, 2, AutoresetMode::NextStep);
     let (agent, _left) = s.join(Role::Evader, s.ownership().owner_token()).unwrap();
-    assert!(s.step_single(&agent, &[0u8; 2 * ACTION_SIZE * 8]).is_none());
+    assert!(step(&s, &agent, &[0u8; 2 * ACTION_SIZE * 8]).is_none());
     let big = session(Scenario::FlyToPoint, 65, AutoresetMode::NextStep);
     let (agent, _left) = big
         .join(Role::Evader, big.ownership().owner_token())
         .unwrap();
-    assert!(big
-        .step_single(&agent, &[0u8; 65 * ACTION_SIZE * 8])
-        .is_none());
+    assert!(step(&big, &agent, &[0u8; 65 * ACTION_SIZE * 8]).is_none());
 }
