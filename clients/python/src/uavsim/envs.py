@@ -35,7 +35,6 @@ close the session.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -45,7 +44,8 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode as GymAutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from .client import Agent, Client, ShardedAgent, StepResult
+from .client import Agent, StepResult
+from .client.shard import open_shards, resolve_address
 from .enums import AutoresetMode, Outcome, Role, Scenario
 
 __all__ = [
@@ -74,37 +74,6 @@ _GYM_AUTORESET = {
     AutoresetMode.SAME_STEP: GymAutoresetMode.SAME_STEP,
     AutoresetMode.DISABLED: GymAutoresetMode.DISABLED,
 }
-
-
-def resolve_address(address: str | Sequence[str] | None) -> str | list:
-    """Return ``address``, or ``$UAVSIM_ADDRESS`` when it is ``None``.
-
-    Raises:
-        ValueError: neither is given.
-    """
-    if address is None:
-        address = os.environ.get("UAVSIM_ADDRESS")
-    if not address:
-        raise ValueError("no uavsim server address: pass address='host:port' or set UAVSIM_ADDRESS")
-    if isinstance(address, str):
-        return address
-    return list(address)
-
-
-def _agent_roles(scenario: Scenario, role: Role, opponent: str | None) -> list:
-    """The ``agent_roles`` of a session created for an env playing ``role``."""
-    if scenario != Scenario.INTERCEPT:
-        if role != Role.EVADER:
-            raise ValueError(f"the {scenario.short_name} scenario has only the evader role, not {role.short_name}")
-        if opponent not in (None, "baseline"):
-            raise ValueError(f"opponent={opponent!r} applies only to the intercept scenario")
-        return [Role.EVADER]
-    opponent = opponent or "baseline"
-    if opponent == "baseline":
-        return [role]
-    if opponent == "agent":
-        return [Role.EVADER, Role.INTERCEPTOR]
-    raise ValueError(f"opponent must be 'baseline' or 'agent', got {opponent!r}")
 
 
 def _boxes(role_spec, dtype, obs_size, act_size):
@@ -185,38 +154,34 @@ class UavEnv(gymnasium.Env):
         address = resolve_address(address)
         if not isinstance(address, str):
             raise ValueError("UavEnv takes one address; use gymnasium.make_vec for several servers")
-        self._closed = False
-        self._client = Client(address, timeout=timeout)
-        self._session = None
         self.role = Role.parse(role)
-        try:
-            if session is None:
-                scen = Scenario.parse(scenario)
-                self._session = self._client.create_session(
-                    scen,
-                    num_worlds=1,
-                    seed=seed,
-                    settings=settings,
-                    autoreset=AutoresetMode.DISABLED,
-                    observation_scaling=observation_scaling,
-                    agent_roles=_agent_roles(scen, self.role, opponent),
-                    label=label or f"gymnasium {scen.short_name} {self.role.short_name}",
-                )
-                session = self._session.session_id
-            self._agent: Agent = self._client.join(session, self.role, clip=clip_actions)
-        except BaseException:
-            self.close()
-            raise
+        scen = Scenario.parse(scenario)
+        self._shards = open_shards(
+            address,
+            scen,
+            1,
+            [self.role],
+            session=session,
+            opponent=opponent,
+            seed=seed,
+            settings=settings,
+            autoreset=AutoresetMode.DISABLED,
+            observation_scaling=observation_scaling,
+            clip=clip_actions,
+            timeout=timeout,
+            partner_wait=partner_wait,
+            label=label or f"gymnasium {scen.short_name} {self.role.short_name}",
+        )
+        self._closed = False
+        self._agent: Agent = self._shards.agent(self.role)
         spec = self._agent.spec
-        if len(spec.agent_roles) > 1:
-            self._agent.partner_wait = float(partner_wait)
         if spec.num_worlds != 1:
             self.close()
             raise ValueError(
                 f"session {self._agent.session_id} has {spec.num_worlds} worlds; UavEnv needs 1 (use make_vec)"
             )
         self.session_id = self._agent.session_id
-        self.join_ticket = self._client.join_ticket(self.session_id)
+        self.join_ticket = self._shards.join_tickets[0]
         self.spec_info = spec
         self.scenario = spec.scenario
         self._dtype = np.dtype(dtype)
@@ -266,14 +231,7 @@ class UavEnv(gymnasium.Env):
         if getattr(self, "_closed", True):
             return
         self._closed = True
-        try:
-            agent = getattr(self, "_agent", None)
-            if agent is not None:
-                agent.leave()
-            if self._session is not None:
-                self._session.close()
-        finally:
-            self._client.close()
+        self._shards.close()
 
 
 class FlyToPointEnv(UavEnv):
@@ -308,7 +266,7 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
         num_envs: number of worlds N.
         address: ``"host:port"``, or a list of addresses to spread the worlds
             over several servers (replicas), one session per server, as evenly
-            as possible (shard j's seed is derived from ``(seed, j)``).
+            as possible; together they replay exactly what one server would.
         scenario, role, opponent, settings, observation_scaling, dtype,
         clip_actions, timeout, partner_wait, label: as for :class:`UavEnv`.
         session: the join ticket of an existing session to join (single
@@ -361,67 +319,38 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
         mode = AutoresetMode.parse(autoreset_mode)
         if mode == AutoresetMode.UNSPECIFIED:
             mode = AutoresetMode.NEXT_STEP
-        addresses = resolve_address(address)
-        if isinstance(addresses, str):
-            addresses = [addresses]
-        if session is not None and len(addresses) != 1:
-            raise ValueError("session= can only be joined on a single address")
         num_envs = int(num_envs)
-        if num_envs < len(addresses):
-            raise ValueError(f"num_envs={num_envs} is smaller than the number of servers ({len(addresses)})")
         self.role = Role.parse(role)
+        scen = Scenario.parse(scenario)
+        self._shards = open_shards(
+            resolve_address(address),
+            scen,
+            num_envs,
+            [self.role],
+            session=session,
+            opponent=opponent,
+            seed=seed,
+            settings=settings,
+            autoreset=mode,
+            observation_scaling=observation_scaling,
+            clip=clip_actions,
+            timeout=timeout,
+            partner_wait=partner_wait,
+            label=label or f"gymnasium vector {scen.short_name} {self.role.short_name}",
+        )
         self._closed = False
-        self._clients: list = []
-        self._sessions: list = []
-        agents = []
-        try:
-            if session is not None:
-                client = Client(addresses[0], timeout=timeout)
-                self._clients.append(client)
-                agents.append(client.join(session, self.role, clip=clip_actions))
-            else:
-                scen = Scenario.parse(scenario)
-                roles = _agent_roles(scen, self.role, opponent)
-                base_seed = (
-                    int(np.random.SeedSequence().generate_state(1, np.uint64)[0] >> np.uint64(1))
-                    if seed is None
-                    else int(seed)
-                )
-                sizes = [len(c) for c in np.array_split(np.arange(num_envs), len(addresses))]
-                for j, (addr, n) in enumerate(zip(addresses, sizes)):
-                    client = Client(addr, timeout=timeout)
-                    self._clients.append(client)
-                    sess = client.create_session(
-                        scen,
-                        num_worlds=n,
-                        seed=base_seed,
-                        first_world_index=int(sum(sizes[:j])),
-                        settings=settings,
-                        autoreset=mode,
-                        observation_scaling=observation_scaling,
-                        agent_roles=roles,
-                        label=label or f"gymnasium vector {scen.short_name} {self.role.short_name}",
-                    )
-                    self._sessions.append(sess)
-                    agents.append(sess.join(self.role, clip=clip_actions))
-        except BaseException:
-            self._agents = agents
-            self.close_extras()
-            raise
-        self._agents = agents
-        for a in agents:
-            if len(a.spec.agent_roles) > 1:
-                a.partner_wait = float(partner_wait)
-        self._agent = agents[0] if len(agents) == 1 else ShardedAgent(agents)
+        self._agent = self._shards.agent(self.role)
         spec = self._agent.spec
         if session is not None and spec.num_worlds != num_envs:
             self.close_extras()
-            raise ValueError(f"session {agents[0].session_id} has {spec.num_worlds} worlds, not num_envs={num_envs}")
+            raise ValueError(
+                f"session {self._shards.session_ids[0]} has {spec.num_worlds} worlds, not num_envs={num_envs}"
+            )
         self.spec_info = spec
         self.scenario = spec.scenario
-        self.session_id = agents[0].session_id
-        self.session_ids = [a.session_id for a in agents]
-        self.join_tickets = [c.join_ticket(a.session_id) for c, a in zip(self._clients, agents)]
+        self.session_ids = self._shards.session_ids
+        self.session_id = self.session_ids[0]
+        self.join_tickets = self._shards.join_tickets
         self.join_ticket = self.join_tickets[0]
         self.autoreset = spec.autoreset
         self.num_envs = spec.num_worlds
@@ -500,17 +429,7 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
         if getattr(self, "_closed", True):
             return
         self._closed = True
-        try:
-            for a in getattr(self, "_agents", []):
-                try:
-                    a.leave()
-                except Exception:  # noqa: BLE001 - best effort on shutdown
-                    pass
-            for s in self._sessions:
-                s.close()
-        finally:
-            for c in self._clients:
-                c.close()
+        self._shards.close()
 
 
 def _vec_factory(scenario: Scenario):

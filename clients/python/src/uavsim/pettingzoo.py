@@ -22,9 +22,10 @@ import numpy as np
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
-from .client import Client, reset_together, step_together
+from .client import reset_together, step_together
+from .client.shard import open_shards, resolve_address
 from .enums import AutoresetMode, Outcome, Role, Scenario
-from .envs import _boxes, resolve_address
+from .envs import _boxes
 
 __all__ = ["UavParallelEnv", "parallel_env", "env", "AGENTS"]
 
@@ -76,29 +77,25 @@ class UavParallelEnv(ParallelEnv):
             raise ValueError("the PettingZoo env takes one address")
         self.possible_agents = list(AGENTS)
         self.agents = []
+        self._shards = open_shards(
+            address,
+            Scenario.INTERCEPT,
+            1,
+            [_ROLES[name] for name in AGENTS],
+            seed=seed,
+            settings=settings,
+            autoreset=AutoresetMode.DISABLED,
+            observation_scaling=observation_scaling,
+            clip=clip_actions,
+            timeout=timeout,
+            label=label or "pettingzoo intercept",
+        )
         self._closed = False
-        self._client = Client(address, timeout=timeout)
-        self._session = None
-        self._agents = {}
-        try:
-            self._session = self._client.create_session(
-                Scenario.INTERCEPT,
-                num_worlds=1,
-                seed=seed,
-                settings=settings,
-                autoreset=AutoresetMode.DISABLED,
-                observation_scaling=observation_scaling,
-                agent_roles=[Role.EVADER, Role.INTERCEPTOR],
-                label=label or "pettingzoo intercept",
-            )
-            for name in AGENTS:
-                self._agents[name] = self._session.join(_ROLES[name], clip=clip_actions)
-        except BaseException:
-            self.close()
-            raise
-        self.session_id = self._session.session_id
+        self._agents = {name: self._shards.agent(_ROLES[name]) for name in AGENTS}
+        session = self._shards.sessions[0]
+        self.session_id = session.session_id
         self._dtype = np.dtype(dtype)
-        spec = self._session.spec
+        spec = session.spec
         self._obs_spaces = {}
         self._act_spaces = {}
         for name in AGENTS:
@@ -170,16 +167,7 @@ class UavParallelEnv(ParallelEnv):
         if getattr(self, "_closed", True):
             return
         self._closed = True
-        try:
-            for agent in self._agents.values():
-                try:
-                    agent.leave()
-                except Exception:  # noqa: BLE001 - best effort on shutdown
-                    pass
-            if self._session is not None:
-                self._session.close()
-        finally:
-            self._client.close()
+        self._shards.close()
 
 
 def parallel_env(address: str | None = None, **kwargs) -> UavParallelEnv:

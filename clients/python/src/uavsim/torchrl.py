@@ -40,9 +40,9 @@ except ImportError as _exc:  # pragma: no cover - depends on the install
         f"uavsim.torchrl needs torch, torchrl and tensordict ({_exc}); install the extra: pip install 'uavsim[torch]'"
     ) from _exc
 
-from .client import Agent, Client, ShardedAgent, reset_together, step_together
+from .client import Agent, ShardedAgent, reset_together, step_together
+from .client.shard import open_shards, resolve_address
 from .enums import AutoresetMode, Outcome, Role, Scenario
-from .envs import _agent_roles, resolve_address
 
 __all__ = ["UavEnv", "UavMultiAgentEnv"]
 
@@ -80,6 +80,17 @@ def _reset_mask(tensordict: TensorDictBase | None, keys, n: int) -> np.ndarray |
     if mask is None or mask.all():
         return None
     return mask
+
+
+def _close(env: UavEnv | UavMultiAgentEnv, raise_if_closed: bool) -> None:
+    """Close ``env``'s sessions, then its torchrl side even when that failed."""
+    try:
+        env._shards.close()
+    finally:
+        try:
+            EnvBase.close(env, raise_if_closed=raise_if_closed)
+        except TypeError:  # older torchrl without raise_if_closed
+            EnvBase.close(env)
 
 
 def _to_numpy_actions(action: torch.Tensor, n: int, size: int) -> np.ndarray:
@@ -131,60 +142,30 @@ class UavEnv(EnvBase):
         label: str = "",
     ):
         """Connect, create (or join) the session(s) and build the specs."""
-        addresses = resolve_address(address)
-        if isinstance(addresses, str):
-            addresses = [addresses]
-        if session is not None and len(addresses) != 1:
-            raise ValueError("session= can only be joined on a single address")
         self.role = Role.parse(role)
-        self._clients: list = []
-        self._sessions: list = []
-        self._agents: list = []
-        self._uav_closed = False
-        try:
-            if session is not None:
-                client = Client(addresses[0], timeout=timeout)
-                self._clients.append(client)
-                self._agents.append(client.join(session, self.role, clip=clip_actions))
-            else:
-                scen = Scenario.parse(scenario)
-                roles = _agent_roles(scen, self.role, opponent)
-                base = (
-                    int(np.random.SeedSequence().generate_state(1, np.uint64)[0] >> np.uint64(1))
-                    if seed is None
-                    else int(seed)
-                )
-                sizes = [len(c) for c in np.array_split(np.arange(int(num_envs)), len(addresses))]
-                if min(sizes) < 1:
-                    raise ValueError(f"num_envs={num_envs} is smaller than the number of servers ({len(addresses)})")
-                for j, (addr, n) in enumerate(zip(addresses, sizes)):
-                    client = Client(addr, timeout=timeout)
-                    self._clients.append(client)
-                    sess = client.create_session(
-                        scen,
-                        num_worlds=n,
-                        seed=base,
-                        first_world_index=int(sum(sizes[:j])),
-                        settings=settings,
-                        autoreset=AutoresetMode.DISABLED,
-                        observation_scaling=observation_scaling,
-                        agent_roles=roles,
-                        label=label or f"torchrl {scen.short_name} {self.role.short_name}",
-                    )
-                    self._sessions.append(sess)
-                    self._agents.append(sess.join(self.role, clip=clip_actions))
-        except BaseException:
-            self._close_uav()
-            raise
-        for a in self._agents:
-            if len(a.spec.agent_roles) > 1:
-                a.partner_wait = float(partner_wait)
-        self._agent = self._agents[0] if len(self._agents) == 1 else ShardedAgent(self._agents)
+        scen = Scenario.parse(scenario)
+        self._shards = open_shards(
+            resolve_address(address),
+            scen,
+            num_envs,
+            [self.role],
+            session=session,
+            opponent=opponent,
+            seed=seed,
+            settings=settings,
+            autoreset=AutoresetMode.DISABLED,
+            observation_scaling=observation_scaling,
+            clip=clip_actions,
+            timeout=timeout,
+            partner_wait=partner_wait,
+            label=label or f"torchrl {scen.short_name} {self.role.short_name}",
+        )
+        self._agent = self._shards.agent(self.role)
         spec = self._agent.spec
         self.num_envs = spec.num_worlds
-        self.session_id = self._agents[0].session_id
+        self.session_id = self._shards.session_ids[0]
         #: What a partner process passes as ``session=`` (the first shard's).
-        self.join_ticket = self._clients[0].join_ticket(self.session_id)
+        self.join_ticket = self._shards.join_tickets[0]
         self.scenario = spec.scenario
         self.spec_info = spec
         self._dtype = dtype
@@ -255,30 +236,9 @@ class UavEnv(EnvBase):
             device=self.device,
         )
 
-    def _close_uav(self) -> None:
-        if self._uav_closed:
-            return
-        self._uav_closed = True
-        for a in self._agents:
-            try:
-                a.leave()
-            except Exception:  # noqa: BLE001 - best effort on shutdown
-                pass
-        for s in self._sessions:
-            try:
-                s.close()
-            except Exception:  # noqa: BLE001
-                pass
-        for c in self._clients:
-            c.close()
-
     def close(self, *, raise_if_closed: bool = True) -> None:
         """Leave, close the sessions this env created and disconnect."""
-        self._close_uav()
-        try:
-            super().close(raise_if_closed=raise_if_closed)
-        except TypeError:  # older torchrl without raise_if_closed
-            super().close()
+        _close(self, raise_if_closed)
 
 
 class UavMultiAgentEnv(EnvBase):
@@ -316,28 +276,23 @@ class UavMultiAgentEnv(EnvBase):
         address = resolve_address(address)
         if not isinstance(address, str):
             raise ValueError("UavMultiAgentEnv takes one address")
-        self._uav_closed = False
-        self._client = Client(address, timeout=timeout)
-        self._session = None
-        self._agents: dict = {}
-        try:
-            self._session = self._client.create_session(
-                Scenario.INTERCEPT,
-                num_worlds=int(num_envs),
-                seed=seed,
-                settings=settings,
-                autoreset=AutoresetMode.DISABLED,
-                observation_scaling=observation_scaling,
-                agent_roles=[Role.EVADER, Role.INTERCEPTOR],
-                label=label or "torchrl multi-agent intercept",
-            )
-            for g in self.group_map:
-                self._agents[g] = self._session.join(Role.parse(g), clip=clip_actions)
-        except BaseException:
-            self._close_uav()
-            raise
-        spec = self._session.spec
-        self.session_id = self._session.session_id
+        self._shards = open_shards(
+            address,
+            Scenario.INTERCEPT,
+            num_envs,
+            [Role.parse(g) for g in self.group_map],
+            seed=seed,
+            settings=settings,
+            autoreset=AutoresetMode.DISABLED,
+            observation_scaling=observation_scaling,
+            clip=clip_actions,
+            timeout=timeout,
+            label=label or "torchrl multi-agent intercept",
+        )
+        self._agents = {g: self._shards.agent(g) for g in self.group_map}
+        session = self._shards.sessions[0]
+        spec = session.spec
+        self.session_id = session.session_id
         self.spec_info = spec
         self.num_envs = spec.num_worlds
         self._dtype = dtype
@@ -435,26 +390,6 @@ class UavMultiAgentEnv(EnvBase):
         out["done"] = any_term | any_trunc
         return TensorDict(out, batch_size=self.batch_size, device=self.device)
 
-    def _close_uav(self) -> None:
-        if self._uav_closed:
-            return
-        self._uav_closed = True
-        for a in self._agents.values():
-            try:
-                a.leave()
-            except Exception:  # noqa: BLE001
-                pass
-        if self._session is not None:
-            try:
-                self._session.close()
-            except Exception:  # noqa: BLE001
-                pass
-        self._client.close()
-
     def close(self, *, raise_if_closed: bool = True) -> None:
         """Leave both roles, close the session and disconnect."""
-        self._close_uav()
-        try:
-            super().close(raise_if_closed=raise_if_closed)
-        except TypeError:
-            super().close()
+        _close(self, raise_if_closed)

@@ -27,7 +27,8 @@ The modules, lowest layer first:
 * :mod:`~uavsim.client.agent` - :class:`Agent`, :class:`StepFuture`, :class:`StepStream`.
 * :mod:`~uavsim.client.credentials` - join tickets, owner tokens, join secrets.
 * :mod:`~uavsim.client.client` - :class:`Client` and :class:`Session`.
-* :mod:`~uavsim.client.shard` - several agents at once, :class:`ShardedAgent`.
+* :mod:`~uavsim.client.shard` - several agents at once, :class:`ShardedAgent`,
+  and :func:`~uavsim.client.shard.open_shards`, the sessions behind an environment.
 """
 
 from .agent import Agent, StepFuture, StepStream

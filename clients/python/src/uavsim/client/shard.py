@@ -1,21 +1,33 @@
-"""Several agents at once: stepping them together, and one role spread over
-several sessions and servers (:class:`ShardedAgent`).
+"""Several agents at once: stepping them together, one role spread over
+several sessions and servers (:class:`ShardedAgent`), and
+:func:`open_shards`, which creates (or joins) the sessions behind an
+environment.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import os
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from .. import _codec
+from ..enums import AutoresetMode, ObservationScaling, Role, Scenario
 from ..errors import UavsimError
 from .agent import Agent, StepFuture
-from .types import ResetResult, RoleSpec, StepResult
+from .client import Client, Session, random_seed
+from .types import ResetResult, RoleLike, RoleSpec, StepResult
 
-__all__ = ["ShardedAgent", "reset_together", "step_together"]
+__all__ = [
+    "ShardedAgent",
+    "Shards",
+    "open_shards",
+    "reset_together",
+    "resolve_address",
+    "step_together",
+]
 
 
 def step_together(agents: Sequence[Agent], actions: Sequence[Any]) -> list[StepResult]:
@@ -58,9 +70,9 @@ class ShardedAgent:
     (``num_worlds``, ``spec``, ``role``, ``role_spec``, ``reset``, ``step``,
     ``reset_async``/``step_async`` returning futures).
 
-    Shards created with one seed and consecutive ``first_world_index``
-    values replay exactly what a single session of all their worlds would,
-    however they are split.
+    Shards made by :func:`open_shards` share one seed and have consecutive
+    ``first_world_index`` values, so the worlds replay exactly what a single
+    session of all of them would, however they are split.
     """
 
     def __init__(self, agents: Sequence[Agent]):
@@ -137,3 +149,207 @@ class _MultiFuture:
         shard's call keeps the deadline it was started with.
         """
         return self._kind.concatenate(_gather(self._futs))
+
+
+# --------------------------------------------------------------------------
+# The sessions behind an environment
+# --------------------------------------------------------------------------
+
+
+def resolve_address(address: str | Sequence[str] | None) -> str | list:
+    """Return ``address``, or ``$UAVSIM_ADDRESS`` when it is ``None``.
+
+    Raises:
+        ValueError: neither is given.
+    """
+    if address is None:
+        address = os.environ.get("UAVSIM_ADDRESS")
+    if not address:
+        raise ValueError("no uavsim server address: pass address='host:port' or set UAVSIM_ADDRESS")
+    if isinstance(address, str):
+        return address
+    return list(address)
+
+
+def _agent_roles(scenario: Scenario, roles: Sequence[Role], opponent: str | None) -> list[Role]:
+    """The ``agent_roles`` of a session created for playing ``roles``."""
+    if len(roles) > 1:
+        # Every role is played here: there is no opponent to choose.
+        return list(roles)
+    (role,) = roles
+    if scenario != Scenario.INTERCEPT:
+        if role != Role.EVADER:
+            raise ValueError(f"the {scenario.short_name} scenario has only the evader role, not {role.short_name}")
+        if opponent not in (None, "baseline"):
+            raise ValueError(f"opponent={opponent!r} applies only to the intercept scenario")
+        return [Role.EVADER]
+    opponent = opponent or "baseline"
+    if opponent == "baseline":
+        return [role]
+    if opponent == "agent":
+        return [Role.EVADER, Role.INTERCEPTOR]
+    raise ValueError(f"opponent must be 'baseline' or 'agent', got {opponent!r}")
+
+
+class Shards:
+    """The clients, sessions and joined agents behind one environment, made
+    by :func:`open_shards`: one shard (client, session, agents) per server.
+
+    Attributes:
+        clients: one :class:`uavsim.Client` per shard.
+        sessions: the :class:`uavsim.Session` of each shard created here
+            (empty when an existing session was joined).
+        agents: role -> the :class:`uavsim.Agent` of that role in each shard.
+    """
+
+    def __init__(self):
+        """Start empty; :func:`open_shards` fills it."""
+        self.clients: list[Client] = []
+        self.sessions: list[Session] = []
+        self.agents: dict[Role, list[Agent]] = {}
+        self._closed = False
+
+    def agent(self, role: RoleLike) -> Agent | ShardedAgent:
+        """``role`` over every shard: its :class:`uavsim.Agent` when there is
+        one shard, else a :class:`ShardedAgent`."""
+        agents = self.agents[Role.parse(role)]
+        return agents[0] if len(agents) == 1 else ShardedAgent(agents)
+
+    @property
+    def session_ids(self) -> list[str]:
+        """The session id of each shard."""
+        return [a.session_id for a in next(iter(self.agents.values()))]
+
+    @property
+    def join_tickets(self) -> list[str | None]:
+        """The join ticket of each shard's session (what a partner passes as
+        ``session=``), ``None`` where its join secret is unknown."""
+        return [c.join_ticket(sid) for c, sid in zip(self.clients, self.session_ids)]
+
+    def close(self) -> None:
+        """Leave every role, close the sessions created here and disconnect
+        (idempotent).
+
+        Raises:
+            UavsimError: the first session that failed to close, once every
+                session was tried and every client closed.
+        """
+        if self._closed:
+            return
+        self._closed = True
+        first: UavsimError | None = None
+        try:
+            for agents in self.agents.values():
+                for a in agents:
+                    try:
+                        a.leave()
+                    except Exception:  # noqa: BLE001 - best effort: closing the session or the channel frees it
+                        pass
+            for s in self.sessions:
+                try:
+                    s.close()
+                except UavsimError as exc:
+                    first = first or exc
+        finally:
+            for c in self.clients:
+                c.close()
+        if first is not None:
+            raise first
+
+
+def open_shards(
+    address: str | Sequence[str],
+    scenario: Scenario | str | int,
+    num_worlds: int,
+    roles: Sequence[RoleLike],
+    *,
+    session: str | None = None,
+    opponent: str | None = None,
+    seed: int | None = None,
+    settings: Mapping[str, Any] | None = None,
+    autoreset: AutoresetMode | str | int | None = None,
+    observation_scaling: ObservationScaling | str | int | None = None,
+    clip: bool = False,
+    timeout: float = 30.0,
+    partner_wait: float = 0.0,
+    label: str = "",
+) -> Shards:
+    """Create (or join) the sessions of an environment and join ``roles`` in each.
+
+    ``num_worlds`` worlds are spread as evenly as possible over one session
+    per address, created with one seed and consecutive
+    ``first_world_index`` values, so that together they replay exactly what
+    a single session of ``num_worlds`` worlds would.
+
+    Args:
+        address: ``"host:port"``, or a list of them (one shard per server).
+        scenario: the scenario of the sessions created.
+        num_worlds: the worlds of all shards together (ignored with ``session``).
+        roles: the roles this process plays; each is joined in every shard.
+        session: the join ticket of an existing session to join instead of
+            creating one (a single address only).
+        opponent: with a single role of the intercept scenario,
+            ``"baseline"`` (default: the server's pilot flies the other role)
+            or ``"agent"`` (another process joins it).
+        seed: the seed of every session created (default: one random seed).
+        settings, autoreset, observation_scaling, label: as for
+            :meth:`uavsim.Client.create_session`.
+        clip: the agents' :attr:`uavsim.Agent.clip`.
+        timeout: each client's call deadline in seconds.
+        partner_wait: :attr:`uavsim.Agent.partner_wait` of agents in a
+            session with more than one agent role.
+
+    Raises:
+        ValueError: ``session`` with several addresses, fewer worlds than
+            addresses, or roles the scenario does not have.
+        UavsimError: a client, session or join failed (what was opened is
+            closed again).
+    """
+    addresses = [address] if isinstance(address, str) else list(address)
+    if session is not None and len(addresses) != 1:
+        raise ValueError("session= can only be joined on a single address")
+    want = [Role.parse(r) for r in roles]
+    num_worlds = int(num_worlds)
+    if session is None:
+        scen = Scenario.parse(scenario)
+        agent_roles = _agent_roles(scen, want, opponent)
+        if num_worlds < len(addresses):
+            raise ValueError(f"num_envs={num_worlds} is smaller than the number of servers ({len(addresses)})")
+        # One seed for all shards: world i of shard j is then world
+        # first_world_index + i of a single session (see ShardedAgent).
+        seed = random_seed() if seed is None else int(seed)
+    shards = Shards()
+    shards.agents = {r: [] for r in want}
+    try:
+        if session is not None:
+            client = Client(addresses[0], timeout=timeout)
+            shards.clients.append(client)
+            for r in want:
+                shards.agents[r].append(client.join(session, r, clip=clip))
+        else:
+            sizes = [len(c) for c in np.array_split(np.arange(num_worlds), len(addresses))]
+            for addr, first, n in zip(addresses, np.cumsum([0, *sizes[:-1]]), sizes):
+                client = Client(addr, timeout=timeout)
+                shards.clients.append(client)
+                sess = client.create_session(
+                    scen,
+                    num_worlds=n,
+                    seed=seed,
+                    first_world_index=int(first),
+                    settings=settings,
+                    autoreset=autoreset,
+                    observation_scaling=observation_scaling,
+                    agent_roles=agent_roles,
+                    label=label,
+                )
+                shards.sessions.append(sess)
+                for r in want:
+                    shards.agents[r].append(sess.join(r, clip=clip))
+    except BaseException:
+        shards.close()
+        raise
+    for agents in shards.agents.values():
+        for a in agents:
+            if partner_wait and len(a.spec.agent_roles) > 1:
+                a.partner_wait = float(partner_wait)
+    return shards
