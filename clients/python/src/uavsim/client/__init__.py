@@ -35,9 +35,19 @@ from .agent import Agent, StepFuture, StepStream
 from .client import Client, Session
 from .credentials import parse_join_ticket
 from .shard import ShardedAgent, reset_together, step_together
-from .tls import TlsConfig
+from .tls import PemLike, TlsConfig
 from .transport import TRANSPORTS
-from .types import ArraySpec, Limits, ResetResult, RoleSpec, ServerInfo, SessionInfo, SessionSpec, StepResult
+from .types import (
+    ArraySpec,
+    Limits,
+    ResetResult,
+    RoleLike,
+    RoleSpec,
+    ServerInfo,
+    SessionInfo,
+    SessionSpec,
+    StepResult,
+)
 
 __all__ = [
     "Client",
@@ -59,4 +69,6 @@ __all__ = [
     "reset_together",
     "parse_join_ticket",
     "TRANSPORTS",
+    "RoleLike",
+    "PemLike",
 ]
