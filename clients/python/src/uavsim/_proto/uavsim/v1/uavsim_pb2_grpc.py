@@ -136,7 +136,11 @@ class SimulatorServicer:
         """Takes one role of a session and returns an agent handle; needs the
         session's owner_token or join_secret (PERMISSION_DENIED otherwise). A
         role already taken gives ALREADY_EXISTS; a role the session does not
-        hand to agents gives INVALID_ARGUMENT.
+        hand to agents gives INVALID_ARGUMENT. The agent belongs to the
+        connection it joined on: its Reset, Step and LeaveSession must come over
+        that connection, and when the connection closes the agent has left (its
+        partner gets ABORTED). A client that opens a connection per call, as
+        grpcurl does, cannot keep an agent from one call to the next.
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')
