@@ -42,7 +42,7 @@ from torch import nn
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from uavsim.enums import Role
-from uavsim.rl._pilot_port import Pilot
+from uavsim.pilot import Pilot
 from uavsim.rl.hooks import Hook, Run
 from uavsim.rl.logs import EpisodeLog
 

@@ -19,8 +19,8 @@ from _train_helpers import EXPERIMENTS, SHORT, SMALL, experiment, parse, resume,
 
 from uavsim import evaluate  # noqa: E402
 from uavsim.enums import Outcome, Role, Scenario  # noqa: E402
+from uavsim.pilot import Pilot  # noqa: E402
 from uavsim.rl import algorithms  # noqa: E402
-from uavsim.rl._pilot_port import Pilot  # noqa: E402
 
 RATES = experiment("role_rates")
 PILOT = experiment("pilot_worlds")

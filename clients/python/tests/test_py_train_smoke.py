@@ -623,7 +623,7 @@ def test_help_loads_no_torch():
     assert "--save-critics" in helped.stdout and "--device" in helped.stdout
 
 
-def _imports(path, package: str) -> set[str]:
+def _imports(path, package: str, modules) -> set[str]:
     """The uavsim modules a file imports, anywhere in it (function bodies too)."""
     import ast
 
@@ -637,8 +637,9 @@ def _imports(path, package: str) -> set[str]:
                 mod = f"{base}.{node.module}" if node.module else base
             else:
                 mod = node.module or ""
-            names.add(mod)
-            names |= {f"{mod}.{a.name}" for a in node.names}
+            subs = {f"{mod}.{a.name}" for a in node.names if f"{mod}.{a.name}" in modules}
+            # (from a package import its submodules: those, not the package's own names)
+            names |= subs if len(subs) == len(node.names) else {mod, *subs}
     return {n for n in names if n == "uavsim" or n.startswith("uavsim.")}
 
 
@@ -658,7 +659,7 @@ def test_training_modules_import_no_cycle():
     graph = {}
     for name, f in modules.items():
         package = name if f.name == "__init__.py" else name.rsplit(".", 1)[0]
-        graph[name] = {m for m in _imports(f, package) if m in modules and m != name}
+        graph[name] = {m for m in _imports(f, package, modules) if m in modules and m != name}
     mine = {m for m in modules if m.startswith("uavsim.rl") or m in ("uavsim.train", "uavsim.evaluate", "uavsim.plot")}
 
     def reaches(start, goal, seen):

@@ -31,8 +31,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..client import Client, reset_together, step_together
 from ..enums import AutoresetMode, Outcome, Role, Scenario
-from ._pilot_port import Pilot
+from ..envs import resolve_address
+from ..pilot import Pilot
+from ..testing import running_server
 from .options import add_set_option, parse_settings
 
 
@@ -67,8 +70,6 @@ def run_episodes(
     Returns per-world arrays (outcome, length, return, final reward per role) and,
     with ``record`` > 0, the raw observations / dt_min of the first ``record`` worlds.
     """
-    from ..client import Client, reset_together, step_together
-
     roles = list(policies)
     with Client(address, timeout=60.0) as client:
         with client.create_session(
@@ -162,8 +163,6 @@ def summarize(result: dict, role: Role) -> dict:
 def obs_scale(address: str, scenario: Scenario, role: Role, settings=None, *, with_config: bool = False):
     """The divisor that turns ``role``'s raw observations into NORMALIZED ones (the spec's ``scale``);
     with ``with_config``, also the effective settings of a session made with ``settings``."""
-    from ..client import Client
-
     roles = [Role.EVADER, Role.INTERCEPTOR] if scenario == Scenario.INTERCEPT else [Role.EVADER]
     with Client(address) as c:
         with c.create_session(scenario, num_worlds=1, seed=0, agent_roles=roles, settings=settings) as s:
@@ -264,11 +263,7 @@ def main(argv: list[str] | None = None) -> int:
     with contextlib.ExitStack() as stack:
         address = args.address
         if args.spawn_server:
-            from ..testing import running_server
-
             address = stack.enter_context(running_server(binary=args.server_bin)).address
-        from ..envs import resolve_address
-
         address = resolve_address(address)
         report = evaluate(
             address,

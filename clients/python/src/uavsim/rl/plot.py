@@ -49,7 +49,7 @@ from pathlib import Path
 import numpy as np
 
 from ..enums import Outcome, Scenario
-from ._pilot_port import bezier_curve
+from ..pilot import bezier_curve
 
 WINDOW = 200
 FIGURES = {"fly_to_point": "fig3_fly_to_point.png", "evade": "fig4_evade.png", "intercept": "fig5_intercept.png"}

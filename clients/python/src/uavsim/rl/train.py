@@ -35,6 +35,7 @@ import torch
 
 from ..enums import Role, Scenario
 from ..errors import UavsimError
+from ..testing import running_server
 from ..torchrl import UavEnv, UavMultiAgentEnv
 from . import buffer as rb
 from .algorithms import OBS_SCALING, Learner, finite, resolve_device, updates_due
@@ -262,8 +263,6 @@ def train(args, hooks: Sequence[Hook] = ()) -> dict:
         stack.enter_context(_environment("UAVSIM_TRANSPORT", args.transport))
         address = args.address
         if args.spawn_server:
-            from ..testing import running_server
-
             address = stack.enter_context(running_server(binary=args.server_bin)).address
         env = make_env(args, address, settings)
         stack.callback(env.close)
