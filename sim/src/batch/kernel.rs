@@ -1,0 +1,228 @@
+//! The step kernel of [`Batch`](super::Batch): one contiguous run of worlds
+//! stepped into borrowed output slices, split in halves across rayon's pool
+//! for large batches. Each world writes only its own rows, so the result is
+//! the same whatever the split or the thread count.
+
+#[cfg(feature = "parallel")]
+use crate::observation::ACTION_SIZE;
+use crate::observation::{apply_scaling, OBS_SIZE};
+use crate::pilot::Pilot;
+use crate::types::{AutoresetMode, Outcome, Role};
+use crate::world::{World, WorldContext};
+
+/// Worlds per parallel work item; below two of these a batch steps on the calling thread.
+#[cfg(feature = "parallel")]
+pub(super) const PAR_CHUNK: usize = 128;
+
+/// Borrowed output slices of a contiguous run of worlds.
+pub(super) struct Out<'a> {
+    pub(super) obs: [&'a mut [f64]; 2],
+    pub(super) reward: [&'a mut [f64]; 2],
+    pub(super) dt_min: [&'a mut [f64]; 2],
+    pub(super) final_obs: [&'a mut [f64]; 2],
+    pub(super) final_dt_min: [&'a mut [f64]; 2],
+    pub(super) actions: [&'a [f64]; 2],
+    pub(super) terminated: &'a mut [bool],
+    pub(super) truncated: &'a mut [bool],
+    pub(super) outcome: &'a mut [Outcome],
+    pub(super) reset: &'a mut [bool],
+    pub(super) steps: &'a mut [u32],
+}
+
+#[cfg(feature = "parallel")]
+fn split_mut<T>(s: &mut [T], at: usize) -> (&mut [T], &mut [T]) {
+    if s.is_empty() {
+        (&mut [], &mut [])
+    } else {
+        s.split_at_mut(at)
+    }
+}
+
+#[cfg(feature = "parallel")]
+fn split_ref<T>(s: &[T], at: usize) -> (&[T], &[T]) {
+    if s.is_empty() {
+        (&[], &[])
+    } else {
+        s.split_at(at)
+    }
+}
+
+impl<'a> Out<'a> {
+    /// Splits after `k` worlds.
+    #[cfg(feature = "parallel")]
+    fn split(self, k: usize) -> (Out<'a>, Out<'a>) {
+        let [o0, o1] = self.obs;
+        let [r0, r1] = self.reward;
+        let [d0, d1] = self.dt_min;
+        let [f0, f1] = self.final_obs;
+        let [g0, g1] = self.final_dt_min;
+        let [a0, a1] = self.actions;
+        let (o0a, o0b) = split_mut(o0, k * OBS_SIZE);
+        let (o1a, o1b) = split_mut(o1, k * OBS_SIZE);
+        let (r0a, r0b) = split_mut(r0, k);
+        let (r1a, r1b) = split_mut(r1, k);
+        let (d0a, d0b) = split_mut(d0, k);
+        let (d1a, d1b) = split_mut(d1, k);
+        let (f0a, f0b) = split_mut(f0, k * OBS_SIZE);
+        let (f1a, f1b) = split_mut(f1, k * OBS_SIZE);
+        let (g0a, g0b) = split_mut(g0, k);
+        let (g1a, g1b) = split_mut(g1, k);
+        let (a0a, a0b) = split_ref(a0, k * ACTION_SIZE);
+        let (a1a, a1b) = split_ref(a1, k * ACTION_SIZE);
+        let (ta, tb) = split_mut(self.terminated, k);
+        let (ua, ub) = split_mut(self.truncated, k);
+        let (ca, cb) = split_mut(self.outcome, k);
+        let (ea, eb) = split_mut(self.reset, k);
+        let (sa, sb) = split_mut(self.steps, k);
+        (
+            Out {
+                obs: [o0a, o1a],
+                reward: [r0a, r1a],
+                dt_min: [d0a, d1a],
+                final_obs: [f0a, f1a],
+                final_dt_min: [g0a, g1a],
+                actions: [a0a, a1a],
+                terminated: ta,
+                truncated: ua,
+                outcome: ca,
+                reset: ea,
+                steps: sa,
+            },
+            Out {
+                obs: [o0b, o1b],
+                reward: [r0b, r1b],
+                dt_min: [d0b, d1b],
+                final_obs: [f0b, f1b],
+                final_dt_min: [g0b, g1b],
+                actions: [a0b, a1b],
+                terminated: tb,
+                truncated: ub,
+                outcome: cb,
+                reset: eb,
+                steps: sb,
+            },
+        )
+    }
+}
+
+/// Shared, read-only inputs of a step.
+pub(super) struct StepCtx<'a> {
+    pub(super) ctx: &'a WorldContext,
+    pub(super) roles: &'static [Role],
+    pub(super) agent: [bool; 2],
+    pub(super) autoreset: AutoresetMode,
+    pub(super) scale: Option<&'a [f64; OBS_SIZE]>,
+    pub(super) pilot: &'a Pilot,
+}
+
+#[cfg(feature = "parallel")]
+pub(super) fn step_parallel(sc: &StepCtx<'_>, worlds: &mut [World], first: u64, out: Out<'_>) {
+    if worlds.len() <= PAR_CHUNK {
+        step_run(sc, worlds, first, out);
+        return;
+    }
+    let k = worlds.len() / 2;
+    let (wa, wb) = worlds.split_at_mut(k);
+    let (oa, ob) = out.split(k);
+    rayon::join(
+        || step_parallel(sc, wa, first, oa),
+        || step_parallel(sc, wb, first + k as u64, ob),
+    );
+}
+
+/// Steps a contiguous run of worlds whose first global index is `first`.
+pub(super) fn step_run(sc: &StepCtx<'_>, worlds: &mut [World], first: u64, mut out: Out<'_>) {
+    let ctx = sc.ctx;
+    let mut raw = [0.0; OBS_SIZE];
+    for (j, w) in worlds.iter_mut().enumerate() {
+        let index = first + j as u64;
+        if w.is_done() && sc.autoreset == AutoresetMode::NextStep {
+            // The step after an ended episode starts the next one instead.
+            let ep = w.episode() + 1;
+            let seed = w.seed();
+            w.reset(ctx, seed, index, ep);
+            write_reset(sc, w, j, &mut out);
+            out.reset[j] = true;
+            continue;
+        }
+        let mut acts = [[0.0; 2]; 2];
+        for &role in sc.roles {
+            let r = role.index();
+            acts[r] = if sc.agent[r] {
+                [out.actions[r][j * 2], out.actions[r][j * 2 + 1]]
+            } else {
+                w.observe_role(ctx, role, &mut raw);
+                sc.pilot.act_as(role, &raw)
+            };
+        }
+        let rep = w.step(ctx, acts);
+        out.terminated[j] = rep.outcome.is_terminal();
+        out.truncated[j] = rep.outcome == Outcome::TimeLimit;
+        out.outcome[j] = rep.outcome;
+        out.steps[j] = w.steps();
+        out.reset[j] = false;
+        for &role in sc.roles {
+            let r = role.index();
+            out.reward[r][j] = rep.reward[r];
+            out.dt_min[r][j] = rep.dt_min[r];
+            let row = &mut out.obs[r][j * OBS_SIZE..(j + 1) * OBS_SIZE];
+            w.observe_role(ctx, role, row);
+            if let Some(s) = sc.scale {
+                apply_scaling(row, s);
+            }
+        }
+        if rep.outcome.is_done() && sc.autoreset == AutoresetMode::SameStep {
+            for &role in sc.roles {
+                let r = role.index();
+                let (src, dst) = (&out.obs[r][j * OBS_SIZE..(j + 1) * OBS_SIZE], j * OBS_SIZE);
+                let mut tmp = [0.0; OBS_SIZE];
+                tmp.copy_from_slice(src);
+                out.final_obs[r][dst..dst + OBS_SIZE].copy_from_slice(&tmp);
+                out.final_dt_min[r][j] = rep.dt_min[r];
+            }
+            let ep = w.episode() + 1;
+            let seed = w.seed();
+            w.reset(ctx, seed, index, ep);
+            // Keep the finished episode's reward and flags; report the fresh start.
+            for &role in sc.roles {
+                let r = role.index();
+                let row = &mut out.obs[r][j * OBS_SIZE..(j + 1) * OBS_SIZE];
+                w.observe_role(ctx, role, row);
+                if let Some(s) = sc.scale {
+                    apply_scaling(row, s);
+                }
+                out.dt_min[r][j] = w.current_dt_min()[r];
+            }
+            out.steps[j] = 0;
+            out.reset[j] = true;
+        } else if sc.autoreset == AutoresetMode::SameStep {
+            for &role in sc.roles {
+                let r = role.index();
+                out.final_obs[r][j * OBS_SIZE..(j + 1) * OBS_SIZE].fill(0.0);
+                out.final_dt_min[r][j] = 0.0;
+            }
+        }
+    }
+}
+
+/// Writes a freshly reset world's outputs (reward 0, flags clear).
+fn write_reset(sc: &StepCtx<'_>, w: &World, j: usize, out: &mut Out<'_>) {
+    out.terminated[j] = false;
+    out.truncated[j] = false;
+    out.outcome[j] = Outcome::Running;
+    out.steps[j] = 0;
+    for &role in sc.roles {
+        let r = role.index();
+        out.reward[r][j] = 0.0;
+        out.dt_min[r][j] = w.current_dt_min()[r];
+        let row = &mut out.obs[r][j * OBS_SIZE..(j + 1) * OBS_SIZE];
+        w.observe_role(sc.ctx, role, row);
+        if let Some(s) = sc.scale {
+            apply_scaling(row, s);
+        }
+        if sc.autoreset == AutoresetMode::SameStep {
+            out.final_obs[r][j * OBS_SIZE..(j + 1) * OBS_SIZE].fill(0.0);
+            out.final_dt_min[r][j] = 0.0;
+        }
+    }
+}
