@@ -1,6 +1,9 @@
 //! Prometheus metrics: what the server counts, the tower layer that counts
 //! the status code of every failed RPC, and a minimal HTTP/1.1 endpoint
-//! (`GET /metrics`, OpenMetrics text) behind `--metrics-listen`.
+//! (`GET` or `HEAD /metrics`) behind `--metrics-listen`. A scrape whose
+//! `Accept` names `application/openmetrics-text` gets OpenMetrics; any other
+//! gets the Prometheus text format 0.0.4, which older parsers (Python's
+//! `prometheus_client`, say) read without mis-typing the counters.
 //!
 //! | metric | type | what |
 //! | --- | --- | --- |
@@ -272,8 +275,8 @@ where
     }
 }
 
-/// Serves `GET /metrics` on `listener` until `stop` fires. Plain HTTP/1.1,
-/// one request per connection; anything else gets 404 or 405.
+/// Serves `GET /metrics` (and `HEAD`) on `listener` until `stop` fires.
+/// Plain HTTP/1.1, one request per connection; anything else gets 404 or 405.
 pub async fn serve(
     listener: TcpListener,
     metrics: Arc<Metrics>,
@@ -326,28 +329,91 @@ async fn answer(
         }
     }
     let head = String::from_utf8_lossy(&buf);
-    let mut parts = head.lines().next().unwrap_or("").split_whitespace();
+    let mut lines = head.lines();
+    let mut parts = lines.next().unwrap_or("").split_whitespace();
     let (method, path) = (parts.next().unwrap_or(""), parts.next().unwrap_or(""));
     let path = path.split('?').next().unwrap_or("");
+    let accept = lines
+        .filter_map(|l| l.split_once(':'))
+        .find(|(k, _)| k.trim().eq_ignore_ascii_case("accept"))
+        .map(|(_, v)| v.trim());
     let (status, ctype, body) = match (method, path) {
-        ("GET", "/metrics") => (
-            "200 OK",
-            "application/openmetrics-text; version=1.0.0; charset=utf-8",
-            metrics.render(registry),
-        ),
-        ("GET", _) => ("404 Not Found", "text/plain", "try /metrics\n".to_string()),
+        ("GET" | "HEAD", "/metrics") => {
+            let open = metrics.render(registry);
+            if wants_openmetrics(accept) {
+                (
+                    "200 OK",
+                    "application/openmetrics-text; version=1.0.0; charset=utf-8",
+                    open,
+                )
+            } else {
+                (
+                    "200 OK",
+                    "text/plain; version=0.0.4; charset=utf-8",
+                    prometheus_text(&open),
+                )
+            }
+        }
+        ("GET" | "HEAD", _) => ("404 Not Found", "text/plain", "try /metrics\n".to_string()),
         _ => (
             "405 Method Not Allowed",
             "text/plain",
-            "only GET /metrics\n".to_string(),
+            "only GET or HEAD /metrics\n".to_string(),
         ),
     };
-    let resp = format!(
-        "HTTP/1.1 {status}\r\nContent-Type: {ctype}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
+    let mut resp = format!(
+        "HTTP/1.1 {status}\r\nContent-Type: {ctype}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
         body.len()
     );
+    if method != "HEAD" {
+        resp.push_str(&body);
+    }
     conn.write_all(resp.as_bytes()).await?;
     conn.shutdown().await
+}
+
+/// Whether an `Accept` header asks for OpenMetrics (Prometheus itself does;
+/// curl and most older clients do not).
+fn wants_openmetrics(accept: Option<&str>) -> bool {
+    accept.is_some_and(|a| {
+        a.split(',').any(|m| {
+            m.split(';').next().is_some_and(|t| {
+                t.trim()
+                    .eq_ignore_ascii_case("application/openmetrics-text")
+            })
+        })
+    })
+}
+
+/// The Prometheus text format 0.0.4 of an OpenMetrics exposition: a counter's
+/// HELP and TYPE lines name its `_total` samples (OpenMetrics names the family
+/// without the suffix), and the `# UNIT` and `# EOF` lines, which 0.0.4 lacks,
+/// go.
+fn prometheus_text(open: &str) -> String {
+    let counters: std::collections::HashSet<&str> = open
+        .lines()
+        .filter_map(|l| l.strip_prefix("# TYPE "))
+        .filter_map(|r| r.strip_suffix(" counter"))
+        .collect();
+    let mut out = String::with_capacity(open.len());
+    for line in open.lines() {
+        if line.starts_with("# EOF") || line.starts_with("# UNIT ") {
+            continue;
+        }
+        let meta = ["# HELP ", "# TYPE "]
+            .into_iter()
+            .find_map(|p| line.strip_prefix(p).map(|rest| (p, rest)));
+        if let Some((prefix, rest)) = meta {
+            let (name, tail) = rest.split_once(' ').unwrap_or((rest, ""));
+            if counters.contains(name) && !name.ends_with("_total") {
+                out.push_str(&format!("{prefix}{name}_total {tail}\n"));
+                continue;
+            }
+        }
+        out.push_str(line);
+        out.push('\n');
+    }
+    out
 }
 
 /// Binds the metrics endpoint (so that the caller learns its port at once).

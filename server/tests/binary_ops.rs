@@ -173,18 +173,24 @@ fn access_flags_are_validated() {
 
 /// GET `url` over a raw TCP connection; returns (status line, body).
 fn http_get(url: &str) -> (String, String) {
+    let (head, body) = http(url, "GET", "");
+    (head.lines().next().unwrap().to_string(), body)
+}
+
+/// One HTTP/1.1 request with `extra` header lines; the response's head and body.
+fn http(url: &str, method: &str, extra: &str) -> (String, String) {
     let rest = url.strip_prefix("http://").unwrap();
     let (host, path) = rest.split_once('/').unwrap();
     let mut s = std::net::TcpStream::connect(host).unwrap();
     write!(
         s,
-        "GET /{path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n"
+        "{method} /{path} HTTP/1.1\r\nHost: {host}\r\n{extra}Connection: close\r\n\r\n"
     )
     .unwrap();
     let mut resp = String::new();
     s.read_to_string(&mut resp).unwrap();
     let (head, body) = resp.split_once("\r\n\r\n").unwrap();
-    (head.lines().next().unwrap().to_string(), body.to_string())
+    (head.to_string(), body.to_string())
 }
 
 /// The value of the sample `name` (exact name with labels) in a scrape.
@@ -311,9 +317,35 @@ async fn metrics_endpoint_after_steps_and_json_logs() {
             "{code}"
         );
     }
+    // No Accept header: the Prometheus text format 0.0.4, counters typed by
+    // the names of their samples.
+    assert!(!body.contains("# EOF"), "{body}");
     assert!(
-        body.trim_end().ends_with("# EOF"),
+        body.contains("# TYPE uavsim_steps_total counter\n"),
+        "{body}"
+    );
+    assert!(body.contains("# TYPE uavsim_sessions gauge\n"), "{body}");
+    // Prometheus asks for OpenMetrics and gets it.
+    let (head, open) = http(
+        &url,
+        "GET",
+        "Accept: application/openmetrics-text;version=1.0.0,text/plain;q=0.5\r\n",
+    );
+    assert!(head.contains("application/openmetrics-text"), "{head}");
+    assert!(
+        open.trim_end().ends_with("# EOF"),
         "OpenMetrics ends with # EOF"
+    );
+    assert!(open.contains("# TYPE uavsim_steps counter\n"), "{open}");
+    assert_eq!(sample(&open, "uavsim_steps_total"), 40.0);
+    // HEAD: the headers of the GET, no body.
+    let (head, none) = http(&url, "HEAD", "");
+    assert!(head.starts_with("HTTP/1.1 200 OK"), "{head}");
+    assert!(head.contains("text/plain; version=0.0.4"), "{head}");
+    assert!(none.is_empty(), "{none}");
+    assert_eq!(
+        http(&url, "POST", "").0.lines().next().unwrap(),
+        "HTTP/1.1 405 Method Not Allowed"
     );
     assert_eq!(
         http_get(&url.replace("/metrics", "/other")).0,
