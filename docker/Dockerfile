@@ -69,13 +69,15 @@ ENV UAVSIM_LISTEN=0.0.0.0:50051 \
     UAVSIM_LOG=info
 
 USER 10001:10001
-EXPOSE 50051
+# gRPC; and the metrics port, served when UAVSIM_METRICS_LISTEN=0.0.0.0:9090.
+EXPOSE 50051 9090
 
-# The probe asks grpc.health.v1.Health/Check (service "") on loopback and
+# The probe asks grpc.health.v1.Health/Check (service "") on loopback, at
+# UAVSIM_LISTEN's port (so `-e UAVSIM_LISTEN=0.0.0.0:7000` moves it too), and
 # exits 0 when SERVING. `|| exit 1` maps every other outcome (including a
 # usage error, exit 2, which Docker reserves) to "unhealthy".
 HEALTHCHECK --interval=10s --timeout=5s --start-period=10s --retries=3 \
-    CMD uavsim-server healthcheck --address 127.0.0.1:50051 --timeout 3 || exit 1
+    CMD uavsim-server healthcheck --timeout 3 || exit 1
 
 # SIGTERM (docker stop, Kubernetes) drains RPCs for UAVSIM_SHUTDOWN_GRACE
 # seconds (default 5) and exits; the server handles it itself as PID 1.

@@ -415,13 +415,16 @@ def test_dockerfile_runtime_user_port_env_healthcheck(runtime, server_help):
     assert name not in ("root", "0", ""), f"USER {user} is root"
     exposed = " ".join(rest for kw, rest in runtime["instructions"] if kw == "EXPOSE").split()
     assert "50051" in exposed or "50051/tcp" in exposed, exposed
+    assert "9090" in exposed or "9090/tcp" in exposed, f"the metrics port: {exposed}"
     env = env_of(runtime)
     assert env.get("UAVSIM_LISTEN") == "0.0.0.0:50051", env
     hc = healthcheck_of(runtime)
     assert hc is not None and hc[1] is not None, "no HEALTHCHECK in the runtime stage"
     opts, argv = hc
     text = " ".join(argv)
-    assert "uavsim-server" in text and "127.0.0.1:50051" in text, text
+    assert "uavsim-server" in text and "healthcheck" in text, text
+    # No fixed address: the probe follows UAVSIM_LISTEN (test_dockerfile_healthcheck_command).
+    assert "--address" not in text, text
     for k in ("interval", "timeout"):
         assert k in opts, f"HEALTHCHECK --{k} not set"
     entry = exec_form(last(runtime, "ENTRYPOINT") or "[]")
@@ -519,6 +522,15 @@ def test_compose_train_flags_exist():
             assert flag in out.stdout, f"compose {t}: python -m uavsim.train has no {flag}"
 
 
+def _bytes(quantity: str) -> int:
+    """A Kubernetes memory quantity (``1536Mi``, ``2Gi``, ``512M``) in bytes."""
+    units = {"Ki": 1 << 10, "Mi": 1 << 20, "Gi": 1 << 30, "K": 10**3, "M": 10**6, "G": 10**9}
+    for u in sorted(units, key=len, reverse=True):
+        if quantity.endswith(u):
+            return int(float(quantity[: -len(u)]) * units[u])
+    return int(quantity)
+
+
 def test_k8s_manifests(server_help, runtime):
     yaml = _yaml()
     kust = yaml.safe_load((K8S / "kustomization.yaml").read_text())
@@ -545,6 +557,14 @@ def test_k8s_manifests(server_help, runtime):
     known = env_names_in_help(server_help)
     names = {e["name"] for e in c.get("env", [])}
     assert {n for n in names if n.startswith("UAVSIM_")} <= known, sorted(names - known)
+    # A pinned version: with IfNotPresent, :latest stays whatever a node pulled first.
+    assert not c["image"].endswith(":latest") and ":" in c["image"], c["image"]
+    assert all(str(i.get("newTag", "")) != "latest" for i in kust.get("images", [])), kust["images"]
+    # The world and reply caps fit the memory limit (0.53 KiB a world, measured
+    # in the manifest's comment, plus the unread-reply budget and 256 MiB of room).
+    env = {e["name"]: e.get("value") for e in c.get("env", [])}
+    need = int(env["UAVSIM_MAX_TOTAL_WORLDS"]) * 0.53 * 1024 + int(env["UAVSIM_REPLY_BUDGET_TOTAL"]) + (256 << 20)
+    assert need <= _bytes(c["resources"]["limits"]["memory"]), (need, c["resources"]["limits"])
     pod_sc = spec["template"]["spec"].get("securityContext", {})
     assert pod_sc.get("runAsNonRoot") is True
     ids = image_uid_gid(runtime)
@@ -617,10 +637,16 @@ def test_dockerfile_healthcheck_command(runtime, image_bin_dir, server_help):
     non-zero with nothing listening."""
     if not has_subcommand(server_help, "healthcheck"):
         pytest.skip("uavsim-server has no `healthcheck` subcommand yet (the image's HEALTHCHECK calls it)")
-    _, argv = healthcheck_of(runtime)
+    _, cmd = healthcheck_of(runtime)
     port = free_port()
-    env = {"PATH": f"{image_bin_dir}:/usr/bin:/bin", "HOME": "/nonexistent", **env_of(runtime)}
-    cmd = [a.replace("127.0.0.1:50051", f"127.0.0.1:{port}") for a in argv]
+    # The server and its probe on a port other than the image's: `docker run
+    # -e UAVSIM_LISTEN=0.0.0.0:PORT` moves both.
+    env = {
+        "PATH": f"{image_bin_dir}:/usr/bin:/bin",
+        "HOME": "/nonexistent",
+        **env_of(runtime),
+        "UAVSIM_LISTEN": f"0.0.0.0:{port}",
+    }
     down = subprocess.run(cmd, env=env, cwd="/", capture_output=True, text=True, timeout=30)
     assert down.returncode != 0, "the health check passed with no server listening"
     srv = ContainerLike(runtime, image_bin_dir, port)

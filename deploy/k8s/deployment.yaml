@@ -49,7 +49,9 @@ spec:
               app.kubernetes.io/name: uavsim-server
       containers:
         - name: uavsim-server
-          image: uavsim-server:latest
+          # A version, never :latest: with IfNotPresent a node would keep
+          # whatever :latest it pulled first (kustomization.yaml sets it).
+          image: uavsim-server:0.1.0
           imagePullPolicy: IfNotPresent
           ports:
             - name: grpc
@@ -69,6 +71,14 @@ spec:
               value: "5"
             - name: UAVSIM_METRICS_LISTEN
               value: "0.0.0.0:9090"
+            # Caps that fit the memory limit below: worlds cost about 0.53 KiB
+            # each (262,144 evade worlds: 137 MiB above an idle 8 MiB, release
+            # build), so 1,048,576 worlds take about 550 MiB; unread replies
+            # are capped at 512 MiB (the server's default, 2 GiB, would not fit).
+            - name: UAVSIM_MAX_TOTAL_WORLDS
+              value: "1048576"
+            - name: UAVSIM_REPLY_BUDGET_TOTAL
+              value: "536870912"
           resources:
             # Stepping is CPU-bound: large batches use every core the
             # container is given (tokio and rayon size their pools with
@@ -80,7 +90,7 @@ spec:
               memory: 256Mi
             limits:
               cpu: "2"
-              memory: 1Gi
+              memory: 1536Mi
           # Native gRPC probes (Kubernetes >= 1.27; 1.24-1.26 behind the
           # GRPCContainerProbe gate) call grpc.health.v1.Health/Check with
           # service "" on the pod IP. The server reports NOT_SERVING as soon as

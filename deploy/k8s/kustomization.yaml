@@ -19,7 +19,7 @@ labels:
 #   kustomize edit set image uavsim-server=registry.example.com/uavsim-server:0.1.0
 images:
   - name: uavsim-server
-    newTag: latest
+    newTag: "0.1.0"
 
 replicas:
   - name: uavsim-server

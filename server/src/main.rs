@@ -48,8 +48,10 @@ enum Command {
 #[derive(Debug, ClapArgs)]
 struct HealthArgs {
     /// The server's address: host:port, http://host:port or https://host:port.
-    #[arg(long, default_value = "127.0.0.1:50051")]
-    address: String,
+    /// Default: UAVSIM_LISTEN's port on loopback (so that a container's probe
+    /// follows its server's --listen), else 127.0.0.1:50051.
+    #[arg(long)]
+    address: Option<String>,
     /// Seconds to wait for the answer (connecting included).
     #[arg(long, default_value_t = 3.0)]
     timeout: f64,
@@ -274,6 +276,21 @@ fn tls(args: &Args) -> Result<Option<TlsConfig>, String> {
     }))
 }
 
+/// Where the health probe calls when no --address is given: the port of
+/// `listen` (the server's UAVSIM_LISTEN) on loopback when it is a wildcard or
+/// loopback address, the address itself otherwise; without one, the
+/// server's default.
+fn probe_address(listen: Option<&str>) -> String {
+    let Some(listen) = listen.map(str::trim).filter(|l| !l.is_empty()) else {
+        return "127.0.0.1:50051".to_string();
+    };
+    match listen.parse::<SocketAddr>() {
+        Ok(a) if a.ip().is_unspecified() && a.is_ipv6() => format!("[::1]:{}", a.port()),
+        Ok(a) if a.ip().is_unspecified() => format!("127.0.0.1:{}", a.port()),
+        _ => listen.to_string(),
+    }
+}
+
 async fn healthcheck(h: HealthArgs) -> std::process::ExitCode {
     use tonic_health::pb::health_check_response::ServingStatus;
     use tonic_health::pb::health_client::HealthClient;
@@ -286,13 +303,17 @@ async fn healthcheck(h: HealthArgs) -> std::process::ExitCode {
         Ok(t) => t,
         Err(e) => return fail(format!("--timeout: {e}")),
     };
-    let tls = h.ca_cert.is_some() || h.address.starts_with("https://");
-    let uri = if h.address.contains("://") {
-        h.address.clone()
+    let address = h
+        .address
+        .clone()
+        .unwrap_or_else(|| probe_address(std::env::var("UAVSIM_LISTEN").ok().as_deref()));
+    let tls = h.ca_cert.is_some() || address.starts_with("https://");
+    let uri = if address.contains("://") {
+        address.clone()
     } else if tls {
-        format!("https://{}", h.address)
+        format!("https://{address}")
     } else {
-        format!("http://{}", h.address)
+        format!("http://{address}")
     };
     let check = async {
         let mut endpoint = tonic::transport::Endpoint::from_shared(uri.clone())
@@ -446,4 +467,19 @@ async fn run(cli: Cli) -> std::process::ExitCode {
     signal.await;
     server.shutdown().await;
     std::process::ExitCode::SUCCESS
+}
+
+#[cfg(test)]
+mod tests {
+    use super::probe_address;
+
+    #[test]
+    fn the_probe_follows_the_listen_port_on_loopback() {
+        assert_eq!(probe_address(None), "127.0.0.1:50051");
+        assert_eq!(probe_address(Some("")), "127.0.0.1:50051");
+        assert_eq!(probe_address(Some("0.0.0.0:7000")), "127.0.0.1:7000");
+        assert_eq!(probe_address(Some("[::]:7001")), "[::1]:7001");
+        assert_eq!(probe_address(Some("127.0.0.1:7002")), "127.0.0.1:7002");
+        assert_eq!(probe_address(Some("10.1.2.3:7003")), "10.1.2.3:7003");
+    }
 }
