@@ -115,7 +115,7 @@ def _loadgen(address: str, secs: float) -> dict:
     p = subprocess.run(
         [
             str(LOADGEN),
-            "--addr",
+            "--address",
             address,
             "--sessions",
             "1",

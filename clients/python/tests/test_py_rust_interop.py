@@ -32,7 +32,7 @@ def test_python_evader_vs_rust_interceptor(client, address):
     with client.create_session("intercept", num_worlds=4, seed=3, label="py-vs-rust") as s:
         agent = s.join("evader")
         rust = subprocess.Popen(
-            [str(binary), "--addr", address, "--join", s.join_ticket, "--ticks", str(TICKS)],
+            [str(binary), "--address", address, "--join", s.join_ticket, "--ticks", str(TICKS)],
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
             text=True,

@@ -27,8 +27,8 @@ enum Mode {
 #[command(version)]
 struct Args {
     /// Server address (host:port or http://host:port).
-    #[arg(long, env = "UAVSIM_ADDR", default_value = "127.0.0.1:50051")]
-    addr: String,
+    #[arg(long, env = "UAVSIM_ADDRESS", default_value = "127.0.0.1:50051")]
+    address: String,
     /// Bearer token sent with every call.
     #[arg(long, env = "UAVSIM_TOKEN")]
     token: Option<String>,
@@ -166,7 +166,7 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
         bearer_token: args.token.clone(),
         ..ClientOptions::default()
     };
-    let shared = Client::connect_with(&args.addr, opts.clone()).await?;
+    let shared = Client::connect_with(&args.address, opts.clone()).await?;
     let info = shared.server_info().await?;
     println!(
         "server {} ({}), {} sessions x {} worlds, {:?}{}, {:.1} s",
@@ -185,7 +185,7 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut clients = Vec::with_capacity(args.sessions);
     for _ in 0..args.sessions {
         clients.push(if args.connection_per_session {
-            Client::connect_with(&args.addr, opts.clone()).await?
+            Client::connect_with(&args.address, opts.clone()).await?
         } else {
             shared.clone()
         });

@@ -3,7 +3,7 @@
 //! rate.
 //!
 //! ```text
-//! cargo run --release -p uavsim-client --example pilot -- --addr 127.0.0.1:50051 --worlds 64
+//! cargo run --release -p uavsim-client --example pilot -- --address 127.0.0.1:50051 --worlds 64
 //! ```
 
 use std::collections::BTreeMap;
@@ -19,8 +19,8 @@ use uavsim_client::{
 #[command(version)]
 struct Args {
     /// Server address (host:port or http://host:port).
-    #[arg(long, env = "UAVSIM_ADDR", default_value = "127.0.0.1:50051")]
-    addr: String,
+    #[arg(long, env = "UAVSIM_ADDRESS", default_value = "127.0.0.1:50051")]
+    address: String,
     /// Bearer token sent with every call.
     #[arg(long, env = "UAVSIM_TOKEN")]
     token: Option<String>,
@@ -46,7 +46,7 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
         bearer_token: args.token.clone(),
         ..ClientOptions::default()
     };
-    let client = Client::connect_with(&args.addr, opts).await?;
+    let client = Client::connect_with(&args.address, opts).await?;
     let session = client
         .create_session(
             SessionConfig::new(Scenario::FlyToPoint)

@@ -2,7 +2,7 @@
 //! random actions, printing episode statistics.
 //!
 //! ```text
-//! cargo run --release -p uavsim-client --example random_agent -- --addr 127.0.0.1:50051 --worlds 8
+//! cargo run --release -p uavsim-client --example random_agent -- --address 127.0.0.1:50051 --worlds 8
 //! ```
 
 use std::collections::BTreeMap;
@@ -27,8 +27,8 @@ enum ScenarioArg {
 #[command(version)]
 struct Args {
     /// Server address (host:port or http://host:port).
-    #[arg(long, env = "UAVSIM_ADDR", default_value = "127.0.0.1:50051")]
-    addr: String,
+    #[arg(long, env = "UAVSIM_ADDRESS", default_value = "127.0.0.1:50051")]
+    address: String,
     /// Bearer token sent with every call.
     #[arg(long, env = "UAVSIM_TOKEN")]
     token: Option<String>,
@@ -56,7 +56,7 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
         bearer_token: args.token.clone(),
         ..ClientOptions::default()
     };
-    let client = Client::connect_with(&args.addr, opts).await?;
+    let client = Client::connect_with(&args.address, opts).await?;
     let scenario = match args.scenario {
         ScenarioArg::FlyToPoint => Scenario::FlyToPoint,
         ScenarioArg::Evade => Scenario::Evade,

@@ -32,8 +32,8 @@ use uavsim_client::{
 #[command(group(clap::ArgGroup::new("side").required(true).args(["create", "join"])))]
 struct Args {
     /// Server address (host:port or http://host:port).
-    #[arg(long, env = "UAVSIM_ADDR", default_value = "127.0.0.1:50051")]
-    addr: String,
+    #[arg(long, env = "UAVSIM_ADDRESS", default_value = "127.0.0.1:50051")]
+    address: String,
     /// Bearer token sent with every call.
     #[arg(long, env = "UAVSIM_TOKEN")]
     token: Option<String>,
@@ -135,7 +135,7 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
         bearer_token: args.token.clone(),
         ..ClientOptions::default()
     };
-    let client = Client::connect_with(&args.addr, opts).await?;
+    let client = Client::connect_with(&args.address, opts).await?;
     let wait = Duration::from_secs(args.wait_secs);
     let started = Instant::now();
     if let Some(ticket) = &args.join {

@@ -18,7 +18,7 @@ async fn every_example_has_help() {
     for name in ["random_agent", "pilot", "self_play", "loadgen"] {
         let out = run_ok(example(name, &["--help"]), Duration::from_secs(30)).await;
         assert!(
-            out.contains("Usage:") && out.contains("--addr"),
+            out.contains("Usage:") && out.contains("--address"),
             "{name} --help:\n{out}"
         );
     }
@@ -29,7 +29,7 @@ async fn random_agent_runs_unary_and_streamed() {
     let srv = TestServer::start().await;
     for extra in [&[][..], &["--stream"][..]] {
         let mut args = vec![
-            "--addr",
+            "--address",
             &srv.addr,
             "--worlds",
             "4",
@@ -67,7 +67,7 @@ async fn pilot_flies_scenario_one_remotely() {
     let out = run_ok(
         example(
             "pilot",
-            &["--addr", &srv.addr, "--worlds", "16", "--seed", "1"],
+            &["--address", &srv.addr, "--worlds", "16", "--seed", "1"],
         ),
         LONG,
     )
@@ -89,7 +89,13 @@ async fn self_play_across_two_processes() {
         let mut create = example(
             "self_play",
             &[
-                "--create", "--addr", &addr, "--worlds", "4", "--ticks", "150",
+                "--create",
+                "--address",
+                &addr,
+                "--worlds",
+                "4",
+                "--ticks",
+                "150",
             ],
         )
         .stdout(Stdio::piped())
@@ -111,7 +117,7 @@ async fn self_play_across_two_processes() {
         // The bare id lets no other process in.
         let bare = example(
             "self_play",
-            &["--join", id, "--addr", &addr, "--ticks", "150"],
+            &["--join", id, "--address", &addr, "--ticks", "150"],
         )
         .output()
         .expect("run joiner with the bare id");
@@ -123,7 +129,7 @@ async fn self_play_across_two_processes() {
         );
         let join = example(
             "self_play",
-            &["--join", &ticket, "--addr", &addr, "--ticks", "150"],
+            &["--join", &ticket, "--address", &addr, "--ticks", "150"],
         )
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -167,7 +173,7 @@ async fn loadgen_prints_throughput_and_percentiles() {
     let srv = TestServer::start().await;
     for mode in [["--mode", "unary"], ["--mode", "stream"]] {
         let mut args = vec![
-            "--addr",
+            "--address",
             &srv.addr,
             "--sessions",
             "3",
