@@ -17,7 +17,9 @@ Measures, on this machine, in this order:
      release server's Step RPC;
   7. placement (bench/placement.py): TCP ping-pong and the 1-world unary Step
      from Rust and Python with client and server pinned to one core, then to
-     two cores.
+     two cores;
+  8. the trainer's gradient update by phase, per algorithm, on 1 and 2 threads
+     (bench/update_bench.py).
 Writes bench/results/latest.json and bench/results/latest.md and prints the table.
 """
 
@@ -45,6 +47,7 @@ sys.path.insert(0, str(ROOT / "clients" / "python" / "src"))
 
 import placement  # noqa: E402
 import uavsim  # noqa: E402
+import update_bench  # noqa: E402
 from uavsim.testing import ServerProcess  # noqa: E402
 
 REL = ROOT / "target" / "release"
@@ -330,7 +333,7 @@ def python_remote(address: str, quick: bool) -> dict:
 def loadgen(address: str, worlds: int, mode: str, secs: float, depth: int = 4, sessions: int = 1) -> dict:
     cmd = [
         str(LOADGEN),
-        "--addr",
+        "--address",
         address,
         "--sessions",
         str(sessions),
@@ -486,6 +489,15 @@ def sac(address: str, quick: bool) -> dict:
         line = [ln for ln in p.stdout.splitlines() if ln.startswith("{")]
         out[kind] = json.loads(line[-1]) if line else {"error": p.stderr[-1500:]}
     return out
+
+
+def updates(quick: bool) -> dict:
+    n = "15" if quick else "60"
+    log(f"gradient updates: {n} per case")
+    cmd = [sys.executable, str(HERE / "update_bench.py"), "--updates", n]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=1200, cwd=ROOT)
+    line = [ln for ln in p.stdout.splitlines() if ln.startswith("{")]
+    return json.loads(line[-1]) if line else {"error": p.stderr[-1500:]}
 
 
 # ----------------------------------------------------------------------------- 6
@@ -831,6 +843,10 @@ def markdown(res: dict) -> str:
             f"| {k} | {v['frames']} | {v['updates']} | {fmt(v['frames_per_s'])} | {fmt(v['collect_frames_per_s'])} | "
             f"{v['collect_s']:.1f} | {v['update_s']:.1f} |"
         )
+    up = res.get("updates")
+    if up:
+        L.append("\n## Gradient updates (`bench/update_bench.py`, ms per update, medians)\n")
+        L.append(up["error"] if "error" in up else update_bench.markdown(up))
     w1 = res.get("worker_threads_1", {})
     if w1:
         L.append("\n## One async worker (`--worker-threads 1`), 1-world unary Step\n")
@@ -876,6 +892,7 @@ SECTION_KEYS = {
     "worker1": "worker_threads_1",
     "alloc": "allocations",
     "placement": "placement",
+    "updates": "updates",
 }
 
 
@@ -885,7 +902,7 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--skip",
         default="",
-        help="comma list of sections to skip: rust,python,loadgen,numpy,sac,worker1,alloc,placement",
+        help="comma list of sections to skip: rust,python,loadgen,numpy,sac,worker1,alloc,placement,updates",
     )
     ap.add_argument("--out", default=str(HERE / "results"))
     ap.add_argument(
@@ -934,6 +951,8 @@ def main(argv=None) -> int:
         res["allocations"] = allocations(args.quick)
     if "placement" not in skip:
         res["placement"] = placement.run(args.quick, log=log)
+    if "updates" not in skip:
+        res["updates"] = updates(args.quick)
     res["loadavg_end"] = loadavg()
     res["wall_s"] = time.time() - t0
     out = Path(args.out)
