@@ -110,6 +110,7 @@ impl Registry {
     /// Builds the batch of `new` (checked at the edge) and registers the new
     /// session as `tenant`'s, within the server's caps and the tenant's quota.
     pub fn create(&self, new: NewSession, tenant: &Tenant) -> Result<Arc<Session>> {
+        // Asked again although the service asked first: shutdown may have begun since.
         self.check_serving()?;
         let n = new.options.num_worlds;
         if self.len() >= self.limits.max_sessions {

@@ -33,11 +33,11 @@ impl Ownership {
         &self.join_secret
     }
     /// Whether `token` is the owner's (compared in constant time).
-    pub fn is_owner(&self, token: &str) -> bool {
+    pub(super) fn is_owner(&self, token: &str) -> bool {
         constant_time_eq(token.as_bytes(), self.owner_token.as_bytes())
     }
     /// Whether `credential` may join: the owner token or the join secret.
-    pub fn may_join(&self, credential: &str) -> bool {
+    pub(super) fn may_join(&self, credential: &str) -> bool {
         // Both compared, so the time taken does not tell which one matched.
         let owner = self.is_owner(credential);
         let partner = constant_time_eq(credential.as_bytes(), self.join_secret.as_bytes());

@@ -46,6 +46,7 @@ pub(super) struct Arrival {
 
 /// The tick being collected.
 pub(super) struct PendingTick {
+    /// What the tick does; a later arrival must bring the same.
     pub(super) kind: TickKind,
     /// By [`Role::index`].
     pub(super) arrivals: [Option<Arrival>; 2],
