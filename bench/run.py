@@ -19,7 +19,8 @@ Measures, on this machine, in this order:
      from Rust and Python with client and server pinned to one core, then to
      two cores;
   8. the trainer's gradient update by phase, per algorithm, on 1 and 2 threads
-     (bench/update_bench.py).
+     (bench/update_bench.py);
+  9. frames/s of the envs' renderer at 640x480 (bench/render_bench.py).
 Writes bench/results/latest.json and bench/results/latest.md and prints the table.
 """
 
@@ -500,6 +501,14 @@ def updates(quick: bool) -> dict:
     return json.loads(line[-1]) if line else {"error": p.stderr[-1500:]}
 
 
+def render(quick: bool) -> dict:
+    log("render: 640x480 frames")
+    cmd = [sys.executable, str(HERE / "render_bench.py"), "--frames", "100" if quick else "300"]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=ROOT)
+    line = [ln for ln in p.stdout.splitlines() if ln.startswith("{")]
+    return json.loads(line[-1]) if line else {"error": p.stderr[-1500:]}
+
+
 # ----------------------------------------------------------------------------- 6
 def _heaptrack_count(path: Path, stack_file: Path) -> dict:
     """Total allocation calls, and those whose backtrace passes through uavsim (sim) code."""
@@ -843,6 +852,15 @@ def markdown(res: dict) -> str:
             f"| {k} | {v['frames']} | {v['updates']} | {fmt(v['frames_per_s'])} | {fmt(v['collect_frames_per_s'])} | "
             f"{v['collect_s']:.1f} | {v['update_s']:.1f} |"
         )
+    rd = res.get("render")
+    if rd:
+        L.append("\n## Rendering (`bench/render_bench.py`, 640x480, goal 200 frames/s)\n")
+        L.append(
+            rd["error"]
+            if "error" in rd
+            else f"{rd['frames_per_s']} frames/s with a {rd['trail']}-step trail "
+            f"(Bezier curve drawn: {rd['bezier_drawn']}; load {rd['loadavg']})"
+        )
     up = res.get("updates")
     if up:
         L.append("\n## Gradient updates (`bench/update_bench.py`, ms per update, medians)\n")
@@ -893,6 +911,7 @@ SECTION_KEYS = {
     "alloc": "allocations",
     "placement": "placement",
     "updates": "updates",
+    "render": "render",
 }
 
 
@@ -902,7 +921,7 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--skip",
         default="",
-        help="comma list of sections to skip: rust,python,loadgen,numpy,sac,worker1,alloc,placement,updates",
+        help="comma list of sections to skip: rust,python,loadgen,numpy,sac,worker1,alloc,placement,updates,render",
     )
     ap.add_argument("--out", default=str(HERE / "results"))
     ap.add_argument(
@@ -953,6 +972,8 @@ def main(argv=None) -> int:
         res["placement"] = placement.run(args.quick, log=log)
     if "updates" not in skip:
         res["updates"] = updates(args.quick)
+    if "render" not in skip:
+        res["render"] = render(args.quick)
     res["loadavg_end"] = loadavg()
     res["wall_s"] = time.time() - t0
     out = Path(args.out)

@@ -47,6 +47,7 @@ from gymnasium.vector.utils import batch_space
 from .client import Agent, StepResult
 from .client.shard import open_shards, resolve_address
 from .enums import AutoresetMode, Outcome, Role, Scenario
+from .render import RENDER_MODES, WorldViews
 
 __all__ = [
     "UavEnv",
@@ -118,7 +119,11 @@ class UavEnv(gymnasium.Env):
             barrier deadline, which advances nothing) before raising
             :class:`uavsim.DeadlineExceeded`.
         label: label of the created session.
-        render_mode: must be ``None`` (no rendering).
+        render_mode: ``None`` (default), ``"rgb_array"`` (:meth:`render`
+            returns a 480x640x3 uint8 frame: arena, trail, UAV with its
+            thrust, D with v_D, the opponent, the Bezier estimate; see
+            :mod:`uavsim.render`) or ``"human"`` (a window, where a display
+            exists).
 
     Attributes:
         session_id: the server session's id (``env.unwrapped.session_id``).
@@ -127,7 +132,7 @@ class UavEnv(gymnasium.Env):
         spec_info: the :class:`uavsim.SessionSpec` of the session.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 20}
 
     def __init__(
         self,
@@ -148,9 +153,10 @@ class UavEnv(gymnasium.Env):
         render_mode: str | None = None,
     ):
         """Connect, create or join the session and build the spaces."""
-        if render_mode is not None:
-            raise ValueError(f"uavsim envs do not render (render_mode={render_mode!r})")
-        self.render_mode = None
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode must be one of {RENDER_MODES} or None, not {render_mode!r}")
+        self.render_mode = render_mode
+        self._views: WorldViews | None = None
         address = resolve_address(address)
         if not isinstance(address, str):
             raise ValueError("UavEnv takes one address; use gymnasium.make_vec for several servers")
@@ -188,6 +194,16 @@ class UavEnv(gymnasium.Env):
         self.observation_space, self.action_space = _boxes(
             self._agent.role_spec, self._dtype, spec.observation_size, spec.action_size
         )
+        if render_mode is not None:
+            self._views = WorldViews(render_mode, spec, self.role, 1)
+            self.metadata = {**self.metadata, "render_fps": self._views.fps}
+
+    def render(self):
+        """The current frame in ``"rgb_array"`` mode (``None`` otherwise; ``"human"``
+        mode draws on every reset and step)."""
+        if self._views is None or self.render_mode != "rgb_array":
+            return None
+        return self._views.frames()[0]
 
     @property
     def agent(self) -> Agent:
@@ -203,6 +219,8 @@ class UavEnv(gymnasium.Env):
         super().reset(seed=seed)
         obs, dt_min = self._agent.reset(seed=seed)
         info = {"dt_min": float(dt_min[0]), "outcome": Outcome.RUNNING, "episode_steps": 0}
+        if self._views is not None:
+            self._views.reset(obs, dt_min)
         return obs[0].astype(self._dtype), info
 
     def step(self, action):
@@ -212,7 +230,10 @@ class UavEnv(gymnasium.Env):
         holding ``dt_min``, ``outcome`` (:class:`uavsim.Outcome`) and
         ``episode_steps``.
         """
-        res = self._agent.step(np.asarray(action, dtype=np.float64).reshape(1, -1))
+        action = np.asarray(action, dtype=np.float64).reshape(1, -1)
+        res = self._agent.step(action)
+        if self._views is not None:
+            self._views.step(res.observations, action, res.dt_min, res.outcome, res.episode_steps)
         info = {
             "dt_min": float(res.dt_min[0]),
             "outcome": Outcome(int(res.outcome[0])),
@@ -231,6 +252,8 @@ class UavEnv(gymnasium.Env):
         if getattr(self, "_closed", True):
             return
         self._closed = True
+        if self._views is not None:
+            self._views.close()
         self._shards.close()
 
 
@@ -275,6 +298,12 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
         autoreset_mode: ``"next_step"`` (default, gymnasium's default),
             ``"same_step"`` or ``"disabled"``; declared as
             ``metadata["autoreset_mode"]`` (a :class:`gymnasium.vector.AutoresetMode`).
+        render_mode: as for :class:`UavEnv`; :meth:`render` returns a tuple
+            with one frame per drawn world (gymnasium's convention for vector
+            envs), and ``"human"`` shows the first world.
+        render_worlds: how many worlds (the first ones) are drawn; ``None``:
+            all. Each drawn world costs its observations' bookkeeping on
+            every step and about 2.5 ms per frame.
 
     ``reset(seed=s)`` re-seeds every world from ``s`` (world i's episodes derive
     from ``(s, i, k)``; a list of seeds is not supported). ``reset(options={"reset_mask": m})``
@@ -309,11 +338,13 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
         partner_wait: float = 60.0,
         label: str = "",
         render_mode: str | None = None,
+        render_worlds: int | None = None,
     ):
         """Connect, create (or join) the session(s) and build the spaces."""
-        if render_mode is not None:
-            raise ValueError(f"uavsim envs do not render (render_mode={render_mode!r})")
-        self.render_mode = None
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode must be one of {RENDER_MODES} or None, not {render_mode!r}")
+        self.render_mode = render_mode
+        self._views: WorldViews | None = None
         if isinstance(autoreset_mode, GymAutoresetMode):
             autoreset_mode = {v: k for k, v in _GYM_AUTORESET.items()}[autoreset_mode]
         mode = AutoresetMode.parse(autoreset_mode)
@@ -360,7 +391,17 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
         )
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self.metadata = {"autoreset_mode": _GYM_AUTORESET[spec.autoreset], "render_modes": []}
+        self.metadata = {"autoreset_mode": _GYM_AUTORESET[spec.autoreset], "render_modes": list(RENDER_MODES)}
+        if render_mode is not None:
+            drawn = self.num_envs if render_worlds is None else max(1, min(int(render_worlds), self.num_envs))
+            self._views = WorldViews(render_mode, spec, self.role, drawn)
+            self.metadata["render_fps"] = self._views.fps
+
+    def render(self):
+        """One frame per drawn world in ``"rgb_array"`` mode (``None`` otherwise)."""
+        if self._views is None or self.render_mode != "rgb_array":
+            return None
+        return tuple(self._views.frames())
 
     @property
     def agent(self):
@@ -381,6 +422,8 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
             if mask.shape != (self.num_envs,):
                 raise ValueError(f"options['reset_mask'] must have shape ({self.num_envs},), got {mask.shape}")
         obs, dt_min = self._agent.reset(mask=mask, seed=seed)
+        if self._views is not None:
+            self._views.reset(obs, dt_min, mask)
         n = self.num_envs
         infos = {
             "dt_min": dt_min,
@@ -390,7 +433,10 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
 
     def step(self, actions):
         """Step every world; returns ``(obs, rewards, terminated, truncated, infos)`` arrays."""
-        res: StepResult = self._agent.step(np.asarray(actions, dtype=np.float64))
+        actions = np.asarray(actions, dtype=np.float64)
+        res: StepResult = self._agent.step(actions)
+        if self._views is not None:
+            self._views.step(res.observations, actions, res.dt_min, res.outcome, res.episode_steps)
         n = self.num_envs
         every = np.ones(n, dtype=bool)
         infos: dict[str, Any] = {
@@ -429,6 +475,8 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
         if getattr(self, "_closed", True):
             return
         self._closed = True
+        if self._views is not None:
+            self._views.close()
         self._shards.close()
 
 
