@@ -44,7 +44,9 @@ def runs(tmp_path_factory, uavsim_server):  # noqa: F811 - fixture from conftest
 
 
 def test_train_over_the_native_transport(tmp_path, uavsim_server, monkeypatch):  # noqa: F811
-    """--transport native: the same smoke run; the environment is restored after it."""
+    """--transport native (and --device auto): the same smoke run; the environment is restored after it."""
+    import torch
+
     monkeypatch.delenv("UAVSIM_TRANSPORT", raising=False)
     seen = []
 
@@ -66,8 +68,12 @@ def test_train_over_the_native_transport(tmp_path, uavsim_server, monkeypatch): 
         "600",
         "--transport",
         "native",
+        "--device",
+        "auto",
     )
     assert summary["losses_finite"] and summary["frames"] >= 600
+    # (--device auto: cuda where torch sees a GPU, none here)
+    assert summary["device"] == ("cuda" if torch.cuda.is_available() else "cpu")
     assert seen and set(seen) == {"native"}
     assert "UAVSIM_TRANSPORT" not in os.environ
 
