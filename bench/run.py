@@ -541,7 +541,8 @@ def _heaptrack_count(path: Path, stack_file: Path) -> dict:
     sim_re = re.compile(
         r"(?<![\w])uavsim::(batch|world|bezier|dynamics|observation|poly|atmosphere|pilot|interceptor)::"
     )
-    srv_re = re.compile(r"\((convert|session|registry)\.rs\)|step(_inner)? \(service\.rs\)|step_stream")
+    # The server crate likewise, by module path (the request path's modules).
+    srv_re = re.compile(r"(?<![\w])uavsim_server::(edge|reply|session|registry|service|stream)::")
     try:
         for line in stack_file.read_text(errors="replace").splitlines():
             stack, _, cnt = line.rpartition(" ")
@@ -889,7 +890,7 @@ def markdown(res: dict) -> str:
             L.append(
                 f"- release server, Step RPC of {v.get('num_worlds')} worlds: {fmt(v.get('allocs_per_step'))} "
                 f"allocations per call ({fmt(v.get('allocs_per_step_in_sim'))} with sim code on the stack, "
-                f"{fmt(v.get('allocs_per_step_in_server_code'))} in server/src code (convert.rs, session.rs, service.rs step), the rest in tonic/hyper/h2)"
+                f"{fmt(v.get('allocs_per_step_in_server_code'))} in server/src code (edge, reply, session, registry, service, stream), the rest in tonic/hyper/h2)"
             )
     L.append("\n## Goals\n")
     L.append("| goal | value | met | detail |")
