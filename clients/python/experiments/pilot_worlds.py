@@ -76,6 +76,7 @@ class StandInPolicy(TensorDictModuleBase):
         self.out_keys = list(getattr(policy, "out_keys", ["action"]))
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
+        """The policy's actions, the pilot's in its worlds."""
         td = self.policy(td)
         n = len(self.worlds)
         if self.worlds.any():

@@ -32,6 +32,9 @@ def main(argv: list[str] | None = None, experiments: Sequence[type] = ()) -> int
     ``experiments``: :class:`uavsim.rl.hooks.Hook` classes whose flags join the
     parser and whose hooks (``from_args``) join the run."""
     parser = build_parser()
+    if experiments:  # (an experiment's script: its own name and its flags in --help)
+        parser.prog = f"python {sys.argv[0]}"
+        parser.description += " Experiments: " + ", ".join(e.name for e in experiments) + "."
     for e in experiments:
         e.add_arguments(parser)
     args = parser.parse_args(argv)

@@ -23,6 +23,7 @@ class GroupPolicy(TensorDictModuleBase):
         self.out_keys = [(g, "action") for g in self.groups]
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
+        """Each group's actions from its observations, in place."""
         for g in self.groups:
             sub = td.get(g)
             self.policies[g](sub)
