@@ -125,6 +125,6 @@ def validate_actions(actions, num_worlds: int, action_size: int = 2, clip: bool 
         if bad.any():
             i, j = np.argwhere(bad)[0]
             raise ValueError(
-                f"actions[{i}, {j}]: {float(a[i, j])!r} is outside [0, 1] (clip=True clips instead of raising)"
+                f"actions[{i}, {j}]: {float(a[i, j])!r} is outside [0, 1] (join with clip=True, or make the env with clip_actions=True, to clip instead)"
             )
     return np.ascontiguousarray(a, dtype=_F64)

@@ -77,7 +77,7 @@ _GYM_AUTORESET = {
 }
 
 
-def _boxes(role_spec, dtype, obs_size, act_size):
+def _boxes(role_spec, dtype, obs_size, act_size, symmetric=False):
     dtype = np.dtype(dtype)
     obs = role_spec.observation
     low = obs.low if obs.low.size == obs_size else np.full(obs_size, -np.inf)
@@ -86,8 +86,25 @@ def _boxes(role_spec, dtype, obs_size, act_size):
     act = role_spec.action
     alow = act.low if act.low.size == act_size else np.zeros(act_size)
     ahigh = act.high if act.high.size == act_size else np.ones(act_size)
+    if symmetric:
+        alow, ahigh = -np.ones(act_size), np.ones(act_size)
     action_space = spaces.Box(alow.astype(dtype), ahigh.astype(dtype), shape=(act_size,), dtype=dtype)
     return observation_space, action_space
+
+
+def _to_unit(actions, symmetric: bool, clip: bool) -> np.ndarray:
+    """Actions as the server takes them, in [0, 1]: ``symmetric`` ones in
+    [-1, 1] map linearly onto [0, 1] (out-of-range values are refused, or
+    clipped with ``clip``, by the client as usual)."""
+    a = np.asarray(actions, dtype=np.float64)
+    if not symmetric:
+        return a
+    if not clip and np.isfinite(a).all() and (np.abs(a) > 1.0).any():
+        raise ValueError(
+            f"actions must lie in [-1, 1] (symmetric_actions=True), got {a.min()!r}..{a.max()!r}; "
+            "clip_actions=True clips instead"
+        )
+    return (a + 1.0) * 0.5
 
 
 class UavEnv(gymnasium.Env):
@@ -113,6 +130,9 @@ class UavEnv(gymnasium.Env):
             since the physics is f64).
         clip_actions: clip finite actions into [0, 1] before sending instead
             of raising :class:`ValueError` (off by default: never silent).
+        symmetric_actions: an action space of [-1, 1] (what Stable-Baselines3
+            and other squashed-policy libraries expect), mapped linearly onto
+            the rotors' [0, 1]; off by default.
         timeout: per-call deadline in seconds.
         partner_wait: in a session with two agent roles, seconds a reset or
             step keeps waiting for a late partner (retrying the server's
@@ -147,6 +167,7 @@ class UavEnv(gymnasium.Env):
         observation_scaling: str | None = None,
         dtype=np.float64,
         clip_actions: bool = False,
+        symmetric_actions: bool = False,
         timeout: float = 30.0,
         partner_wait: float = 60.0,
         label: str = "",
@@ -191,8 +212,9 @@ class UavEnv(gymnasium.Env):
         self.spec_info = spec
         self.scenario = spec.scenario
         self._dtype = np.dtype(dtype)
+        self._symmetric, self._clip = bool(symmetric_actions), bool(clip_actions)
         self.observation_space, self.action_space = _boxes(
-            self._agent.role_spec, self._dtype, spec.observation_size, spec.action_size
+            self._agent.role_spec, self._dtype, spec.observation_size, spec.action_size, self._symmetric
         )
         if render_mode is not None:
             self._views = WorldViews(render_mode, spec, self.role, 1)
@@ -230,7 +252,7 @@ class UavEnv(gymnasium.Env):
         holding ``dt_min``, ``outcome`` (:class:`uavsim.Outcome`) and
         ``episode_steps``.
         """
-        action = np.asarray(action, dtype=np.float64).reshape(1, -1)
+        action = _to_unit(action, self._symmetric, self._clip).reshape(1, -1)
         res = self._agent.step(action)
         if self._views is not None:
             self._views.step(res.observations, action, res.dt_min, res.outcome, res.episode_steps)
@@ -291,7 +313,8 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
             over several servers (replicas), one session per server, as evenly
             as possible; together they replay exactly what one server would.
         scenario, role, opponent, settings, observation_scaling, dtype,
-        clip_actions, timeout, partner_wait, label: as for :class:`UavEnv`.
+        clip_actions, symmetric_actions, timeout, partner_wait, label: as
+        for :class:`UavEnv`.
         session: the join ticket of an existing session to join (single
             address only).
         seed: session seed (else random).
@@ -334,6 +357,7 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
         autoreset_mode: str | AutoresetMode | GymAutoresetMode = AutoresetMode.NEXT_STEP,
         dtype=np.float64,
         clip_actions: bool = False,
+        symmetric_actions: bool = False,
         timeout: float = 30.0,
         partner_wait: float = 60.0,
         label: str = "",
@@ -386,8 +410,9 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
         self.autoreset = spec.autoreset
         self.num_envs = spec.num_worlds
         self._dtype = np.dtype(dtype)
+        self._symmetric, self._clip = bool(symmetric_actions), bool(clip_actions)
         self.single_observation_space, self.single_action_space = _boxes(
-            self._agent.role_spec, self._dtype, spec.observation_size, spec.action_size
+            self._agent.role_spec, self._dtype, spec.observation_size, spec.action_size, self._symmetric
         )
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -433,7 +458,7 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
 
     def step(self, actions):
         """Step every world; returns ``(obs, rewards, terminated, truncated, infos)`` arrays."""
-        actions = np.asarray(actions, dtype=np.float64)
+        actions = _to_unit(actions, self._symmetric, self._clip)
         res: StepResult = self._agent.step(actions)
         if self._views is not None:
             self._views.step(res.observations, actions, res.dt_min, res.outcome, res.episode_steps)
