@@ -5,7 +5,7 @@
 * gymnasium ids ``uavsim/FlyToPoint-v0``, ``uavsim/Evade-v0`` and
   ``uavsim/Intercept-v0``, registered on import; see :mod:`uavsim.envs`.
 * PettingZoo: :func:`uavsim.pettingzoo.parallel_env`.
-* torchrl (extra ``uavsim[torch]``): :class:`uavsim.torchrl.UavEnv` and
+* torchrl (extra ``uavsim-client[torch]``): :class:`uavsim.torchrl.UavEnv` and
   :class:`uavsim.torchrl.UavMultiAgentEnv`.
 * :mod:`uavsim.testing` - start and stop a server binary for tests and notebooks.
 

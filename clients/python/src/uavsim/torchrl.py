@@ -1,4 +1,4 @@
-"""torchrl environments backed by a uavsim server (extra ``uavsim[torch]``).
+"""torchrl environments backed by a uavsim server (extra ``uavsim-client[torch]``).
 
 * :class:`UavEnv` - one role over N worlds of one session, an
   :class:`~torchrl.envs.EnvBase` with ``batch_size=[N]``. Keys:
@@ -37,7 +37,7 @@ try:
     from torchrl.envs import EnvBase
 except ImportError as _exc:  # pragma: no cover - depends on the install
     raise ImportError(
-        f"uavsim.torchrl needs torch, torchrl and tensordict ({_exc}); install the extra: pip install 'uavsim[torch]'"
+        f"uavsim.torchrl needs torch, torchrl and tensordict ({_exc}); install the extra from the repository: pip install './clients/python[torch]'"
     ) from _exc
 
 from .client import Agent, ShardedAgent, reset_together, step_together
