@@ -31,6 +31,7 @@ pub mod error;
 pub mod intercept;
 pub mod interceptor;
 pub mod observation;
+pub mod overrides;
 pub mod pilot;
 pub mod poly;
 pub mod spawn;
