@@ -40,7 +40,6 @@ from typing import Any
 
 import gymnasium
 import numpy as np
-from gymnasium import spaces
 from gymnasium.vector import AutoresetMode as GymAutoresetMode
 from gymnasium.vector.utils import batch_space
 
@@ -48,6 +47,7 @@ from .client import Agent, StepResult
 from .client.shard import open_shards, resolve_address
 from .enums import AutoresetMode, Outcome, Role, Scenario
 from .render import RENDER_MODES, WorldViews
+from .spaces import boxes, to_unit
 
 __all__ = [
     "UavEnv",
@@ -75,36 +75,6 @@ _GYM_AUTORESET = {
     AutoresetMode.SAME_STEP: GymAutoresetMode.SAME_STEP,
     AutoresetMode.DISABLED: GymAutoresetMode.DISABLED,
 }
-
-
-def _boxes(role_spec, dtype, obs_size, act_size, symmetric=False):
-    dtype = np.dtype(dtype)
-    obs = role_spec.observation
-    low = obs.low if obs.low.size == obs_size else np.full(obs_size, -np.inf)
-    high = obs.high if obs.high.size == obs_size else np.full(obs_size, np.inf)
-    observation_space = spaces.Box(low.astype(dtype), high.astype(dtype), shape=(obs_size,), dtype=dtype)
-    act = role_spec.action
-    alow = act.low if act.low.size == act_size else np.zeros(act_size)
-    ahigh = act.high if act.high.size == act_size else np.ones(act_size)
-    if symmetric:
-        alow, ahigh = -np.ones(act_size), np.ones(act_size)
-    action_space = spaces.Box(alow.astype(dtype), ahigh.astype(dtype), shape=(act_size,), dtype=dtype)
-    return observation_space, action_space
-
-
-def _to_unit(actions, symmetric: bool, clip: bool) -> np.ndarray:
-    """Actions as the server takes them, in [0, 1]: ``symmetric`` ones in
-    [-1, 1] map linearly onto [0, 1] (out-of-range values are refused, or
-    clipped with ``clip``, by the client as usual)."""
-    a = np.asarray(actions, dtype=np.float64)
-    if not symmetric:
-        return a
-    if not clip and np.isfinite(a).all() and (np.abs(a) > 1.0).any():
-        raise ValueError(
-            f"actions must lie in [-1, 1] (symmetric_actions=True), got {a.min()!r}..{a.max()!r}; "
-            "clip_actions=True clips instead"
-        )
-    return (a + 1.0) * 0.5
 
 
 class UavEnv(gymnasium.Env):
@@ -213,7 +183,7 @@ class UavEnv(gymnasium.Env):
         self.scenario = spec.scenario
         self._dtype = np.dtype(dtype)
         self._symmetric, self._clip = bool(symmetric_actions), bool(clip_actions)
-        self.observation_space, self.action_space = _boxes(
+        self.observation_space, self.action_space = boxes(
             self._agent.role_spec, self._dtype, spec.observation_size, spec.action_size, self._symmetric
         )
         if render_mode is not None:
@@ -252,7 +222,7 @@ class UavEnv(gymnasium.Env):
         holding ``dt_min``, ``outcome`` (:class:`uavsim.Outcome`) and
         ``episode_steps``.
         """
-        action = _to_unit(action, self._symmetric, self._clip).reshape(1, -1)
+        action = to_unit(action, self._symmetric, self._clip).reshape(1, -1)
         res = self._agent.step(action)
         if self._views is not None:
             self._views.step(res.observations, action, res.dt_min, res.outcome, res.episode_steps)
@@ -411,7 +381,7 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
         self.num_envs = spec.num_worlds
         self._dtype = np.dtype(dtype)
         self._symmetric, self._clip = bool(symmetric_actions), bool(clip_actions)
-        self.single_observation_space, self.single_action_space = _boxes(
+        self.single_observation_space, self.single_action_space = boxes(
             self._agent.role_spec, self._dtype, spec.observation_size, spec.action_size, self._symmetric
         )
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -458,7 +428,7 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
 
     def step(self, actions):
         """Step every world; returns ``(obs, rewards, terminated, truncated, infos)`` arrays."""
-        actions = _to_unit(actions, self._symmetric, self._clip)
+        actions = to_unit(actions, self._symmetric, self._clip)
         res: StepResult = self._agent.step(actions)
         if self._views is not None:
             self._views.step(res.observations, actions, res.dt_min, res.outcome, res.episode_steps)
