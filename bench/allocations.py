@@ -1,0 +1,171 @@
+"""The ``alloc`` section of the benchmark (``bench/run.py``): heap allocations
+per step, counted by heaptrack, of the in-process ``World::step``
+(``step_loop``) and of the release server's Step RPC (1 and 1024 worlds).
+
+Per step = the difference of two runs of k1 and k2 steps over k2 - k1; each
+allocation's stack is classified by the modules it passes through (sim code,
+the server's request path, the rest). Without heaptrack it says "not measured".
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import common  # noqa: F401  (first: it puts clients/python/src on sys.path)
+import uavsim
+from common import HOVER, SERVER_BIN, STEP_LOOP, log
+
+
+def _heaptrack_count(path: Path, stack_file: Path) -> dict:
+    """Total allocation calls, and those whose backtrace passes through uavsim (sim) code."""
+    p = subprocess.run(
+        [
+            "heaptrack_print",
+            "-f",
+            str(path),
+            "--print-flamegraph",
+            str(stack_file),
+            "--flamegraph-cost-type",
+            "allocations",
+            "-p",
+            "0",
+            "-a",
+            "0",
+            "-T",
+            "0",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    m = re.search(r"calls to allocation functions: (\d+)", p.stdout)
+    total = int(m.group(1)) if m else None
+    sim = server = 0
+    # heaptrack names frames "function (file.rs)": classify a stack by the files it passes through.
+    # Match the sim crate by module path: a bare file name would also match
+    # tonic's own interceptor.rs.
+    sim_re = re.compile(
+        r"(?<![\w])uavsim::(batch|world|bezier|dynamics|observation|poly|atmosphere|pilot|interceptor)::"
+    )
+    # The server crate likewise, by module path (the request path's modules).
+    srv_re = re.compile(r"(?<![\w])uavsim_server::(edge|reply|session|registry|service|stream)::")
+    try:
+        for line in stack_file.read_text(errors="replace").splitlines():
+            stack, _, cnt = line.rpartition(" ")
+            c = int(cnt)
+            if sim_re.search(stack):
+                sim += c
+            elif srv_re.search(stack):
+                server += c
+    except (OSError, ValueError):
+        pass
+    return {"total": total, "in_sim": sim, "in_server_code": server}
+
+
+def _children(pid: int) -> list:
+    out = []
+    for t in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            out += [int(x) for x in (t / "children").read_text().split()]
+        except OSError:
+            pass
+    return out
+
+
+def _server_run(tmp: Path, tag: str, n: int, steps: int) -> dict:
+    """Run the release server under heaptrack, make `steps` Step calls of n worlds, stop it."""
+    from uavsim.testing import free_port
+
+    out_base = tmp / f"srv-{tag}-{steps}"
+    port = free_port()
+    addr = f"127.0.0.1:{port}"
+    sh = subprocess.Popen(
+        ["heaptrack", "-o", str(out_base), str(SERVER_BIN), "--listen", addr, "--log", "warn"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        stdin=subprocess.DEVNULL,
+    )
+    server_pid = None
+    try:
+        deadline = time.time() + 60
+        while True:
+            try:
+                with uavsim.Client(addr, connect_timeout=1.0) as c:
+                    c.server_info()
+                break
+            except Exception:  # noqa: BLE001 - not up yet
+                if time.time() > deadline or sh.poll() is not None:
+                    return {"error": "server under heaptrack did not start"}
+                time.sleep(0.2)
+        with uavsim.Client(addr) as c, c.create_session("fly_to_point", num_worlds=n, seed=3) as s:
+            a = s.join("evader")
+            a.reset()
+            acts = np.full((n, 2), HOVER)
+            for _ in range(steps):
+                a.step(acts)
+            a.leave()
+    finally:
+        # heaptrack is a shell script: signal the server itself (its child), then let heaptrack finish writing
+        for pid in _children(sh.pid):
+            try:
+                if Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")[0].endswith(b"uavsim-server"):
+                    server_pid = pid
+                    os.kill(pid, 15)
+            except OSError:
+                pass
+        try:
+            sh.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            if server_pid:
+                os.kill(server_pid, 9)
+            sh.kill()
+            sh.wait()
+    files = [f for f in sorted(tmp.glob(f"srv-{tag}-{steps}*")) if f.suffix in (".zst", ".gz")]
+    if not files:
+        return {"error": "no heaptrack file"}
+    return _heaptrack_count(files[-1], tmp / f"stacks-{tag}-{steps}.txt")
+
+
+def allocations(quick: bool) -> dict:
+    if not shutil.which("heaptrack") or not shutil.which("heaptrack_print"):
+        return {"error": "heaptrack not installed (apt-get install heaptrack): not measured"}
+    out: dict = {
+        "method": "heaptrack; allocations/step = (count(run of k2 steps) - count(run of k1 steps)) / (k2 - k1)"
+    }
+    with tempfile.TemporaryDirectory() as td:
+        tmp = Path(td)
+        if STEP_LOOP.exists():
+            log("heaptrack: in-process World::step (step_loop)")
+            counts = {}
+            for k in (20_000, 120_000):
+                base = tmp / f"sl-{k}"
+                subprocess.run(["heaptrack", "-o", str(base), str(STEP_LOOP), str(k)], capture_output=True, timeout=300)
+                f = [x for x in tmp.glob(f"sl-{k}*") if x.suffix in (".zst", ".gz")]
+                counts[k] = _heaptrack_count(f[0], tmp / f"sl-stacks-{k}.txt") if f else {"total": None}
+            t1, t2 = counts[20_000]["total"], counts[120_000]["total"]
+            out["world_step_in_process"] = {
+                "allocs_per_step": (t2 - t1) / 100_000 if None not in (t1, t2) else None,
+                "runs": {str(k): v for k, v in counts.items()},
+            }
+        for tag, n, k1, k2 in [("unary1", 1, 500, 2500), ("unary1024", 1024, 100, 500)]:
+            if quick:
+                k1, k2 = k1 // 5, k2 // 5
+            log(f"heaptrack: release server, Step RPC, {n} worlds ({k1} and {k2} steps)")
+            r1 = _server_run(tmp, tag, n, k1)
+            r2 = _server_run(tmp, tag, n, k2)
+            entry = {"num_worlds": n, "runs": {str(k1): r1, str(k2): r2}}
+            if r1.get("total") is not None and r2.get("total") is not None:
+                d = k2 - k1
+                entry["allocs_per_step"] = (r2["total"] - r1["total"]) / d
+                entry["allocs_per_step_in_sim"] = (r2["in_sim"] - r1["in_sim"]) / d
+                entry["allocs_per_step_in_server_code"] = (r2["in_server_code"] - r1["in_server_code"]) / d
+            out[f"server_{tag}"] = entry
+    return out

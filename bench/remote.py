@@ -1,0 +1,250 @@
+"""The remote sections of the benchmark (``bench/run.py``): stepping a release
+server from Python (``python_remote``: unary 1 world with p50/p99, unary
+batches, StepStream, the client's own overhead, the native transport) and from
+Rust (``rust_remote``: ``target/release/examples/loadgen``), and the 1-world
+unary latency against a server with one async worker (``worker_threads_1``).
+
+The server's CPU time is read from the pid in ``common.SERVER``.
+"""
+
+from __future__ import annotations
+
+import re
+import resource
+import subprocess
+import time
+
+import numpy as np
+
+import common
+import placement
+import uavsim
+from common import BATCHES, HOVER, LOADGEN, SERVER_BIN, CpuMeter, log, proc_cpu
+from uavsim.testing import ServerProcess
+
+_pct = placement.percentiles
+
+
+def py_unary(client, n: int, secs: float) -> dict:
+    with client.create_session("fly_to_point", num_worlds=n, seed=1, label=f"bench-py-{n}") as sess:
+        agent = sess.join("evader")
+        agent.reset()
+        acts = np.full((n, 2), HOVER)
+        for _ in range(20):
+            agent.step(acts)
+        lat = []
+        pc = time.perf_counter_ns
+        t_end = time.perf_counter() + secs
+        with CpuMeter() as cm:
+            t0 = pc()
+            while time.perf_counter() < t_end:
+                a = pc()
+                agent.step(acts)
+                lat.append(pc() - a)
+            wall = (pc() - t0) / 1e9
+        agent.leave()
+    calls = len(lat)
+    return {
+        "num_worlds": n,
+        "calls": calls,
+        "calls_per_s": calls / wall,
+        "world_steps_per_s": calls * n / wall,
+        **_pct(lat),
+        **cm.per(calls, n),
+    }
+
+
+def py_stream(client, n: int, depth: int, secs: float) -> dict:
+    with client.create_session("fly_to_point", num_worlds=n, seed=2, label=f"bench-pystream-{n}") as sess:
+        agent = sess.join("evader")
+        agent.reset()
+        acts = np.full((n, 2), HOVER)
+        with agent.stream() as s:
+            for _ in range(20):
+                s.step(acts)
+            sent = []
+            lat = []
+            pc = time.perf_counter_ns
+            t_end = time.perf_counter() + secs
+            t0 = pc()
+            while True:
+                running = time.perf_counter() < t_end
+                while running and len(sent) < depth:
+                    sent.append(pc())
+                    s.send_step(acts)
+                if not sent:
+                    break
+                s.recv()
+                lat.append(pc() - sent.pop(0))
+            wall = (pc() - t0) / 1e9
+        agent.leave()
+    calls = len(lat)
+    return {
+        "num_worlds": n,
+        "depth": depth,
+        "calls": calls,
+        "calls_per_s": calls / wall,
+        "world_steps_per_s": calls * n / wall,
+        **_pct(lat),
+    }
+
+
+def py_breakdown(client, secs: float) -> dict:
+    """Where a 1-world Python unary step goes, measured interleaved (same load for all):
+    the bare grpcio call with a prebuilt request (no validation, no decoding), the same
+    with a deadline (the client always sets one), and the client's ``agent.step``;
+    plus the client library's encode + decode alone."""
+    from uavsim.client import StepResult
+
+    with client.create_session("fly_to_point", num_worlds=1, seed=4, label="bench-py-raw") as sess:
+        agent = sess.join("evader")
+        agent.reset()
+        acts = np.full((1, 2), HOVER)
+        req = agent._step_request(acts)
+        stub, md = client._stub, client._metadata
+        for _ in range(20):
+            resp = stub.Step(req, metadata=md)
+        lat = {"raw": [], "raw_deadline": [], "client": []}
+        pc = time.perf_counter_ns
+        t_end = time.perf_counter() + secs
+        t0 = pc()
+        while time.perf_counter() < t_end:
+            a = pc()
+            resp = stub.Step(req, metadata=md)
+            b = pc()
+            stub.Step(req, timeout=30, metadata=md)
+            c = pc()
+            agent.step(acts)
+            d = pc()
+            lat["raw"].append(b - a)
+            lat["raw_deadline"].append(c - b)
+            lat["client"].append(d - c)
+        wall = (pc() - t0) / 1e9
+        k = 5000
+        a = pc()
+        for _ in range(k):
+            agent._step_request(acts)
+        enc = (pc() - a) / k / 1e3
+        a = pc()
+        for _ in range(k):
+            StepResult.from_proto(resp, 1, 13)
+        dec = (pc() - a) / k / 1e3
+        agent.leave()
+    return {
+        "interleaved": {k: {"num_worlds": 1, **_pct(v)} for k, v in lat.items()},
+        "interleaved_calls": len(lat["raw"]),
+        "interleaved_wall_s": wall,
+        "client_encode_us": enc,
+        "client_decode_us": dec,
+    }
+
+
+def python_remote(address: str, quick: bool) -> dict:
+    secs = 1.5 if quick else 4.0
+    out: dict = {}
+    with uavsim.Client(address) as c:
+        log("python unary, 1 world")
+        out["unary_1"] = py_unary(c, 1, secs)
+        for n in BATCHES:
+            log(f"python unary, {n} worlds")
+            out[f"unary_{n}"] = py_unary(c, n, secs * 0.75)
+        log("python unary breakdown (bare grpcio stub; client encode/decode)")
+        br = py_breakdown(c, secs * 0.75)
+        out["client_overhead"] = br
+        log("python stream")
+        out["stream_1_d1"] = py_stream(c, 1, 1, secs * 0.75)
+        out["stream_1_d4"] = py_stream(c, 1, 4, secs * 0.75)
+        out["stream_1024_d2"] = py_stream(c, 1024, 2, secs * 0.75)
+    try:
+        native = uavsim.Client(address, transport="native")
+    except ImportError as exc:  # the extension is not installed
+        out["native_error"] = str(exc)
+        return out
+    with native:
+        log("python unary over the native transport, 1 and 1024 worlds")
+        out["native_unary_1"] = py_unary(native, 1, secs)
+        out["native_unary_1024"] = py_unary(native, 1024, secs * 0.75)
+        log("python stream over the native transport")
+        out["native_stream_1_d1"] = py_stream(native, 1, 1, secs * 0.75)
+        out["native_stream_1024_d2"] = py_stream(native, 1024, 2, secs * 0.75)
+    return out
+
+
+def loadgen(address: str, worlds: int, mode: str, secs: float, depth: int = 4, sessions: int = 1) -> dict:
+    cmd = [
+        str(LOADGEN),
+        "--address",
+        address,
+        "--sessions",
+        str(sessions),
+        "--worlds",
+        str(worlds),
+        "--duration",
+        str(secs),
+        "--mode",
+        mode,
+        "--depth",
+        str(depth),
+    ]
+    s0 = proc_cpu(common.SERVER["pid"])
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=secs + 60)
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    server_cpu = proc_cpu(common.SERVER["pid"]) - s0
+    client_cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+    txt = p.stdout
+    r: dict = {"num_worlds": worlds, "mode": mode, "sessions": sessions}
+    if mode == "stream":
+        r["depth"] = depth
+    m = re.search(r"= ([\d.]+) steps/s \(([\d.]+) world-steps/s\), errors: (\d+)", txt)
+    if m:
+        r.update(calls_per_s=float(m.group(1)), world_steps_per_s=float(m.group(2)), errors=int(m.group(3)))
+    m = re.search(r"p50 ([\d.]+)\s+p99 ([\d.]+)\s+p99.9 ([\d.]+).*mean ([\d.]+)", txt)
+    if m:
+        r.update(p50_us=float(m.group(1)) * 1e3, p99_us=float(m.group(2)) * 1e3, mean_us=float(m.group(4)) * 1e3)
+    if "calls_per_s" in r and r["calls_per_s"] > 0:
+        calls = r["calls_per_s"] * secs  # setup/teardown CPU is included: an upper bound
+        r.update(
+            server_cpu_us_per_call=server_cpu / calls * 1e6,
+            server_cpu_us_per_world_step=server_cpu / (calls * worlds) * 1e6,
+            client_cpu_us_per_call=client_cpu / calls * 1e6,
+        )
+    if p.returncode != 0 or "calls_per_s" not in r:
+        r["error"] = (p.stderr or txt)[-1500:]
+    return r
+
+
+def rust_remote(address: str, quick: bool) -> dict:
+    if not LOADGEN.exists():
+        return {"error": f"{LOADGEN} missing (cargo build --release -p uavsim-client --examples)"}
+    secs = 1.5 if quick else 3.0
+    out = {}
+    log("rust loadgen unary, 1 world")
+    out["unary_1"] = loadgen(address, 1, "unary", secs)
+    for n in BATCHES:
+        log(f"rust loadgen unary, {n} worlds")
+        out[f"unary_{n}"] = loadgen(address, n, "unary", secs)
+    log("rust loadgen stream")
+    out["stream_1_d1"] = loadgen(address, 1, "stream", secs, depth=1)
+    out["stream_1_d4"] = loadgen(address, 1, "stream", secs, depth=4)
+    out["stream_1024_d2"] = loadgen(address, 1024, "stream", secs, depth=2)
+    return out
+
+
+def worker_threads_1(quick: bool) -> dict:
+    """1-world unary latency against a server with one async worker thread."""
+    secs = 1.5 if quick else 3.0
+    one = ServerProcess(SERVER_BIN, args=["--log", "warn", "--worker-threads", "1"])
+    one.start()
+    common.SERVER["pid"] = one.process.pid
+    out: dict = {"server_args": "--worker-threads 1"}
+    try:
+        with uavsim.Client(one.address) as c:
+            log("python unary, 1 world, --worker-threads 1")
+            out["python_unary_1"] = py_unary(c, 1, secs)
+        if LOADGEN.exists():
+            log("rust loadgen unary, 1 world, --worker-threads 1")
+            out["rust_unary_1"] = loadgen(one.address, 1, "unary", secs)
+    finally:
+        one.stop()
+    return out
