@@ -57,7 +57,7 @@ def pinned(cpu: int):
 
 def percentiles(lat_ns) -> dict:
     """p50, p99 and mean in microseconds of latencies in nanoseconds ({} for none);
-    ``bench/run.py`` uses it too."""
+    ``bench/remote.py`` uses it too."""
     us = np.asarray(lat_ns, dtype=np.float64) / 1e3
     if us.size == 0:
         return {}

@@ -133,7 +133,7 @@ def time_updates(algo: str, batch: int, updates: int, warmup: int, device) -> di
 
 
 def markdown(res: dict) -> str:
-    """The table ``bench/run.py`` puts in latest.md."""
+    """The table ``bench/report.py`` puts in latest.md."""
     L = [
         f"device {res['device']}, torch {res['torch']}, load average {res['loadavg']}\n",
         "| algo | batch | threads | sample | forward | backward | optimizer | target | total ms | updates/s |",
@@ -158,7 +158,7 @@ def main(argv=None) -> int:
     p.add_argument("--warmup", type=int, default=10)
     p.add_argument("--device", default="cpu", help="auto, cpu or cuda")
     args = p.parse_args(argv)
-    # torch is imported here, not at the top: bench/run.py imports this module for its table.
+    # torch is imported here, not at the top: bench/report.py imports this module for its table.
     import torch
 
     from uavsim.rl.algorithms import resolve_device

@@ -1,7 +1,8 @@
 """Rendering: ``render_mode="rgb_array"`` gives uint8 frames on every id and
 in the vector env; the picture is rebuilt from observations with the right
 geometry (the target D stays put, each UAV moves by its own velocity);
-``RecordVideo`` writes an mp4; ``"human"`` without a display says why."""
+``RecordVideo`` writes an mp4; ``"human"`` without a display warns and
+steps as usual (so env checkers that make every mode pass headless)."""
 
 import math
 
@@ -127,11 +128,17 @@ def test_record_video_writes_an_mp4(address, tmp_path):
     assert videos and videos[0].stat().st_size > 1000
 
 
-def test_human_mode_without_a_display_says_why(address, monkeypatch):
+def test_human_mode_without_a_display_says_so_and_still_steps(address, monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    with pytest.raises(RuntimeError, match="needs a display"):
-        gym.make("uavsim/FlyToPoint-v0", address=address, render_mode="human")
+    with pytest.warns(UserWarning, match="no display"):
+        env = gym.make("uavsim/FlyToPoint-v0", address=address, render_mode="human")
+    try:
+        env.reset(seed=0)
+        env.step(np.array([0.6, 0.6]))
+        assert env.render() is None
+    finally:
+        env.close()
 
 
 def test_an_unknown_render_mode_is_refused(address):

@@ -25,7 +25,7 @@ from pettingzoo.utils.conversions import parallel_to_aec
 from .client import reset_together, step_together
 from .client.shard import open_shards, resolve_address
 from .enums import AutoresetMode, Outcome, Role, Scenario
-from .envs import _boxes
+from .spaces import boxes
 
 __all__ = ["UavParallelEnv", "parallel_env", "env", "AGENTS"]
 
@@ -99,7 +99,7 @@ class UavParallelEnv(ParallelEnv):
         self._obs_spaces = {}
         self._act_spaces = {}
         for name in AGENTS:
-            o, a = _boxes(spec.role(_ROLES[name]), self._dtype, spec.observation_size, spec.action_size)
+            o, a = boxes(spec.role(_ROLES[name]), self._dtype, spec.observation_size, spec.action_size)
             self._obs_spaces[name] = o
             self._act_spaces[name] = a
         self.observation_spaces = dict(self._obs_spaces)

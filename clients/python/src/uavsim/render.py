@@ -21,6 +21,9 @@ the native extension) adds the current Bezier estimate when it is installed.
 from __future__ import annotations
 
 import math
+import os
+import sys
+import warnings
 from typing import Any
 
 import numpy as np
@@ -256,7 +259,18 @@ class WorldViews:
         self._unscale = role_spec.observation.scale if normalized else None
         self.views = [Renderer(spec.config, role=role, width=width, height=height) for _ in range(worlds)]
         self.fps = 1.0 / float(spec.config.get("control_period", 0.05))
-        self._window = _Window(width, height, self.fps) if mode == "human" else None
+        self._window = None
+        if mode == "human":
+            if _has_display():
+                self._window = _Window(width, height, self.fps)
+            else:
+                # A warning, not an error: env checkers make every declared mode
+                # on headless machines, and the env itself works the same.
+                warnings.warn(
+                    "render_mode='human' has no display here (DISPLAY or WAYLAND_DISPLAY is unset), "
+                    "so nothing is shown; render_mode='rgb_array' gives the frames",
+                    stacklevel=3,
+                )
 
     def _raw(self, obs: np.ndarray) -> np.ndarray:
         obs = np.atleast_2d(np.asarray(obs, dtype=np.float64))
@@ -296,18 +310,17 @@ class WorldViews:
             self._window = None
 
 
+def _has_display() -> bool:
+    """Whether a window can open (on Linux: an X or Wayland display is set)."""
+    if not sys.platform.startswith("linux"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
 class _Window:
     """A matplotlib window showing frames at the world's pace (``"human"`` mode)."""
 
     def __init__(self, width: int, height: int, fps: float):
-        import os
-        import sys
-
-        if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-            raise RuntimeError(
-                "render_mode='human' needs a display (DISPLAY or WAYLAND_DISPLAY is unset); "
-                "use render_mode='rgb_array' (with gymnasium.wrappers.RecordVideo, say) instead"
-            )
         try:
             import matplotlib.pyplot as plt
         except ImportError as exc:
