@@ -7,6 +7,7 @@ cloning of it), each as hooks of the training loop and once as the script it is.
 
 import csv
 import math
+import os
 import subprocess
 import sys
 
@@ -539,3 +540,21 @@ def test_experiment_scripts_run(tmp_path, uavsim_server, script, extra):  # noqa
     else:
         assert summary["pilot_worlds"] == {"evader": 0, "interceptor": 4}
         assert np.isfinite(summary["losses"]["interceptor"]["loss_bc"])
+
+
+def test_train_without_torch_says_what_to_install(tmp_path):
+    """With torch unimportable, ``python -m uavsim.train`` exits 2 with the
+    install command, not a bare ModuleNotFoundError traceback."""
+    blocker = tmp_path / "torch"
+    blocker.mkdir()
+    (blocker / "__init__.py").write_text("raise ModuleNotFoundError('No module named torch', name='torch')\n")
+    env = {**os.environ, "PYTHONPATH": f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    p = subprocess.run(
+        [sys.executable, "-m", "uavsim.train", "--algo", "sac", "--scenario", "fly_to_point", "--spawn-server"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert p.returncode == 2, p.stderr
+    assert "pip install './clients/python[torch]'" in p.stderr and "Traceback" not in p.stderr

@@ -464,6 +464,8 @@ def test_evaluate_and_plot_on_smoke_output(runs, uavsim_server, tmp_path):
     assert [p.name for p in figs] == ["fig3_fly_to_point.png"] and figs[0].stat().st_size > 10_000
     trajs = plot.trajectory_plots(npz, tmp_path / "fig")
     assert len(trajs) == 4 and all(p.stat().st_size > 5_000 for p in trajs)
+    # traj.npz gives traj_<case>_<k>.png, not traj_traj_...
+    assert sorted(p.name for p in trajs)[0] == "traj_pilot_0.png", [p.name for p in trajs]
 
 
 def test_evaluate_cli(runs, uavsim_server, tmp_path):
@@ -478,13 +480,13 @@ def test_evaluate_cli(runs, uavsim_server, tmp_path):
             uavsim_server.address,
             "--checkpoint",
             str(out / "policy_evader.pt"),
-            "--scenario",
-            "fly_to_point",
             "--episodes",
             "4",
             "--seed",
             "1",
             "--no-pilot",
+            "--max-steps",
+            "3",
             "--json",
             str(js),
             *SHORT,
@@ -493,8 +495,18 @@ def test_evaluate_cli(runs, uavsim_server, tmp_path):
         capture_output=True,
         timeout=120,
     )
-    rep = json.loads(js.read_text())
-    assert rep["policy"]["episodes"] == 4 and "pilot" not in rep
+
+    def refuse(name):
+        raise ValueError(f"not JSON: {name}")
+
+    # Strict JSON: no episode ends in 3 steps, so the mean times are null, not NaN.
+    rep = json.loads(js.read_text(), parse_constant=refuse)
+    r = rep["policy"]
+    assert r["episodes"] == 4 and "pilot" not in rep
+    assert r["unfinished_rate"] == 1.0 and r["mean_time_to_target_s"] is None
+    assert r["success_rate"] == 0.0 and r["success_se"] == 0.0
+    # The scenario and role came from the run's config.json and the file name.
+    assert json.loads((out / "config.json").read_text())["scenario"] == "fly_to_point"
 
 
 def test_self_play_single_process(tmp_path, uavsim_server):  # noqa: F811

@@ -38,7 +38,16 @@ def main(argv: list[str] | None = None, experiments: Sequence[type] = ()) -> int
     for e in experiments:
         e.add_arguments(parser)
     args = parser.parse_args(argv)
-    from .rl.train import train  # (torch: after --help has had its chance)
+    try:
+        from .rl.train import train  # (torch: after --help has had its chance)
+    except ModuleNotFoundError as exc:
+        if exc.name and exc.name.split(".")[0] in ("torch", "torchrl", "tensordict", "tqdm"):
+            parser.exit(
+                2,
+                f"uavsim.train needs the torch extra ({exc.name} is not installed): "
+                "pip install './clients/python[torch]' (make venv installs it)\n",
+            )
+        raise
 
     signal.signal(signal.SIGTERM, _sigterm)  # so that a spawned server is stopped too
     summary = train(args, [e.from_args(args) for e in experiments])

@@ -26,6 +26,9 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
+import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -97,7 +100,13 @@ def run_episodes(
                 else None
             )
             steps = 0
+            shown = time.monotonic()
             while active.any() and steps < max_steps:
+                if time.monotonic() - shown > 5.0:
+                    # A line every few seconds: a long evaluation is not silent.
+                    shown = time.monotonic()
+                    done_n = episodes - int(active.sum())
+                    print(f"evaluate: step {steps}, {done_n} of {episodes} episodes ended", file=sys.stderr, flush=True)
                 acts = [np.clip(np.asarray(policies[r](obs[r]), dtype=np.float64), 0.0, 1.0) for r in roles]
                 out = step_together(agents, acts) if len(agents) > 1 else [agents[0].step(acts[0])]
                 steps += 1
@@ -142,9 +151,12 @@ def summarize(result: dict, role: Role) -> dict:
     reached = o == Outcome.REACHED
     success = reached if role == Role.EVADER else o == Outcome.INTERCEPTED
     t = result["length"] * result["control_period"]
+    p = float(success.mean())
     return {
         "episodes": int(n),
-        "success_rate": float(success.mean()),
+        "success_rate": p,
+        # The binomial standard error of the success rate over these episodes.
+        "success_se": math.sqrt(p * (1.0 - p) / n) if n else float("nan"),
         "reached_rate": float(reached.mean()),
         "interception_rate": float((o == Outcome.INTERCEPTED).mean()),
         "crash_rate": float(np.isin(o, crash).mean()),
@@ -230,8 +242,16 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("--checkpoint", help="policy_<role>.pt / checkpoint_<role>.pt from uavsim.train (omit: pilot only)")
-    p.add_argument("--scenario", choices=["fly_to_point", "evade", "intercept"], required=True)
-    p.add_argument("--role", choices=["evader", "interceptor"], default="evader")
+    p.add_argument(
+        "--scenario",
+        choices=["fly_to_point", "evade", "intercept"],
+        help="default: the scenario in the config.json beside --checkpoint (its training run's)",
+    )
+    p.add_argument(
+        "--role",
+        choices=["evader", "interceptor"],
+        help="default: the role in the checkpoint's name (policy_<role>.pt), else evader",
+    )
     p.add_argument(
         "--opponent-checkpoint", help="intercept: checkpoint flying the other role (else the server's pilot)"
     )
@@ -253,9 +273,36 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _from_run(args, parser) -> None:
+    """Fill ``--scenario`` and ``--role`` from the checkpoint's run when left out."""
+    ckpt = Path(args.checkpoint) if args.checkpoint else None
+    if args.role is None:
+        stem = ckpt.stem if ckpt else ""
+        args.role = next((r for r in ("interceptor", "evader") if stem.endswith("_" + r)), "evader")
+    if args.scenario is None:
+        cfg = ckpt.parent / "config.json" if ckpt else None
+        if cfg is None or not cfg.is_file():
+            parser.error("--scenario is needed (no training run's config.json beside --checkpoint)")
+        args.scenario = json.loads(cfg.read_text())["scenario"]
+
+
+def _finite(x):
+    """The report with NaN and infinities as null: strict JSON (``json.dumps``
+    writes bare NaN, which JSON parsers refuse)."""
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m uavsim.evaluate``: print (and with ``--json`` write) the report."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    _from_run(args, parser)
     if args.checkpoint or args.opponent_checkpoint:
         import torch
 
@@ -279,7 +326,7 @@ def main(argv: list[str] | None = None) -> int:
             settings=parse_settings(args.settings) or None,
             max_steps=args.max_steps,
         )
-    text = json.dumps(report, indent=1)
+    text = json.dumps(_finite(report), indent=1, allow_nan=False)
     print(text)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -239,6 +239,8 @@ def learning_curves(groups: dict[tuple, list[dict]], out: Path, window: int = WI
         )
         for j, role in enumerate(names):
             ax, ax2 = axes[0, j], axes[1, j]
+            # The window a label names is the one the curves could fill.
+            shown = min(window, max(len(t[3]) for t in roles[role]))
             for algo, seed, _f, rows in sorted(roles[role], key=lambda t: t[:2]):
                 final = np.array([float(r["final_reward"]) for r in rows])
                 succ = np.array([float(r["success"]) for r in rows])
@@ -251,11 +253,11 @@ def learning_curves(groups: dict[tuple, list[dict]], out: Path, window: int = WI
                 ax.fill_between(ep, lo, hi, color=c, alpha=0.15)
                 ax2.plot(ep, rolling(succ, window)[0], color=c, ls=ls, label=label)
             ax.set_title(f"{scen} - {role}")
-            ax.set_ylabel(f"final episode reward\n(mean, 2.5-97.5 pct, last {window})")
+            ax.set_ylabel(f"final episode reward\n(mean, 2.5-97.5 pct, last {shown})")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8)
             what = "reached" if role == "evader" else "intercepted"
-            ax2.set_ylabel(f"success ({what})\nrate, last {window}")
+            ax2.set_ylabel(f"success ({what})\nrate, last {shown}")
             ax2.set_xlabel("episode")
             ax2.set_ylim(-0.02, 1.02)
             ax2.grid(alpha=0.3)
@@ -341,7 +343,9 @@ def trajectory_plots(npz_path: Path, out: Path, prefix: str | None = None) -> li
     out.mkdir(parents=True, exist_ok=True)
     data = np.load(npz_path, allow_pickle=False)
     scen = str(data["scenario"])
-    prefix = prefix or Path(npz_path).stem
+    # traj.npz or traj_x.npz must not give traj_traj_... names.
+    prefix = prefix or Path(npz_path).stem.removeprefix("traj").lstrip("_")
+    stem = f"traj_{prefix}_" if prefix else "traj_"
     written = []
     cases = sorted({k.split("_")[0] for k in data.files if k.endswith("_length")})
     for case in cases:
@@ -393,7 +397,7 @@ def trajectory_plots(npz_path: Path, out: Path, prefix: str | None = None) -> li
             ax.set_aspect("equal", adjustable="datalim")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7, loc="best")
-            written.append(_save(plt, fig, out / f"traj_{prefix}_{case}_{w}.png", 100))
+            written.append(_save(plt, fig, out / f"{stem}{case}_{w}.png", 100))
     return written
 
 
