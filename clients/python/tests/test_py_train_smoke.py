@@ -97,6 +97,9 @@ def test_train_writes_log_and_checkpoints(runs, algo):
     assert not (out / "checkpoint_evader.pt").exists()  # (no --save-critics: the actor alone)
     assert summary["device"] == "cpu"
     assert (out / "policy_evader.pt").stat().st_size < 1_000_000
+    # The load average at both ends, to tell an honest run from a crowded one.
+    config = json.loads((out / "config.json").read_text())
+    assert len(config["loadavg_start"]) == 3 and len(summary["loadavg_end"]) == 3 and config["cpus"] >= 1
 
 
 def _rows(path):

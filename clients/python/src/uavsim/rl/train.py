@@ -215,6 +215,10 @@ def write_config(run: Run, hooks: Sequence[Hook]) -> None:
         argv=argv,
         torch=torch.__version__,
         experiments=[h.name for h in hooks if h.name],
+        # Whether the run had its cores to itself: a figure taken on a crowded
+        # machine is a note, not a result.
+        loadavg_start=[round(x, 2) for x in os.getloadavg()],
+        cpus=os.cpu_count(),
     )
     name = f"config-resume-{run.segment}.json" if run.segment else "config.json"
     (run.out / name).write_text(json.dumps(config, indent=1))
@@ -395,6 +399,7 @@ def train(args, hooks: Sequence[Hook] = ()) -> dict:
             "stop_reason": stop_reason,
             "frames": run.frames,
             "wall_time_s": round(time.monotonic() - run.t0, 1),
+            "loadavg_end": [round(x, 2) for x in os.getloadavg()],
             "segment": segment,
             "device": str(device),
             "restored_buffer": restored_buffers,
