@@ -45,11 +45,12 @@ async fn unknown_sessions_and_agents_are_not_found() {
         Code::NotFound,
         "no session",
     );
-    // An agent id that never joined this session.
+    // An agent id that never joined this session; the message says that an
+    // agent is bound to its connection (what a connection-per-call client meets).
     assert_status(
         step(&mut c, &s, "a-stranger", actions(1)).await,
         Code::NotFound,
-        "has not joined",
+        "belongs to the connection it joined on",
     );
     assert_status(
         reset(&mut c, &s, "a-stranger").await,

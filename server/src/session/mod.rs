@@ -338,8 +338,12 @@ impl Session {
             .ok_or_else(|| {
                 Error::refused(
                     Reason::AgentNotFound,
+                    // A client that opens a connection per call (grpcurl) meets
+                    // this after JoinSession: say why.
                     format!(
-                        "agent {} has not joined session {}",
+                        "agent {} has not joined session {}, or has left it: an agent \
+                         belongs to the connection it joined on, and leaves when that \
+                         connection closes",
                         show(agent_id),
                         self.id
                     ),
