@@ -1,0 +1,31 @@
+"""The benchmark commands that need no server still run and print their
+JSON line: the gradient-update timer on the trainer's own Learner, and the
+renderer's frame rate (a few iterations each; the figures themselves come
+from `make bench`, run alone)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+
+def run(script, *args):
+    p = subprocess.run(
+        [sys.executable, str(HERE / script), *args], capture_output=True, text=True, timeout=300, check=True
+    )
+    return json.loads([ln for ln in p.stdout.splitlines() if ln.startswith("{")][-1])
+
+
+def test_update_bench_times_every_phase_of_every_algorithm():
+    out = run("update_bench.py", "--updates", "3", "--warmup", "1", "--threads", "1", "--batch", "32")
+    assert [c["algo"] for c in out["cases"]] == ["sac", "td3", "ddpg"]
+    for c in out["cases"]:
+        assert set(c["ms"]) == {"sample", "forward", "backward", "optimizer", "target"}
+        assert all(v >= 0 for v in c["ms"].values()) and c["updates_per_s"] > 0
+
+
+def test_render_bench_draws_frames():
+    out = run("render_bench.py", "--steps", "50", "--frames", "5")
+    assert out["frames"] == 5 and out["frames_per_s"] > 0
