@@ -5,8 +5,9 @@ Only bytes cross into Rust: requests are serialized and replies parsed with
 the same generated protobuf classes as on the grpcio path, and failures are
 raised as :class:`grpc.RpcError` look-alikes, so everything above the stub
 (error classes, retries, decoding) is shared by both transports.
-``.future()`` calls stay on grpcio; :class:`uavsim.StepStream` drives a
-native stream itself (:meth:`NativeStub.open_stream`).
+``.future()`` calls stay on grpcio; a :class:`uavsim.StepStream` runs over
+a native stream through ``uavsim.client.stream.NativePipe``, which
+:meth:`NativeStub.open_stream` opens.
 """
 
 from __future__ import annotations
