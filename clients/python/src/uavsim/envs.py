@@ -46,7 +46,7 @@ from gymnasium.vector.utils import batch_space
 from .client import Agent, StepResult
 from .client.shard import open_shards, resolve_address
 from .enums import AutoresetMode, Outcome, Role, Scenario
-from .render import RENDER_MODES, WorldViews
+from .render import RENDER_MODES, WorldViews, check_render_mode
 from .spaces import boxes, to_unit
 
 __all__ = [
@@ -144,8 +144,7 @@ class UavEnv(gymnasium.Env):
         render_mode: str | None = None,
     ):
         """Connect, create or join the session and build the spaces."""
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ValueError(f"render_mode must be one of {RENDER_MODES} or None, not {render_mode!r}")
+        check_render_mode(render_mode)  # before any session is opened
         self.render_mode = render_mode
         self._views: WorldViews | None = None
         address = resolve_address(address)
@@ -335,8 +334,7 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
         render_worlds: int | None = None,
     ):
         """Connect, create (or join) the session(s) and build the spaces."""
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ValueError(f"render_mode must be one of {RENDER_MODES} or None, not {render_mode!r}")
+        check_render_mode(render_mode)  # before any session is opened
         self.render_mode = render_mode
         self._views: WorldViews | None = None
         if isinstance(autoreset_mode, GymAutoresetMode):

@@ -31,7 +31,7 @@ from PIL import Image, ImageDraw, ImageFont
 
 from .enums import Outcome, Role
 
-__all__ = ["RENDER_MODES", "Renderer", "WorldViews", "world_points"]
+__all__ = ["RENDER_MODES", "Renderer", "WorldViews", "check_render_mode", "world_points"]
 
 SKY = (232, 240, 250)
 GROUND = (120, 150, 95)
@@ -241,6 +241,12 @@ def _curve_fn():
 RENDER_MODES = ("rgb_array", "human")
 
 
+def check_render_mode(mode: str | None) -> None:
+    """Refuse a render mode the envs do not offer (``None`` is no rendering)."""
+    if mode is not None and mode not in RENDER_MODES:
+        raise ValueError(f"render_mode must be one of {RENDER_MODES} or None, not {mode!r}")
+
+
 class WorldViews:
     """What an env keeps to render: one :class:`Renderer` per drawn world,
     fed the raw observations of every reset and step, and a window in
@@ -251,8 +257,7 @@ class WorldViews:
         """``mode``: ``"rgb_array"`` or ``"human"``; ``spec``: the session's
         :class:`uavsim.SessionSpec`; ``worlds``: how many worlds to draw (the
         first ones)."""
-        if mode not in RENDER_MODES:
-            raise ValueError(f"render_mode must be one of {RENDER_MODES} or None, not {mode!r}")
+        check_render_mode(mode)
         self.mode = mode
         role_spec = next(r for r in spec.roles if r.role == role)
         normalized = spec.observation_scaling.name == "NORMALIZED"
