@@ -38,7 +38,7 @@ $(VENV)/.installed: clients/python/pyproject.toml
 # kept in target/native so that a rebuild reuses it.
 NATIVE_SRC := clients/python/native/Cargo.toml clients/python/native/Cargo.lock \
 	clients/python/native/pyproject.toml $(wildcard clients/python/native/src/*.rs) \
-	sim/Cargo.toml $(wildcard sim/src/*.rs)
+	sim/Cargo.toml $(wildcard sim/src/*.rs) $(wildcard sim/src/*/*.rs)
 $(VENV)/.native-installed: $(VENV)/.installed $(NATIVE_SRC)
 	CARGO_TARGET_DIR=$(CURDIR)/target/native $(PIP) install -q ./clients/python/native
 	touch $@

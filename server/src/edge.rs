@@ -11,6 +11,7 @@
 
 use uavsim::{
     AutoresetMode, BatchOptions, ObservationScaling, Role, Scenario, SimConfig, ACTION_SIZE,
+    MAX_ACTION_REPEAT,
 };
 use uavsim_proto::v1 as pb;
 
@@ -110,6 +111,16 @@ pub fn create_session(req: &pb::CreateSessionRequest, limits: CreateLimits) -> R
             limits.max_message_bytes
         )));
     }
+    let action_repeat = match req.action_repeat {
+        0 => 1,
+        k if k > MAX_ACTION_REPEAT => {
+            return Err(Error::invalid(
+                "action_repeat",
+                format!("{k} is more than {MAX_ACTION_REPEAT} control periods per step"),
+            ))
+        }
+        k => k,
+    };
     // Sorted so that the error for a bad setting does not depend on map order.
     let mut settings: Vec<(&str, &str)> = req
         .settings
@@ -125,6 +136,7 @@ pub fn create_session(req: &pb::CreateSessionRequest, limits: CreateLimits) -> R
     options.scaling = scaling;
     options.agent_roles = agent_roles;
     options.first_world_index = req.first_world_index;
+    options.action_repeat = action_repeat;
     Ok(NewSession {
         label: req.label.clone(),
         config,

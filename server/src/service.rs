@@ -494,6 +494,7 @@ fn session_spec(spec: &SessionSpec) -> pb::SessionSpec {
         config_json: spec.config_json.clone(),
         observation_size: OBS_SIZE as u32,
         action_size: ACTION_SIZE as u32,
+        action_repeat: opts.action_repeat,
     }
 }
 

@@ -57,6 +57,7 @@ fn create() -> impl Strategy<Value = pb::CreateSessionRequest> {
                     num_worlds: n,
                     seed,
                     first_world_index: first,
+                    action_repeat: 0,
                     settings,
                     autoreset,
                     observation_scaling: scaling,

@@ -39,7 +39,7 @@ pub mod types;
 pub mod validate;
 pub mod world;
 
-pub use batch::{Batch, BatchOptions, MAX_WORLDS};
+pub use batch::{Batch, BatchOptions, MAX_ACTION_REPEAT, MAX_WORLDS};
 pub use bezier::{dt_min, DtMinLimits};
 pub use config::SimConfig;
 pub use error::{ConfigError, SimError};

@@ -184,6 +184,8 @@ pub struct SessionSpec {
     pub observation_size: usize,
     /// Width of one action row (2).
     pub action_size: usize,
+    /// Control periods per step (1 unless the session asked for more).
+    pub action_repeat: u32,
 }
 
 impl SessionSpec {
@@ -225,6 +227,8 @@ impl TryFrom<pb::SessionSpec> for SessionSpec {
             config_json: m.config_json,
             observation_size: m.observation_size as usize,
             action_size: m.action_size as usize,
+            // (a server that predates the field sends 0: one period per step)
+            action_repeat: m.action_repeat.max(1),
         })
     }
 }
@@ -304,6 +308,9 @@ pub struct SessionConfig {
     /// Global index of the session's first world when one vector env is
     /// spread over several sessions or replicas (default 0).
     pub first_world_index: u64,
+    /// Control periods each step holds the actions for, 1 to 100 (default 1):
+    /// the agents decide every `action_repeat` periods.
+    pub action_repeat: u32,
 }
 
 impl SessionConfig {
@@ -318,6 +325,7 @@ impl SessionConfig {
             autoreset: AutoresetMode::NextStep,
             scaling: ObservationScaling::Raw,
             first_world_index: 0,
+            action_repeat: 1,
             agent_roles: Vec::new(),
             label: String::new(),
         }
@@ -374,6 +382,12 @@ impl SessionConfig {
         self.first_world_index = index;
         self
     }
+    /// Sets the control periods each step holds the actions for (the server
+    /// refuses more than 100; the step reward sums over them).
+    pub fn action_repeat(mut self, periods: u32) -> Self {
+        self.action_repeat = periods;
+        self
+    }
     /// The protocol request this config sends.
     pub fn to_request(&self) -> pb::CreateSessionRequest {
         pb::CreateSessionRequest {
@@ -386,6 +400,7 @@ impl SessionConfig {
             agent_roles: self.agent_roles.iter().map(|&r| r as i32).collect(),
             label: self.label.clone(),
             first_world_index: self.first_world_index,
+            action_repeat: self.action_repeat,
         }
     }
 }

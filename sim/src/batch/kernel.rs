@@ -8,7 +8,7 @@ use crate::observation::ACTION_SIZE;
 use crate::observation::{apply_scaling, OBS_SIZE};
 use crate::pilot::Pilot;
 use crate::types::{AutoresetMode, Outcome, Role};
-use crate::world::{World, WorldContext};
+use crate::world::{StepReport, World, WorldContext};
 
 /// Worlds per parallel work item; below two of these a batch steps on the calling thread.
 #[cfg(feature = "parallel")]
@@ -113,6 +113,8 @@ pub(super) struct StepCtx<'a> {
     pub(super) autoreset: AutoresetMode,
     pub(super) scale: Option<&'a [f64; OBS_SIZE]>,
     pub(super) pilot: &'a Pilot,
+    /// Control periods per step (`BatchOptions::action_repeat`, at least 1).
+    pub(super) repeat: u32,
 }
 
 #[cfg(feature = "parallel")]
@@ -145,17 +147,7 @@ pub(super) fn step_run(sc: &StepCtx<'_>, worlds: &mut [World], first: u64, mut o
             out.reset[j] = true;
             continue;
         }
-        let mut acts = [[0.0; 2]; 2];
-        for &role in sc.roles {
-            let r = role.index();
-            acts[r] = if sc.agent[r] {
-                [out.actions[r][j * 2], out.actions[r][j * 2 + 1]]
-            } else {
-                w.observe_role(ctx, role, &mut raw);
-                sc.pilot.act_as(role, &raw)
-            };
-        }
-        let rep = w.step(ctx, acts);
+        let rep = step_held(sc, w, j, &out.actions, &mut raw);
         out.terminated[j] = rep.outcome.is_terminal();
         out.truncated[j] = rep.outcome == Outcome::TimeLimit;
         out.outcome[j] = rep.outcome;
@@ -201,6 +193,43 @@ pub(super) fn step_run(sc: &StepCtx<'_>, worlds: &mut [World], first: u64, mut o
                 out.final_obs[r][j * OBS_SIZE..(j + 1) * OBS_SIZE].fill(0.0);
                 out.final_dt_min[r][j] = 0.0;
             }
+        }
+    }
+}
+
+/// Flies world `w` (row `j`) for up to `sc.repeat` control periods with its
+/// agents' actions held, stopping where the episode ends; the pilot-flown
+/// roles decide every period. Rewards add up over the periods flown.
+fn step_held(
+    sc: &StepCtx<'_>,
+    w: &mut World,
+    j: usize,
+    actions: &[&[f64]; 2],
+    raw: &mut [f64; OBS_SIZE],
+) -> StepReport {
+    let mut total = [0.0; 2];
+    let mut period = 0;
+    loop {
+        let mut acts = [[0.0; 2]; 2];
+        for &role in sc.roles {
+            let r = role.index();
+            acts[r] = if sc.agent[r] {
+                [actions[r][j * 2], actions[r][j * 2 + 1]]
+            } else {
+                w.observe_role(sc.ctx, role, raw);
+                sc.pilot.act_as(role, raw)
+            };
+        }
+        let mut rep = w.step(sc.ctx, acts);
+        period += 1;
+        if sc.repeat == 1 {
+            return rep;
+        }
+        total[0] += rep.reward[0];
+        total[1] += rep.reward[1];
+        if rep.outcome.is_done() || period >= sc.repeat {
+            rep.reward = total;
+            return rep;
         }
     }
 }

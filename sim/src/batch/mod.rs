@@ -22,6 +22,9 @@ use kernel::{step_run, Out, StepCtx};
 /// Largest number of worlds one batch may hold.
 pub const MAX_WORLDS: usize = 1 << 20;
 
+/// Largest [`BatchOptions::action_repeat`]: 100 control periods (5 s at the default 0.05 s).
+pub const MAX_ACTION_REPEAT: u32 = 100;
+
 /// How a batch is built.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BatchOptions {
@@ -44,6 +47,11 @@ pub struct BatchOptions {
     /// world `first_world_index + i`, so a vector env split over several
     /// batches (or servers) replays exactly what one batch would.
     pub first_world_index: u64,
+    /// Control periods each step holds the agents' actions for (1 to
+    /// [`MAX_ACTION_REPEAT`]): the agent decides every `action_repeat`
+    /// periods, the pilot-flown roles still every period. A world whose
+    /// episode ends stops there; its reward is the sum over the periods flown.
+    pub action_repeat: u32,
 }
 
 impl BatchOptions {
@@ -58,6 +66,7 @@ impl BatchOptions {
             agent_roles: Vec::new(),
             parallel: true,
             first_world_index: 0,
+            action_repeat: 1,
         }
     }
 }
@@ -123,6 +132,15 @@ impl Batch {
             return Err(SimError::InvalidArgument {
                 field: "first_world_index",
                 reason: format!("{} + num_worlds overflows", opts.first_world_index),
+            });
+        }
+        if !(1..=MAX_ACTION_REPEAT).contains(&opts.action_repeat) {
+            return Err(SimError::InvalidArgument {
+                field: "action_repeat",
+                reason: format!(
+                    "must be within 1..={MAX_ACTION_REPEAT}, got {}",
+                    opts.action_repeat
+                ),
             });
         }
         let roles = opts.scenario.roles();
@@ -359,7 +377,8 @@ impl Batch {
         Ok(())
     }
 
-    /// Steps every world once. `actions[k]` is the N x 2 array of the k-th
+    /// Steps every world once (one step holds the actions for
+    /// [`BatchOptions::action_repeat`] control periods). `actions[k]` is the N x 2 array of the k-th
     /// agent role (see [`Batch::agent_roles`]). Everything is validated
     /// before anything changes: on error the batch is untouched.
     pub fn step(&mut self, actions: &[&[f64]]) -> Result<(), SimError> {
@@ -406,6 +425,7 @@ impl Batch {
             autoreset: self.opts.autoreset,
             scale: (self.opts.scaling == ObservationScaling::Normalized).then_some(&scale),
             pilot: &self.pilot,
+            repeat: self.opts.action_repeat,
         };
         let [b0, b1] = &mut self.buf;
         let out = Out {
