@@ -109,6 +109,7 @@ class UavEnv(gymnasium.Env):
             barrier deadline, which advances nothing) before raising
             :class:`uavsim.DeadlineExceeded`.
         label: label of the created session.
+        action_repeat: control periods each step holds the actions for (1 to 100; see :meth:`uavsim.Client.create_session`).
         render_mode: ``None`` (default), ``"rgb_array"`` (:meth:`render`
             returns a 480x640x3 uint8 frame: arena, trail, UAV with its
             thrust, D with v_D, the opponent, the Bezier estimate; see
@@ -141,6 +142,7 @@ class UavEnv(gymnasium.Env):
         timeout: float = 30.0,
         partner_wait: float = 60.0,
         label: str = "",
+        action_repeat: int = 1,
         render_mode: str | None = None,
     ):
         """Connect, create or join the session and build the spaces."""
@@ -167,6 +169,7 @@ class UavEnv(gymnasium.Env):
             timeout=timeout,
             partner_wait=partner_wait,
             label=label or f"gymnasium {scen.short_name} {self.role.short_name}",
+            action_repeat=action_repeat,
         )
         self._closed = False
         self._agent: Agent = self._shards.agent(self.role)
@@ -282,7 +285,7 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
             over several servers (replicas), one session per server, as evenly
             as possible; together they replay exactly what one server would.
         scenario, role, opponent, settings, observation_scaling, dtype,
-        clip_actions, symmetric_actions, timeout, partner_wait, label: as
+        clip_actions, symmetric_actions, timeout, partner_wait, label, action_repeat: as
         for :class:`UavEnv`.
         session: the join ticket of an existing session to join (single
             address only).
@@ -330,6 +333,7 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
         timeout: float = 30.0,
         partner_wait: float = 60.0,
         label: str = "",
+        action_repeat: int = 1,
         render_mode: str | None = None,
         render_worlds: int | None = None,
     ):
@@ -360,6 +364,7 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
             timeout=timeout,
             partner_wait=partner_wait,
             label=label or f"gymnasium vector {scen.short_name} {self.role.short_name}",
+            action_repeat=action_repeat,
         )
         self._closed = False
         self._agent = self._shards.agent(self.role)

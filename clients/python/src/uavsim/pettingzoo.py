@@ -47,6 +47,7 @@ class UavParallelEnv(ParallelEnv):
             of raising :class:`ValueError`.
         timeout: per-call deadline in seconds.
         label: session label.
+        action_repeat: control periods each step holds the actions for (1 to 100; see :meth:`uavsim.Client.create_session`).
         render_mode: must be ``None``.
 
     Attributes:
@@ -66,6 +67,7 @@ class UavParallelEnv(ParallelEnv):
         clip_actions: bool = False,
         timeout: float = 30.0,
         label: str = "",
+        action_repeat: int = 1,
         render_mode: str | None = None,
     ):
         """Connect, create the session and join both roles."""
@@ -89,6 +91,7 @@ class UavParallelEnv(ParallelEnv):
             clip=clip_actions,
             timeout=timeout,
             label=label or "pettingzoo intercept",
+            action_repeat=action_repeat,
         )
         self._closed = False
         self._agents = {name: self._shards.agent(_ROLES[name]) for name in AGENTS}

@@ -263,7 +263,11 @@ class WorldViews:
         normalized = spec.observation_scaling.name == "NORMALIZED"
         self._unscale = role_spec.observation.scale if normalized else None
         self.views = [Renderer(spec.config, role=role, width=width, height=height) for _ in range(worlds)]
-        self.fps = 1.0 / float(spec.config.get("control_period", 0.05))
+        # One frame per step, and a step holds the actions for action_repeat periods.
+        repeat = int(getattr(spec, "action_repeat", 1))
+        for v in self.views:
+            v.period *= repeat
+        self.fps = 1.0 / (float(spec.config.get("control_period", 0.05)) * repeat)
         self._window = None
         if mode == "human":
             if _has_display():

@@ -114,7 +114,8 @@ class UavEnv(EnvBase):
             (another process joins the other role with this env's
             ``join_ticket``).
         seed: session seed (else random).
-        settings, observation_scaling, timeout, label: see :meth:`uavsim.Client.create_session`.
+        settings, observation_scaling, timeout, label, action_repeat: see
+            :meth:`uavsim.Client.create_session`.
         dtype: floating dtype of observations, actions and rewards (default float32).
         device: torch device of the tensors (default cpu).
         clip_actions: clip finite actions into [0, 1] instead of raising.
@@ -140,6 +141,7 @@ class UavEnv(EnvBase):
         timeout: float = 30.0,
         partner_wait: float = 60.0,
         label: str = "",
+        action_repeat: int = 1,
     ):
         """Connect, create (or join) the session(s) and build the specs."""
         self.role = Role.parse(role)
@@ -159,6 +161,7 @@ class UavEnv(EnvBase):
             timeout=timeout,
             partner_wait=partner_wait,
             label=label or f"torchrl {scen.short_name} {self.role.short_name}",
+            action_repeat=action_repeat,
         )
         self._agent = self._shards.agent(self.role)
         spec = self._agent.spec
@@ -251,7 +254,7 @@ class UavMultiAgentEnv(EnvBase):
     Args:
         address: ``"host:port"`` (default ``$UAVSIM_ADDRESS``).
         num_envs: number of worlds N.
-        seed, settings, observation_scaling, timeout, label: as for :class:`UavEnv`.
+        seed, settings, observation_scaling, timeout, label, action_repeat: as for :class:`UavEnv`.
         dtype, device, clip_actions: as for :class:`UavEnv`.
     """
 
@@ -271,6 +274,7 @@ class UavMultiAgentEnv(EnvBase):
         clip_actions: bool = False,
         timeout: float = 30.0,
         label: str = "",
+        action_repeat: int = 1,
     ):
         """Connect, create the session, join both roles and build the specs."""
         address = resolve_address(address)
@@ -288,6 +292,7 @@ class UavMultiAgentEnv(EnvBase):
             clip=clip_actions,
             timeout=timeout,
             label=label or "torchrl multi-agent intercept",
+            action_repeat=action_repeat,
         )
         self._agents = {g: self._shards.agent(g) for g in self.group_map}
         session = self._shards.sessions[0]

@@ -116,6 +116,7 @@ class Client(Connection):
         agent_roles: Iterable[RoleLike] | None = None,
         label: str = "",
         first_world_index: int = 0,
+        action_repeat: int = 1,
     ) -> Session:
         """Create a session of ``num_worlds`` worlds (``CreateSession``).
 
@@ -138,6 +139,10 @@ class Client(Connection):
                 when one vector env is spread over several sessions or
                 servers: world i replays world ``first_world_index + i`` of a
                 single session with the same seed.
+            action_repeat: control periods each step holds the actions for
+                (1 to 100): the agents decide every ``action_repeat`` periods,
+                and a step's reward is the sum over the periods flown (a world
+                stops where its episode ends).
 
         Returns:
             a :class:`Session` that closes the server session when used as a
@@ -153,6 +158,7 @@ class Client(Connection):
             agent_roles=[Role.parse(r) for r in (agent_roles or [])],
             label=label or "",
             first_world_index=int(first_world_index),
+            action_repeat=int(action_repeat),
         )
         resp = self._call("CreateSession", req)
         sid = resp.session_id

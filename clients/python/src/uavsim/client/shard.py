@@ -273,6 +273,7 @@ def open_shards(
     timeout: float = 30.0,
     partner_wait: float = 0.0,
     label: str = "",
+    action_repeat: int = 1,
 ) -> Shards:
     """Create (or join) the sessions of an environment and join ``roles`` in each.
 
@@ -292,8 +293,9 @@ def open_shards(
             ``"baseline"`` (default: the server's pilot flies the other role)
             or ``"agent"`` (another process joins it).
         seed: the seed of every session created (default: one random seed).
-        settings, autoreset, observation_scaling, label: as for
-            :meth:`uavsim.Client.create_session`.
+        settings, autoreset, observation_scaling, label, action_repeat: as for
+            :meth:`uavsim.Client.create_session` (``action_repeat`` only for
+            sessions created here: a joined one has its creator's).
         clip: the agents' :attr:`uavsim.Agent.clip`.
         timeout: each client's call deadline in seconds.
         partner_wait: :attr:`uavsim.Agent.partner_wait` of agents in a
@@ -341,6 +343,7 @@ def open_shards(
                     observation_scaling=observation_scaling,
                     agent_roles=agent_roles,
                     label=label,
+                    action_repeat=action_repeat,
                 )
                 shards.sessions.append(sess)
                 for r in want:

@@ -95,6 +95,9 @@ class SessionSpec:
     config_json: str
     observation_size: int
     action_size: int
+    #: Control periods one step holds the actions for (the decision period
+    #: is ``action_repeat * control_period``).
+    action_repeat: int = 1
 
     @classmethod
     def from_proto(cls, msg: pb.SessionSpec) -> SessionSpec:
@@ -112,6 +115,7 @@ class SessionSpec:
             config_json=msg.config_json,
             observation_size=int(msg.observation_size) or 13,
             action_size=int(msg.action_size) or 2,
+            action_repeat=int(msg.action_repeat) or 1,
         )
 
     @property

@@ -169,7 +169,8 @@ def load_resume(args, *, fixed: dict[str, object], experiments: list[str]) -> di
             f"clients/python/experiments/{missing[0]}.py"
         )
     now = vars(args)
-    wanted = {**{k: _MISSING for k in FIXED_OPTIONS}, **fixed}
+    # (action_repeat: runs from before the option decided every period)
+    wanted = {**{k: _MISSING for k in FIXED_OPTIONS}, "action_repeat": 1, **fixed}
     differ = {k: before.get(k, v) for k, v in wanted.items() if before.get(k, v) != now.get(k)}
     if sorted(before.get("settings") or []) != sorted(args.settings or []):
         differ["set"] = before.get("settings")

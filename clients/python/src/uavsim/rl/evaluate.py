@@ -67,11 +67,15 @@ def run_episodes(
     settings=None,
     record: int = 0,
     max_steps: int = 10**6,
+    action_repeat: int = 1,
 ) -> dict:
     """One episode in each of ``episodes`` worlds; ``policies`` maps each agent role to a raw-observation policy.
 
-    Returns per-world arrays (outcome, length, return, final reward per role) and,
-    with ``record`` > 0, the raw observations / dt_min of the first ``record`` worlds.
+    Returns per-world arrays (outcome, length in control periods, return, final
+    reward per role) and, with ``record`` > 0, the raw observations / dt_min of
+    the first ``record`` worlds, one row per decision. ``action_repeat``: the
+    control periods each decision holds (a policy trained with it must be
+    evaluated with it).
     """
     roles = list(policies)
     with Client(address, timeout=60.0) as client:
@@ -83,13 +87,15 @@ def run_episodes(
             autoreset=AutoresetMode.NEXT_STEP,
             agent_roles=roles,
             label="uavsim.evaluate",
+            action_repeat=action_repeat,
         ) as sess:
             agents = [sess.join(r) for r in roles]
             res = reset_together(agents) if len(agents) > 1 else [agents[0].reset()]
             obs = {r: np.asarray(x[0]) for r, x in zip(roles, res)}
             dtm = {r: np.asarray(x[1]) for r, x in zip(roles, res)}
             active = np.ones(episodes, dtype=bool)
-            length = np.zeros(episodes, dtype=np.int64)
+            length = np.zeros(episodes, dtype=np.int64)  # control periods
+            decisions = np.zeros(episodes, dtype=np.int64)
             outcome = np.zeros(episodes, dtype=np.int64)
             ret = {r: np.zeros(episodes) for r in roles}
             final = {r: np.zeros(episodes) for r in roles}
@@ -117,7 +123,8 @@ def run_episodes(
                     if traj is not None:
                         traj[r]["obs"].append(o.observations[:record].copy())
                         traj[r]["dt_min"].append(o.dt_min[:record].copy())
-                length[active] += 1
+                length[active] = out[0].episode_steps[active]
+                decisions[active] += 1
                 ended = active & done
                 for r, o in zip(roles, out):
                     final[r][ended] = o.rewards[ended]
@@ -130,13 +137,14 @@ def run_episodes(
                 "final": final,
                 "dt_min0": dt0,
                 "control_period": sess.spec.control_period,
+                "action_repeat": int(action_repeat),
             }
             if traj is not None:
-                keep = int(length[:record].max()) + 1  # the recorded worlds' episodes, not the slowest world's
+                keep = int(decisions[:record].max()) + 1  # the recorded worlds' episodes, not the slowest world's
                 result["traj"] = {
                     r: {k: np.stack(v[:keep], axis=1).astype(np.float32) for k, v in d.items()} for r, d in traj.items()
                 }
-                result["traj_length"] = length[:record].copy()
+                result["traj_length"] = decisions[:record].copy()
             return result
 
 
@@ -196,8 +204,10 @@ def evaluate(
     trajectories: str | None = None,
     num_trajectories: int = 4,
     max_steps: int = 10**6,
+    action_repeat: int = 1,
 ) -> dict:
-    """Evaluate a checkpoint (and the pilot) and return a report dict."""
+    """Evaluate a checkpoint (and the pilot) and return a report dict. The checkpoints decide
+    every ``action_repeat`` control periods, as they were trained; the pilot every period."""
     scenario = Scenario.parse(scenario)
     role = Role.parse(role)
     other = Role.INTERCEPTOR if role == Role.EVADER else Role.EVADER
@@ -205,18 +215,30 @@ def evaluate(
     for r in [role, other] if scenario == Scenario.INTERCEPT else [role]:
         scale[r], config = obs_scale(address, scenario, r, settings, with_config=True)
     report: dict = {"scenario": scenario.short_name, "role": role.short_name, "episodes": episodes, "seed": seed}
+    if action_repeat != 1:
+        report["action_repeat"] = int(action_repeat)
     trajs = {}
     cases = []
     if checkpoint:
         pol = {role: normalized(checkpoint_policy(checkpoint), scale[role])}
         if opponent_checkpoint:
             pol[other] = normalized(checkpoint_policy(opponent_checkpoint), scale[other])
-        cases.append(("policy", pol))
+        cases.append(("policy", pol, action_repeat))
     if pilot and (role == Role.EVADER or scenario == Scenario.INTERCEPT):
-        cases.append(("pilot", {role: Pilot(config).act}))
-    for name, pol in cases:
+        cases.append(("pilot", {role: Pilot(config).act}, 1))
+    for name, pol, repeat in cases:
         rec = num_trajectories if trajectories else 0
-        res = run_episodes(address, scenario, episodes, seed, pol, settings=settings, record=rec, max_steps=max_steps)
+        res = run_episodes(
+            address,
+            scenario,
+            episodes,
+            seed,
+            pol,
+            settings=settings,
+            record=rec,
+            max_steps=max_steps,
+            action_repeat=repeat,
+        )
         report[name] = summarize(res, role)
         if scenario == Scenario.INTERCEPT:
             report[name]["opponent"] = "checkpoint" if other in pol else "server pilot"
@@ -227,6 +249,7 @@ def evaluate(
                 trajs[f"{name}_{r.short_name}_obs"] = d["obs"]
                 trajs[f"{name}_{r.short_name}_dt_min"] = d["dt_min"]
             trajs[f"{name}_length"] = res["traj_length"]
+            trajs[f"{name}_action_repeat"] = np.int64(res["action_repeat"])
             trajs[f"{name}_outcome"] = res["outcome"][:rec]
     if trajectories and trajs:
         Path(trajectories).parent.mkdir(parents=True, exist_ok=True)
@@ -268,13 +291,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--max-steps", type=int, default=10**6, help="stop after this many steps (unfinished episodes count as running)"
     )
+    p.add_argument(
+        "--action-repeat",
+        type=int,
+        help="control periods each of the policy's decisions holds (default: the training run's "
+        "--action-repeat from the config.json beside --checkpoint, else 1; the pilot decides every period)",
+    )
     add_set_option(p, "server setting override (must match the training run's)")
     p.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
     return p
 
 
 def _from_run(args, parser) -> None:
-    """Fill ``--scenario`` and ``--role`` from the checkpoint's run when left out."""
+    """Fill ``--scenario``, ``--role`` and ``--action-repeat`` from the checkpoint's run when left out."""
     ckpt = Path(args.checkpoint) if args.checkpoint else None
     if args.role is None:
         stem = ckpt.stem if ckpt else ""
@@ -284,6 +313,10 @@ def _from_run(args, parser) -> None:
         if cfg is None or not cfg.is_file():
             parser.error("--scenario is needed (no training run's config.json beside --checkpoint)")
         args.scenario = json.loads(cfg.read_text())["scenario"]
+    if args.action_repeat is None:
+        cfg = ckpt.parent / "config.json" if ckpt else None
+        run = json.loads(cfg.read_text()) if cfg is not None and cfg.is_file() else {}
+        args.action_repeat = int(run.get("action_repeat", 1))
 
 
 def _finite(x):
@@ -325,6 +358,7 @@ def main(argv: list[str] | None = None) -> int:
             num_trajectories=args.num_trajectories,
             settings=parse_settings(args.settings) or None,
             max_steps=args.max_steps,
+            action_repeat=args.action_repeat,
         )
     text = json.dumps(_finite(report), indent=1, allow_nan=False)
     print(text)

@@ -110,6 +110,13 @@ def build_parser(
     p.add_argument(
         "--updates-per-frame", type=float, default=1 / 32, help="gradient steps per collected frame (0: no learning)"
     )
+    p.add_argument(
+        "--action-repeat",
+        type=int,
+        default=1,
+        help="control periods each decision holds its action for (1-100): the agent decides every k periods, "
+        "a frame is one decision, its reward the sum over the k periods (the world is unchanged)",
+    )
     p.add_argument("--init-random-frames", type=int, default=20_000, help="uniform random actions before learning")
     p.add_argument(
         "--max-episodes",

@@ -78,14 +78,17 @@ class PeriodicEval(Hook):
         training_config: dict | None = None,
         restore: dict[str, dict] | None = None,
         start_episode: int = 0,
+        action_repeat: int = 1,
     ):
         """``restore``: the best states of a resumed run (:func:`resume_best`);
         ``training_config``: the training session's effective config, which the
-        evaluation sessions must share."""
+        evaluation sessions must share; ``action_repeat``: the training session's, which the
+        evaluations fly the policy with."""
         if every <= 0 or episodes <= 0:
             raise ValueError("PeriodicEval needs every > 0 and episodes > 0")
         self.out, self.address, self.scenario, self.roles = out, address, scenario, roles
         self.every, self.episodes, self.seed, self.settings = every, episodes, seed, settings
+        self.action_repeat = int(action_repeat)
         self.path = out / "eval.csv"
         if not start_episode or not self.path.exists():
             with open(self.path, "w", newline="") as f:
@@ -130,6 +133,7 @@ class PeriodicEval(Hook):
             training_config=run.env.spec_info.config,
             restore=restore,
             start_episode=run.resumed["episodes"] if run.resumed else 0,
+            action_repeat=run.env.spec_info.action_repeat,
         )
 
     @property
@@ -152,7 +156,13 @@ class PeriodicEval(Hook):
             t = time.monotonic()
             policy = evaluate.normalized(actor_policy(learners[r].actor), self.scale[r])
             res = evaluate.run_episodes(
-                self.address, self.scenario, self.episodes, self.seed, {r: policy}, settings=self.settings
+                self.address,
+                self.scenario,
+                self.episodes,
+                self.seed,
+                {r: policy},
+                settings=self.settings,
+                action_repeat=self.action_repeat,
             )
             s = evaluate.summarize(res, r)
             row = {

@@ -59,6 +59,8 @@ def check_args(args) -> None:
     """Refuse (SystemExit) options that do not go together, before any server is contacted."""
     if not (math.isfinite(args.updates_per_frame) and args.updates_per_frame >= 0):
         raise SystemExit(f"--updates-per-frame must be a finite number >= 0, not {args.updates_per_frame}")
+    if not 1 <= args.action_repeat <= 100:
+        raise SystemExit(f"--action-repeat must be within 1-100 control periods, not {args.action_repeat}")
     single = args.self_play == "single"
     if (single or args.create_session or args.session) and args.scenario != "intercept":
         raise SystemExit("--self-play/--create-session/--session apply to --scenario intercept only")
@@ -91,11 +93,24 @@ def make_env(args, address, settings: dict):
     """The run's torchrl env: both roles (self-play), a joined session, or one role against the
     server's pilot (intercept) or a partner to come (``--create-session``)."""
     scenario, role = Scenario.parse(args.scenario), Role.parse(args.role)
-    common = dict(address=address, seed=args.seed, observation_scaling=OBS_SCALING, settings=settings or None)
+    common = dict(
+        address=address,
+        seed=args.seed,
+        observation_scaling=OBS_SCALING,
+        settings=settings or None,
+        action_repeat=args.action_repeat,
+    )
     if args.self_play == "single":
         return UavMultiAgentEnv(num_envs=args.num_worlds, **common)
     if args.session:
-        return UavEnv(address=address, session=args.session, role=role, partner_wait=600.0)
+        env = UavEnv(address=address, session=args.session, role=role, partner_wait=600.0)
+        if env.spec_info.action_repeat != args.action_repeat:
+            env.close()
+            raise SystemExit(
+                f"the session decides every {env.spec_info.action_repeat} control periods: "
+                f"give its creator's --action-repeat {env.spec_info.action_repeat}"
+            )
+        return env
     opponent = ("agent" if args.create_session else "baseline") if scenario == Scenario.INTERCEPT else None
     return UavEnv(
         scenario=scenario, num_envs=args.num_worlds, role=role, opponent=opponent, partner_wait=600.0, **common
@@ -332,6 +347,7 @@ def train(args, hooks: Sequence[Hook] = ()) -> dict:
             stack.callback(run.logs[r].close)
         run_id = resumed["run_id"] if resumed else uuid.uuid4().hex  # (the buffer stamps carry it)
         run.meta = {"scenario": scenario.short_name, "seed": args.seed, "config": asdict(cfg), "segment": segment}
+        run.meta["action_repeat"] = args.action_repeat
         run.meta["run_id"] = run_id
         write_config(run, hooks)
         for h in hooks:
