@@ -1,5 +1,6 @@
 //! The uavsim.v1 protocol: prost messages and tonic client/server, generated
-//! at build time from `proto/uavsim/v1/uavsim.proto` (the one source of truth).
+//! at build time from `proto/uavsim/v1/uavsim.proto` (the one source of truth),
+//! and gRPC's health service from `proto/grpc/health/v1/health.proto`.
 #![allow(missing_docs, clippy::all)]
 
 /// Package `uavsim.v1`.
@@ -8,6 +9,14 @@ pub mod v1 {
 
     /// Encoded `FileDescriptorSet` of the protocol, for gRPC reflection.
     pub const FILE_DESCRIPTOR_SET: &[u8] = tonic::include_file_descriptor_set!("uavsim_descriptor");
+}
+
+/// Package `grpc.health.v1`: gRPC's health service, List included.
+pub mod health {
+    tonic::include_proto!("grpc.health.v1");
+
+    /// Encoded `FileDescriptorSet` of the health service, for gRPC reflection.
+    pub const FILE_DESCRIPTOR_SET: &[u8] = tonic::include_file_descriptor_set!("health_descriptor");
 }
 
 pub mod codec;

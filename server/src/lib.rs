@@ -40,6 +40,7 @@ pub mod edge;
 pub mod error;
 #[doc(hidden)]
 pub mod harness;
+pub mod health;
 pub mod ids;
 pub mod metrics;
 pub mod registry;
@@ -58,8 +59,12 @@ use tokio_util::sync::CancellationToken;
 use tonic::service::interceptor::InterceptedService;
 use tonic::transport::{Certificate, Identity, ServerTlsConfig};
 use tower::ServiceBuilder;
+use uavsim_proto::health::health_check_response::ServingStatus;
 use uavsim_proto::v1 as pb;
 use uavsim_proto::v1::simulator_server::SimulatorServer;
+
+/// The simulator's full gRPC service name, as health checks name it.
+pub const SIMULATOR_SERVICE: &str = "uavsim.v1.Simulator";
 
 pub use auth::{BearerToken, Tenant, TenantToken};
 pub use conn::ConnLimits;
@@ -313,14 +318,14 @@ impl Server {
             auth.clone(),
         );
 
-        let (health, health_svc) = tonic_health::server::health_reporter();
-        health
-            .set_serving::<SimulatorServer<SimulatorService>>()
-            .await;
+        let health = health::HealthReporter::new();
+        health.set("", ServingStatus::Serving);
+        health.set(SIMULATOR_SERVICE, ServingStatus::Serving);
+        let health_svc = health.service();
         let reflection = || {
             tonic_reflection::server::Builder::configure()
                 .register_encoded_file_descriptor_set(pb::FILE_DESCRIPTOR_SET)
-                .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+                .register_encoded_file_descriptor_set(uavsim_proto::health::FILE_DESCRIPTOR_SET)
         };
         let reflection_v1 = reflection().build_v1().map_err(std::io::Error::other)?;
         let reflection_v1alpha = reflection()
@@ -401,12 +406,7 @@ impl Server {
             async move {
                 shutdown.cancelled().await;
                 tracing::info!("shutting down");
-                health
-                    .set_not_serving::<SimulatorServer<SimulatorService>>()
-                    .await;
-                health
-                    .set_service_status("", tonic_health::ServingStatus::NotServing)
-                    .await;
+                health.shut_down();
                 streams_end.cancel();
                 registry.close_all("was closed: the server is shutting down");
             }

@@ -292,9 +292,9 @@ fn probe_address(listen: Option<&str>) -> String {
 }
 
 async fn healthcheck(h: HealthArgs) -> std::process::ExitCode {
-    use tonic_health::pb::health_check_response::ServingStatus;
-    use tonic_health::pb::health_client::HealthClient;
-    use tonic_health::pb::HealthCheckRequest;
+    use uavsim_proto::health::health_check_response::ServingStatus;
+    use uavsim_proto::health::health_client::HealthClient;
+    use uavsim_proto::health::HealthCheckRequest;
     let fail = |msg: String| {
         eprintln!("uavsim-server healthcheck: {msg}");
         std::process::ExitCode::FAILURE
