@@ -1,6 +1,7 @@
 """The experiments of ``clients/python/experiments/`` through a real server.
 
-``role_rates.py`` (each role's own gradient steps per frame, a role frozen) and
+``role_rates.py`` (each role's own gradient steps per frame, a role frozen),
+``ghost.py`` (an opponent pool, ML-Agents' ghost trainer) and
 ``pilot_worlds.py`` (the baseline pilot in some worlds of self-play, behaviour
 cloning of it), each as hooks of the training loop and once as the script it is.
 """
@@ -558,3 +559,49 @@ def test_train_without_torch_says_what_to_install(tmp_path):
     )
     assert p.returncode == 2, p.stderr
     assert "pip install './clients/python[torch]'" in p.stderr and "Traceback" not in p.stderr
+
+
+GHOST = experiment("ghost")
+
+
+def test_ghost_pauses_one_role_and_swaps_snapshots(tmp_path, uavsim_server):  # noqa: F811
+    """ghost.py: only the learning role takes gradient steps (the interceptor first), the
+    roles change places every --ghost-team-change frames, and the ghost flies snapshots."""
+    common = ["--algo", "td3", "--scenario", "intercept", "--self-play", "single", "--max-frames", "2500"]
+    sched = ["--ghost-save", "128", "--ghost-swap", "128", "--ghost-window", "3", "--ghost-play-latest", "0"]
+    out, never = train_small(
+        tmp_path / "a",
+        uavsim_server.address,
+        *common,
+        *sched,
+        "--ghost-team-change",
+        "100000",
+        experiments=[GHOST.Ghost],
+    )
+    assert never["updates"]["evader"] == 0 and never["updates"]["interceptor"] > 0
+    g = never["ghost"]
+    assert g["team_changes"] == 0 and g["learning_at_end"] == "interceptor"
+    assert g["pool_sizes"] == {"evader": 0, "interceptor": 3}  # (the window keeps 3)
+    assert g["swaps_to_a_snapshot"] == 0  # the evader has no snapshot yet: it flies its latest
+    out, changing = train_small(
+        tmp_path / "b",
+        uavsim_server.address,
+        *common,
+        *sched,
+        "--ghost-team-change",
+        "768",
+        experiments=[GHOST.Ghost],
+    )
+    g = changing["ghost"]
+    assert g["team_changes"] >= 2 and changing["updates"]["evader"] > 0
+    # One role learns at a time, and a role coming back from a pause takes no catch-up burst:
+    # together they take the rate (0.03) times the learning frames, no more (the batch of
+    # 128 frames that reaches the warm-up of 512 is the first to learn).
+    assert sum(changing["updates"].values()) <= 0.03 * (changing["frames"] - 384) + 2
+    assert g["swaps_to_a_snapshot"] >= 1
+
+
+def test_ghost_needs_single_process_self_play():
+    args = parse(["--algo", "td3", "--scenario", "fly_to_point", "--spawn-server"], [GHOST.Ghost])
+    with pytest.raises(SystemExit, match="self-play single"):
+        GHOST.Ghost.from_args(args).check(args)

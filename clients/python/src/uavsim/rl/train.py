@@ -379,7 +379,8 @@ def train(args, hooks: Sequence[Hook] = ()) -> dict:
                     h.on_transitions(run, r, flat, batch)
                 run.logs[r].add_batch(flat, batch, run.frames)
                 learners[r].extend(flat)
-                if run.frames >= args.init_random_frames and len(learners[r].buffer) >= cfg.batch_size:
+                learning = run.rates[r] > 0  # (a hook may pause a role: its frames then do not count)
+                if learning and run.frames >= args.init_random_frames and len(learners[r].buffer) >= cfg.batch_size:
                     learn_frames[r] += batch.numel()
                     k = updates_due(learn_frames[r], run.rates[r]) - taken[r]
                     if k > 0:
