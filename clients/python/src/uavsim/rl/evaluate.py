@@ -294,8 +294,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--action-repeat",
         type=int,
-        help="control periods each of the policy's decisions holds (default: the training run's "
-        "--action-repeat from the config.json beside --checkpoint, else 1; the pilot decides every period)",
+        help="control periods each of the policy's decisions holds (default: the one the checkpoint was "
+        "trained with, from the checkpoint or the config.json beside it, else 1; the pilot decides every period)",
     )
     add_set_option(p, "server setting override (must match the training run's)")
     p.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
@@ -314,9 +314,20 @@ def _from_run(args, parser) -> None:
             parser.error("--scenario is needed (no training run's config.json beside --checkpoint)")
         args.scenario = json.loads(cfg.read_text())["scenario"]
     if args.action_repeat is None:
-        cfg = ckpt.parent / "config.json" if ckpt else None
-        run = json.loads(cfg.read_text()) if cfg is not None and cfg.is_file() else {}
-        args.action_repeat = int(run.get("action_repeat", 1))
+        args.action_repeat = _trained_repeat(ckpt) if ckpt else 1
+
+
+def _trained_repeat(ckpt: Path) -> int:
+    """The action repeat a checkpoint was trained with: its own record, else its run's
+    config.json, else 1 (runs from before the option)."""
+    import torch
+
+    meta = torch.load(ckpt, map_location="cpu", weights_only=False) if ckpt.is_file() else {}
+    if "action_repeat" in meta:
+        return int(meta["action_repeat"])
+    cfg = ckpt.parent / "config.json"
+    run = json.loads(cfg.read_text()) if cfg.is_file() else {}
+    return int(run.get("action_repeat", 1))
 
 
 def _finite(x):
