@@ -18,12 +18,16 @@ def run(script, *args):
     return json.loads([ln for ln in p.stdout.splitlines() if ln.startswith("{")][-1])
 
 
-def test_update_bench_times_every_phase_of_every_algorithm():
+def test_update_bench_times_every_algorithm_and_sb3_beside_them():
     out = run("update_bench.py", "--updates", "3", "--warmup", "1", "--threads", "1", "--batch", "32")
-    assert [c["algo"] for c in out["cases"]] == ["sac", "td3", "ddpg"]
+    assert [c["algo"] for c in out["cases"]] == ["sac", "td3", "ddpg", "sb3-sac", "sb3-td3"]
     for c in out["cases"]:
         assert set(c["ms"]) == {"sample", "forward", "backward", "optimizer", "target"}
-        assert all(v >= 0 for v in c["ms"].values()) and c["updates_per_s"] > 0
+        assert c["updates_per_s"] > 0 and c["total_ms_median"] > 0
+        if c["algo"].startswith("sb3-"):  # (SB3 is timed in whole steps)
+            assert all(v is None for v in c["ms"].values())
+        else:
+            assert all(v >= 0 for v in c["ms"].values())
 
 
 def test_render_bench_draws_frames():

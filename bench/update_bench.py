@@ -11,8 +11,14 @@ Adam, soft target updates) on random transitions, split into:
   optimizer the Adam steps,
   target    the soft target update.
 
+Beside it, ``sb3-sac`` and ``sb3-td3`` time Stable-Baselines3's own SAC and TD3
+``train()`` with the same 400-300 networks and batch (whole steps only: SB3
+has no phase hooks), so a user comparing the project's trainer with SB3 sees
+what a gradient step costs in each.
+
     python bench/update_bench.py                      # sac, td3, ddpg x 1 and 2 threads, batch 256
     python bench/update_bench.py --algos sac --threads 1 --batch 128,256 --updates 100
+    python bench/update_bench.py --algos sac,sb3-sac,sb3-td3 --threads 1
 
 Prints one JSON object (and a table on stderr): per case the median
 milliseconds of each phase over ``--updates`` steps after ``--warmup`` steps,
@@ -132,6 +138,54 @@ def time_updates(algo: str, batch: int, updates: int, warmup: int, device) -> di
     }
 
 
+def time_sb3(algo: str, batch: int, updates: int, warmup: int, device) -> dict:
+    """Milliseconds per gradient step of Stable-Baselines3's SAC or TD3 (``sb3-sac``, ``sb3-td3``)."""
+    import gymnasium as gym
+    import numpy as np
+    from stable_baselines3 import SAC, TD3
+    from stable_baselines3.common.logger import configure
+
+    class Spaces(gym.Env):
+        """The uavsim spaces (13 observations, 2 actions in SB3's [-1, 1]); never stepped."""
+
+        observation_space = gym.spaces.Box(-np.inf, np.inf, (OBS,), np.float32)
+        action_space = gym.spaces.Box(-1.0, 1.0, (ACT,), np.float32)
+
+    cls = {"sb3-sac": SAC, "sb3-td3": TD3}[algo]
+    model = cls(
+        "MlpPolicy",
+        Spaces(),
+        batch_size=batch,
+        buffer_size=20_000,
+        learning_starts=0,
+        policy_kwargs=dict(net_arch=[400, 300]),
+        device=device,
+        seed=0,
+    )
+    rng = np.random.default_rng(0)
+    rb = model.replay_buffer
+    rb.observations[:] = rng.standard_normal(rb.observations.shape, dtype=np.float32)
+    rb.next_observations[:] = rng.standard_normal(rb.next_observations.shape, dtype=np.float32)
+    rb.actions[:] = rng.uniform(-1.0, 1.0, rb.actions.shape).astype(np.float32)
+    rb.rewards[:] = rng.standard_normal(rb.rewards.shape, dtype=np.float32)
+    rb.full, rb.pos = True, 0
+    model.set_logger(configure(None, []))  # (train() records its losses; here nowhere)
+    model.train(gradient_steps=warmup, batch_size=batch)
+    _sync(device)
+    t = time.perf_counter()
+    model.train(gradient_steps=updates, batch_size=batch)
+    _sync(device)
+    total = (time.perf_counter() - t) * 1e3 / updates
+    return {
+        "algo": algo,
+        "batch": batch,
+        "ms": {k: None for k in ("sample", "forward", "backward", "optimizer", "target")},
+        "total_ms_median": round(total, 3),
+        "total_ms_mean": round(total, 3),
+        "updates_per_s": round(1e3 / total, 1),
+    }
+
+
 def markdown(res: dict) -> str:
     """The table ``bench/report.py`` puts in latest.md."""
     L = [
@@ -140,10 +194,9 @@ def markdown(res: dict) -> str:
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for c in res["cases"]:
-        ms = c["ms"]
+        ph = " | ".join("-" if v is None else f"{v:.2f}" for v in c["ms"].values())
         L.append(
-            f"| {c['algo']} | {c['batch']} | {c['threads']} | {ms['sample']:.2f} | {ms['forward']:.2f} | "
-            f"{ms['backward']:.2f} | {ms['optimizer']:.2f} | {ms['target']:.2f} | {c['total_ms_median']:.2f} | "
+            f"| {c['algo']} | {c['batch']} | {c['threads']} | {ph} | {c['total_ms_median']:.2f} | "
             f"{c['updates_per_s']:.1f} |"
         )
     return "\n".join(L)
@@ -151,7 +204,7 @@ def markdown(res: dict) -> str:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--algos", default="sac,td3,ddpg")
+    p.add_argument("--algos", default="sac,td3,ddpg,sb3-sac,sb3-td3")
     p.add_argument("--threads", default="1,2", help="torch intra-op threads, comma-separated")
     p.add_argument("--batch", default="256", help="batch sizes, comma-separated")
     p.add_argument("--updates", type=int, default=60)
@@ -170,14 +223,14 @@ def main(argv=None) -> int:
         torch.set_num_threads(threads)
         for algo in args.algos.split(","):
             for batch in (int(b) for b in args.batch.split(",")):
-                r = time_updates(algo, batch, args.updates, args.warmup, device)
+                timer = time_sb3 if algo.startswith("sb3-") else time_updates
+                r = timer(algo, batch, args.updates, args.warmup, device)
                 r["threads"] = threads
                 cases.append(r)
-                ms = r["ms"]
+                phases = ", ".join(f"{k} {v:.2f}" for k, v in r["ms"].items() if v is not None)
                 print(
-                    f"{algo:4s} batch {batch:4d} threads {threads}: {r['total_ms_median']:7.2f} ms "
-                    f"(sample {ms['sample']:.2f}, forward {ms['forward']:.2f}, backward {ms['backward']:.2f}, "
-                    f"optimizer {ms['optimizer']:.2f}, target {ms['target']:.2f}) = {r['updates_per_s']} updates/s",
+                    f"{algo:7s} batch {batch:4d} threads {threads}: {r['total_ms_median']:7.2f} ms "
+                    f"({phases or 'whole steps'}) = {r['updates_per_s']} updates/s",
                     file=sys.stderr,
                 )
     out = {
