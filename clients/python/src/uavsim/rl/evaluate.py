@@ -240,6 +240,7 @@ def evaluate(
             action_repeat=repeat,
         )
         report[name] = summarize(res, role)
+        period = res["control_period"]
         if scenario == Scenario.INTERCEPT:
             report[name]["opponent"] = "checkpoint" if other in pol else "server pilot"
             if other in pol:
@@ -253,7 +254,7 @@ def evaluate(
             trajs[f"{name}_outcome"] = res["outcome"][:rec]
     if trajectories and trajs:
         Path(trajectories).parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(trajectories, scenario=scenario.short_name, control_period=0.05, **trajs)
+        np.savez_compressed(trajectories, scenario=scenario.short_name, control_period=period, **trajs)
     return report
 
 

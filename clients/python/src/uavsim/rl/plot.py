@@ -354,6 +354,10 @@ def trajectory_plots(npz_path: Path, out: Path, prefix: str | None = None) -> li
             continue
         obs_all, dtm_all = data[key], data[f"{case}_evader_dt_min"]
         lengths, outcomes = data[f"{case}_length"], data[f"{case}_outcome"]
+        # Seconds per recorded row: a decision holds action_repeat control periods.
+        period = float(data["control_period"]) if "control_period" in data.files else 0.05
+        if f"{case}_action_repeat" in data.files:
+            period *= int(data[f"{case}_action_repeat"])
         for w in range(obs_all.shape[0]):
             n = int(lengths[w]) + 1
             r = reconstruct(obs_all[w, :n], dtm_all[w, :n])
@@ -390,8 +394,10 @@ def trajectory_plots(npz_path: Path, out: Path, prefix: str | None = None) -> li
                     lw=1,
                     label="Bezier estimate (T = dt_min)" if k == 0 else None,
                 )
-                ax.text(*r["A"][i], f" t={i * 0.05:.0f}s, dt_min={r['dt_min'][i]:.0f}s", fontsize=7, color="tab:purple")
-            ax.set_title(f"{scen} {case} episode {w}: {Outcome(int(outcomes[w])).short_name}, {(n - 1) * 0.05:.1f} s")
+                ax.text(
+                    *r["A"][i], f" t={i * period:.0f}s, dt_min={r['dt_min'][i]:.0f}s", fontsize=7, color="tab:purple"
+                )
+            ax.set_title(f"{scen} {case} episode {w}: {Outcome(int(outcomes[w])).short_name}, {(n - 1) * period:.1f} s")
             ax.set_xlabel("x relative to target (m)")
             ax.set_ylabel("H (m)")
             ax.set_aspect("equal", adjustable="datalim")
