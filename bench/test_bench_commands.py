@@ -1,7 +1,8 @@
-"""The benchmark commands that need no server still run and print their
-JSON line: the gradient-update timer on the trainer's own Learner, and the
-renderer's frame rate (a few iterations each; the figures themselves come
-from `make bench`, run alone)."""
+"""The benchmark commands still run and print their JSON line: the
+gradient-update timer on the trainer's own Learner and on SB3's, the
+renderer's frame rate, and SB3's SAC against a server it starts (a few
+iterations or seconds each; the figures themselves come from runs made
+alone)."""
 
 import json
 import subprocess
@@ -33,3 +34,8 @@ def test_update_bench_times_every_algorithm_and_sb3_beside_them():
 def test_render_bench_draws_frames():
     out = run("render_bench.py", "--steps", "50", "--frames", "5")
     assert out["frames"] == 5 and out["frames_per_s"] > 0
+
+
+def test_sb3_rate_learns_for_the_time_given():
+    out = run("sb3_rate.py", "--seconds", "3", "--n-envs", "4", "--learning-starts", "64")
+    assert out["seconds"] >= 3 and out["decisions_per_s"] > 0 and out["gradient_steps_per_s"] > 0
