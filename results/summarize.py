@@ -1,0 +1,70 @@
+"""Write results/summary.json from the honest runs' folders.
+
+    python results/summarize.py            # reads results/runs_honest/*/, writes results/summary.json
+
+Each run folder holds what `python -m uavsim.train` wrote (config.json,
+summary.json, the episode log gzipped, the final policy) and the 500-episode
+evaluation of that final policy (`eval-500.json`, from `python -m
+uavsim.evaluate --episodes 500 --seed 1000 --json ...`). One entry per
+trained role: scenario, algorithm, seed, role, episodes, wall minutes,
+gradient steps, the checkpoint's path and the evaluation's rates.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+RUNS = HERE / "runs_honest"
+RATES = ("success_rate", "success_se", "reached_rate", "interception_rate", "crash_rate", "timeout_rate")
+
+
+def entries(folder: Path) -> list[dict]:
+    """The summary entries of one run folder (one per role it trained)."""
+    config = json.loads((folder / "config.json").read_text())
+    run = json.loads((folder / "summary.json").read_text())
+    out = []
+    for role, episodes in run["episodes"].items():
+        policy = folder / f"policy_{role}.pt"
+        ev_path = folder / ("eval-500.json" if len(run["episodes"]) == 1 else f"eval-500-{role}.json")
+        ev = json.loads(ev_path.read_text()) if ev_path.exists() else None
+        out.append(
+            {
+                "run": folder.name,
+                "scenario": config["scenario"],
+                "algorithm": config["algo"],
+                "seed": config["seed"],
+                "role": role,
+                "episodes": episodes,
+                "wall_minutes": round(run["wall_time_s"] / 60.0, 1),
+                "gradient_steps": run["updates"][role],
+                "frames": run["frames"],
+                "action_repeat": config.get("action_repeat", 1),
+                "updates_per_frame": config["updates_per_frame"],
+                "num_worlds": config["num_worlds"],
+                "experiments": config.get("experiments", []),
+                "settings": config.get("settings", []),
+                "loadavg_start": config.get("loadavg_start"),
+                "loadavg_end": run.get("loadavg_end"),
+                "stop_reason": run["stop_reason"],
+                "checkpoint": str(policy.relative_to(HERE.parent)) if policy.exists() else None,
+                "evaluation": None
+                if ev is None
+                else {"episodes": ev["policy"]["episodes"], "seed": ev["seed"], **{k: ev["policy"][k] for k in RATES}},
+            }
+        )
+    return out
+
+
+def main() -> int:
+    runs = sorted(p for p in RUNS.iterdir() if (p / "summary.json").exists()) if RUNS.exists() else []
+    summary = {"runs": [e for p in runs for e in entries(p)]}
+    (HERE / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    print(f"{len(summary['runs'])} entries from {len(runs)} runs -> {HERE / 'summary.json'}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
