@@ -53,7 +53,7 @@ def test_the_shell_quickstart_runs_as_written(tmp_path, uavsim_server):  # noqa:
     cmds = commands(quick)
     assert [c[2] for c in cmds] == list(SHORTER), cmds
     os.symlink(ROOT / ".venv", tmp_path / ".venv")
-    env = {**os.environ, "UAVSIM_SERVER_BIN": str(uavsim_server.binary)}
+    env = {**os.environ, "UAVSIM_SERVER_BIN": str(Path(uavsim_server.binary).resolve())}
     for cmd in cmds:
         assert cmd[0] == ".venv/bin/python" and cmd[1] == "-m", cmd
         p = subprocess.run([*cmd, *SHORTER[cmd[2]]], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
