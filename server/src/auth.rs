@@ -169,13 +169,28 @@ impl Auth {
         };
         let value = value.as_bytes();
         // The scheme is case-insensitive (RFC 7235); it is not secret.
-        let given = match value.get(..7) {
-            Some(scheme) if scheme.eq_ignore_ascii_case(b"bearer ") => &value[7..],
-            _ => {
-                return Err(unauthenticated(
-                    "authorization metadata is not `Bearer <token>`",
-                ))
+        match value.get(..7) {
+            Some(scheme) if scheme.eq_ignore_ascii_case(b"bearer ") => {
+                self.tenant_of_token(Some(&value[7..]))
             }
+            _ => Err(unauthenticated(
+                "authorization metadata is not `Bearer <token>`",
+            )),
+        }
+    }
+
+    /// The tenant of a bare token (`None`: none given), or UNAUTHENTICATED;
+    /// for callers that carry the token elsewhere than gRPC metadata (the
+    /// web viewer's query string).
+    #[allow(clippy::result_large_err)]
+    pub fn tenant_of_token(&self, given: Option<&[u8]>) -> Result<Arc<Tenant>, Status> {
+        if self.tokens.is_empty() {
+            return Ok(Arc::clone(&self.open));
+        }
+        let Some(given) = given else {
+            return Err(unauthenticated(
+                "missing token: this server requires its bearer token",
+            ));
         };
         // Every token is compared, so the time does not tell which matched.
         let mut found = None;

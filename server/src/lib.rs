@@ -30,11 +30,13 @@
 //! sessions, worlds per session, worlds overall and message sizes, and
 //! in-flight RPCs per connection and server-wide beyond which requests are
 //! shed with RESOURCE_EXHAUSTED rather than queued. Prometheus metrics
-//! ([`metrics`]) on [`ServerConfig::metrics_listen`].
+//! ([`metrics`]) on [`ServerConfig::metrics_listen`], and a read-only web
+//! viewer of the live sessions ([`viewer`]) on [`ServerConfig::viewer_listen`].
 #![warn(missing_docs)]
 
 pub mod admission;
 pub mod auth;
+pub mod chores;
 pub mod conn;
 pub mod edge;
 pub mod error;
@@ -48,6 +50,7 @@ pub mod reply;
 pub mod service;
 pub mod session;
 pub mod stream;
+pub mod viewer;
 
 use std::net::SocketAddr;
 use std::sync::Arc;
@@ -132,6 +135,8 @@ pub struct ServerConfig {
     pub tls: Option<TlsConfig>,
     /// Where to serve Prometheus metrics (`GET /metrics`); `None`: nowhere.
     pub metrics_listen: Option<SocketAddr>,
+    /// Where to serve the live web viewer ([`viewer`]); `None`: nowhere.
+    pub viewer_listen: Option<SocketAddr>,
 }
 
 /// TLS material, PEM-encoded.
@@ -183,6 +188,7 @@ impl Default for ServerConfig {
             reply_budget_total: ConnLimits::default().reply_budget_total,
             tls: None,
             metrics_listen: None,
+            viewer_listen: None,
         }
     }
 }
@@ -256,6 +262,7 @@ impl ShutdownHandle {
 pub struct Server {
     addr: SocketAddr,
     metrics_addr: Option<SocketAddr>,
+    viewer_addr: Option<SocketAddr>,
     metrics: Arc<Metrics>,
     connections: Arc<conn::Connections>,
     shutdown: CancellationToken,
@@ -299,18 +306,20 @@ impl Server {
         ));
         let shutdown = CancellationToken::new();
         let streams_end = CancellationToken::new();
-        let metrics_listener = match config.metrics_listen {
-            Some(a) => Some(metrics::bind(a).await?),
-            None => None,
-        };
-        let metrics_addr = match &metrics_listener {
-            Some(l) => Some(l.local_addr()?),
-            None => None,
-        };
+        let (metrics_listener, metrics_addr) = chores::bind_optional(config.metrics_listen).await?;
+        let (viewer_listener, viewer_addr) = chores::bind_optional(config.viewer_listen).await?;
         let svc =
             SimulatorService::new(Arc::clone(&registry), config.limits(), streams_end.clone())
                 .with_metrics(Some(Arc::clone(&metrics)));
         let auth = config.auth();
+        if let Some(listener) = viewer_listener {
+            tokio::spawn(viewer::serve(
+                listener,
+                Arc::clone(&registry),
+                auth.clone(),
+                shutdown.clone(),
+            ));
+        }
         let sim = InterceptedService::new(
             SimulatorServer::new(svc)
                 .max_decoding_message_size(config.max_message_bytes)
@@ -366,37 +375,20 @@ impl Server {
         let reaper = {
             let registry = Arc::clone(&registry);
             let ttl = config.session_idle_ttl;
-            let stop = shutdown.clone();
             let period = (ttl / 4).clamp(Duration::from_millis(50), Duration::from_secs(5));
-            tokio::spawn(async move {
-                let mut every = tokio::time::interval(period);
-                loop {
-                    tokio::select! {
-                        _ = stop.cancelled() => break,
-                        _ = every.tick() => {
-                            for id in registry.reap_idle(ttl) {
-                                tracing::info!(session_id = %id, "closed idle session");
-                            }
-                        }
-                    }
+            chores::every(period, shutdown.clone(), move || {
+                for id in registry.reap_idle(ttl) {
+                    tracing::info!(session_id = %id, "closed idle session");
                 }
             })
         };
-
         // Closes connections whose replies go unread (memory comes back).
         let sweeper = {
             let connections = Arc::clone(&connections);
-            let stop = shutdown.clone();
             let period = (config.reader_timeout / 4)
                 .clamp(Duration::from_millis(50), Duration::from_secs(1));
-            tokio::spawn(async move {
-                let mut every = tokio::time::interval(period);
-                loop {
-                    tokio::select! {
-                        _ = stop.cancelled() => break,
-                        _ = every.tick() => { connections.close_stalled(); }
-                    }
-                }
+            chores::every(period, shutdown.clone(), move || {
+                connections.close_stalled();
             })
         };
 
@@ -438,6 +430,7 @@ impl Server {
         Ok(Server {
             addr,
             metrics_addr,
+            viewer_addr,
             metrics,
             connections,
             shutdown,
@@ -454,6 +447,11 @@ impl Server {
     /// The address of the metrics endpoint, when one was asked for.
     pub fn metrics_addr(&self) -> Option<SocketAddr> {
         self.metrics_addr
+    }
+
+    /// The address of the web viewer, when one was asked for.
+    pub fn viewer_addr(&self) -> Option<SocketAddr> {
+        self.viewer_addr
     }
 
     /// The server's metrics.

@@ -3,7 +3,8 @@
 //! Every flag has an environment-variable twin (`UAVSIM_*`). At start-up the
 //! server prints `uavsim-server listening on <addr>` on stdout (plain,
 //! flushed) and logs the same line (then `uavsim-server metrics on
-//! http://<addr>/metrics` when `--metrics-listen` is set); SIGTERM or SIGINT
+//! http://<addr>/metrics` when `--metrics-listen` is set, and `uavsim-server
+//! viewer on http://<addr>/` when `--viewer-listen` is set); SIGTERM or SIGINT
 //! shut it down gracefully.
 //!
 //! `uavsim-server healthcheck [--address 127.0.0.1:50051]` asks a running
@@ -173,6 +174,10 @@ struct Args {
     /// Serve Prometheus metrics on http://ADDR/metrics (off by default).
     #[arg(long, env = "UAVSIM_METRICS_LISTEN")]
     metrics_listen: Option<SocketAddr>,
+    /// Serve the live web viewer of the sessions on http://ADDR/ (off by
+    /// default; read-only, and it asks for --token like every RPC).
+    #[arg(long, env = "UAVSIM_VIEWER_LISTEN")]
+    viewer_listen: Option<SocketAddr>,
     /// Log format.
     #[arg(long, env = "UAVSIM_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     log_format: LogFormat,
@@ -421,6 +426,7 @@ async fn run(cli: Cli) -> std::process::ExitCode {
             reply_budget_total: args.reply_budget_total,
             tls: tls(&args)?,
             metrics_listen: args.metrics_listen,
+            viewer_listen: args.viewer_listen,
             ..ServerConfig::default()
         })
     })();
@@ -461,6 +467,10 @@ async fn run(cli: Cli) -> std::process::ExitCode {
         if let Some(m) = server.metrics_addr() {
             tracing::info!("uavsim-server metrics on http://{m}/metrics");
             let _ = writeln!(out, "uavsim-server metrics on http://{m}/metrics");
+        }
+        if let Some(v) = server.viewer_addr() {
+            tracing::info!("uavsim-server viewer on http://{v}/");
+            let _ = writeln!(out, "uavsim-server viewer on http://{v}/");
         }
         let _ = out.flush();
     }

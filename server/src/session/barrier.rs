@@ -193,6 +193,7 @@ impl Session {
             }
             // step_prevalidated checks the resets itself, before anything changes.
             batch_ref.step_prevalidated(&[scratch.actions.as_slice()])?;
+            self.view.observe(batch_ref, tick_no, true);
             Ok(scratch.encoder.step_response(batch_ref, role, tick_no))
         }));
         match stepped {
@@ -310,7 +311,12 @@ impl Session {
             if let Some(h) = &self.hook {
                 h(&self.label);
             }
-            execute(batch, &self.agent_roles, tick, tick_no, &self.encoders)
+            let replies = execute(batch, &self.agent_roles, tick, tick_no, &self.encoders);
+            if replies.is_ok() {
+                self.view
+                    .observe(batch, tick_no, tick.kind == TickKind::Step);
+            }
+            replies
         }))
         .ok()
     }

@@ -40,6 +40,7 @@ use crate::error::{Error, Reason, Result};
 use crate::ids::{new_id, show};
 use crate::metrics::Metrics;
 use crate::reply::StepEncoder;
+use crate::viewer::ViewTap;
 
 pub use meta::{SessionInfo, SessionSpec};
 pub use ownership::Ownership;
@@ -107,6 +108,8 @@ pub struct Session {
     /// Per-role reply buffers of the barrier path (locked only while a tick
     /// builds its replies, inline or on the blocking pool).
     encoders: Mutex<[StepEncoder; 2]>,
+    /// The web viewer's feed (and the episode count).
+    view: ViewTap,
 }
 
 impl std::fmt::Debug for Session {
@@ -165,6 +168,7 @@ impl Session {
                 scratch: Scratch::default(),
             }),
             encoders: Mutex::default(),
+            view: ViewTap::default(),
         }
     }
 
@@ -203,6 +207,10 @@ impl Session {
                 self.id
             ),
         ))
+    }
+    /// The web viewer's feed of this session.
+    pub fn view(&self) -> &ViewTap {
+        &self.view
     }
     /// The session's spec.
     pub fn spec(&self) -> &SessionSpec {
@@ -426,6 +434,7 @@ impl Session {
 
     fn close_locked(&self, st: &mut State, why: &str) {
         self.meta.set_closed();
+        self.view.close();
         self.meta.clear_joined();
         for agent in st.agents.iter_mut().filter_map(Option::take) {
             agent.left.cancel();

@@ -4,6 +4,7 @@
 
 pub mod certs;
 pub mod hostile;
+pub mod http;
 pub mod proc;
 pub mod raw;
 
