@@ -11,7 +11,7 @@ PIP := $(VENV)/bin/pip
 CARGO ?= cargo
 ARGS ?=
 
-.PHONY: run test test-rust test-python build-debug venv fmt lint bench clean
+.PHONY: run test test-rust test-python build-debug browser venv fmt lint bench clean
 
 run:
 	$(CARGO) run --release -p uavsim-server -- $(ARGS)
@@ -43,7 +43,17 @@ $(VENV)/.native-installed: $(VENV)/.installed $(NATIVE_SRC)
 	CARGO_TARGET_DIR=$(CURDIR)/target/native $(PIP) install -q ./clients/python/native
 	touch $@
 
-test-python: venv build-debug
+# Headless Chromium and ChromeDriver for the web viewer's browser test
+# (tests/test_viewer_browser.py), from Debian's packages; installed only as
+# root with apt-get (elsewhere that test skips, and fails under CI).
+browser:
+	@if command -v chromium >/dev/null && command -v chromedriver >/dev/null; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+			--no-install-recommends chromium chromium-driver >/dev/null; \
+	else echo "note: chromium/chromedriver missing and not installable here: the browser test skips"; fi
+
+test-python: venv build-debug browser
 	UAVSIM_SERVER_BIN=$(CURDIR)/target/debug/uavsim-server $(VENV)/bin/pytest clients/python/tests tests bench -q
 
 fmt:
