@@ -170,9 +170,11 @@ def python_remote(address: str, quick: bool) -> dict:
     return out
 
 
-def loadgen(address: str, worlds: int, mode: str, secs: float, depth: int = 4, sessions: int = 1) -> dict:
+def loadgen(
+    address: str, worlds: int, mode: str, secs: float, depth: int = 4, sessions: int = 1, binary=LOADGEN
+) -> dict:
     cmd = [
-        str(LOADGEN),
+        str(binary),
         "--address",
         address,
         "--sessions",

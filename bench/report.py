@@ -7,7 +7,9 @@ bench/placement.py and bench/update_bench.py in their sections).
 from __future__ import annotations
 
 import placement
+import scaling
 import update_bench
+import viewer_cost
 
 GOALS = {
     "inprocess_steps_per_core": 2_000_000,
@@ -222,6 +224,14 @@ def markdown(res: dict) -> str:
             else f"{rd['frames_per_s']} frames/s with a {rd['trail']}-step trail "
             f"(Bezier curve drawn: {rd['bezier_drawn']}; load {rd['loadavg']})"
         )
+    vw = res.get("viewer")
+    if vw:
+        L.append("\n## The web viewer's cost to stepping (`bench/viewer_cost.py`, Rust loadgen)\n")
+        L.append(vw["error"] if "error" in vw else viewer_cost.table(vw))
+    sc = res.get("scaling")
+    if sc:
+        L.append("\n## Concurrent 1-world sessions (`bench/scaling.py`, unary, 4 loadgen processes)\n")
+        L.append(sc["error"] if "error" in sc else scaling.table(sc))
     up = res.get("updates")
     if up:
         L.append("\n## Gradient updates (`bench/update_bench.py`, ms per update, medians)\n")

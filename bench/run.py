@@ -20,7 +20,10 @@ Measures, on this machine, in this order:
      two cores;
   8. the trainer's gradient update by phase, per algorithm, on 1 and 2 threads
      (bench/update_bench.py);
-  9. frames/s of the envs' renderer at 640x480 (bench/render_bench.py).
+  9. frames/s of the envs' renderer at 640x480 (bench/render_bench.py);
+ 10. what the web viewer costs stepping: off, unwatched, a stuck browser, a
+     reading browser (bench/viewer_cost.py);
+ 11. 1 to 1,024 concurrent 1-world sessions from 4 loadgen processes (bench/scaling.py).
 Writes bench/results/latest.json and bench/results/latest.md and prints the table.
 
 This file is the entry point (the sections' ``--skip`` names and ``main``); the
@@ -45,7 +48,9 @@ from common import HERE, SERVER_BIN, loadavg, log, machine
 from local import numpy_baseline, render, rust_inprocess, sac, updates
 from remote import python_remote, rust_remote, worker_threads_1
 from report import GOALS, evaluate, markdown
+from scaling import scaling
 from uavsim.testing import ServerProcess
+from viewer_cost import viewer_cost
 
 #: --skip names and the result keys of the sections they skip.
 SECTION_KEYS = {
@@ -59,6 +64,8 @@ SECTION_KEYS = {
     "placement": "placement",
     "updates": "updates",
     "render": "render",
+    "viewer": "viewer",
+    "scaling": "scaling",
 }
 
 
@@ -68,7 +75,7 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--skip",
         default="",
-        help="comma list of sections to skip: rust,python,loadgen,numpy,sac,worker1,alloc,placement,updates,render",
+        help="comma list of sections to skip: rust,python,loadgen,numpy,sac,worker1,alloc,placement,updates,render,viewer,scaling",
     )
     ap.add_argument("--out", default=str(HERE / "results"))
     ap.add_argument(
@@ -120,6 +127,10 @@ def main(argv=None) -> int:
         res["updates"] = updates(args.quick)
     if "render" not in skip:
         res["render"] = render(args.quick)
+    if "viewer" not in skip:
+        res["viewer"] = viewer_cost(args.quick)
+    if "scaling" not in skip:
+        res["scaling"] = scaling(args.quick)
     res["loadavg_end"] = loadavg()
     res["wall_s"] = time.time() - t0
     out = Path(args.out)

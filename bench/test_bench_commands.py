@@ -1,6 +1,7 @@
 """The benchmark commands still run and print their JSON line: the
 gradient-update timer on the trainer's own Learner and on SB3's, the
-renderer's frame rate, and SB3's SAC against a server it starts (a few
+renderer's frame rate, SB3's SAC against a server it starts, and the web
+viewer's cost to stepping (debug binaries) (a few
 iterations or seconds each; the figures themselves come from runs made
 alone)."""
 
@@ -39,3 +40,20 @@ def test_render_bench_draws_frames():
 def test_sb3_rate_learns_for_the_time_given():
     out = run("sb3_rate.py", "--seconds", "3", "--n-envs", "4", "--learning-starts", "64")
     assert out["seconds"] >= 3 and out["decisions_per_s"] > 0 and out["gradient_steps_per_s"] > 0
+
+
+def test_viewer_cost_steps_under_every_condition():
+    out = run("viewer_cost.py", "--debug", "--secs", "0.5")
+    for case in ("unary_1", "stream_1024"):
+        rows = out["cases"][case]
+        assert list(rows) == ["viewer off", "nobody watching", "stuck browser", "reading browser"]
+        assert all(r.get("errors") == 0 and r["world_steps_per_s"] > 0 for r in rows.values()), rows
+        assert rows["reading browser"]["frames_read"] > 0
+
+
+def test_scaling_steps_every_session_count():
+    out = run("scaling.py", "--debug", "--secs", "0.3", "--max-sessions", "8")
+    assert [r["sessions"] for r in out["rows"]] == [1, 2, 4, 8]
+    for r in out["rows"]:
+        assert "error" not in r and r["errors"] == 0 and r["steps_per_s"] > 0, r
+        assert r["processes"] == min(4, r["sessions"])
