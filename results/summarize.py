@@ -1,6 +1,7 @@
 """Write results/summary.json from the honest runs' folders.
 
     python results/summarize.py            # reads results/runs_honest/*/, writes results/summary.json
+    python results/summarize.py --table    # and prints the README's table: runs of one setting grouped
 
 Each run folder holds what `python -m uavsim.train` wrote (config.json,
 summary.json, the episode log gzipped, the final policy) and the 500-episode
@@ -43,6 +44,7 @@ def entries(folder: Path) -> list[dict]:
                 "frames": run["frames"],
                 "action_repeat": config.get("action_repeat", 1),
                 "updates_per_frame": config["updates_per_frame"],
+                "max_wall_minutes": config.get("max_wall_minutes"),
                 "num_worlds": config["num_worlds"],
                 "experiments": config.get("experiments", []),
                 "settings": config.get("settings", []),
@@ -58,11 +60,64 @@ def entries(folder: Path) -> list[dict]:
     return out
 
 
-def main() -> int:
+def _span(values, fmt="{:,.0f}") -> str:
+    lo, hi = min(values), max(values)
+    return fmt.format(lo) if lo == hi else f"{fmt.format(lo)}-{fmt.format(hi)}"
+
+
+def table(runs: list[dict]) -> str:
+    """Markdown rows, one per setting (scenario, algorithm, role, update ratio,
+    action repeat, wall cap, experiments): seeds, episodes, wall minutes, and
+    the evaluated success rate as the mean over seeds with its range (a single
+    seed shows its standard error instead)."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in runs:
+        if r["evaluation"] is None:
+            continue
+        key = (
+            r["scenario"],
+            r["algorithm"],
+            r["role"],
+            r["updates_per_frame"],
+            r["action_repeat"],
+            r.get("max_wall_minutes"),
+            tuple(r["experiments"]),
+        )
+        groups.setdefault(key, []).append(r)
+    lines = [
+        "| scenario | algorithm | role | grad steps per decision | wall cap min | seeds | episodes | wall min "
+        "| success, mean (range or SE) | crashed / timed out / intercepted |",
+        "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
+    ]
+    for key, rs in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1], kv[0][2], -kv[0][3])):
+        scenario, algo, role, ratio, _repeat, cap, exps = key
+        ev = [r["evaluation"] for r in rs]
+        mean = sum(e["success_rate"] for e in ev) / len(ev)
+        spread = (
+            f"SE {100 * ev[0]['success_se']:.1f}"
+            if len(ev) == 1
+            else _span([100 * e["success_rate"] for e in ev], "{:.1f}")
+        )
+        fails = " / ".join(
+            _span([100 * e[k] for e in ev], "{:.1f}") + "%" for k in ("crash_rate", "timeout_rate", "interception_rate")
+        )
+        name = algo.upper() + (f" + {', '.join(exps)}" if exps else "")
+        lines.append(
+            f"| {scenario} | {name} | {role} | 1/{round(1 / ratio)} | {cap:g} | {len(rs)} "
+            f"| {_span([r['episodes'] for r in rs])} | {_span([r['wall_minutes'] for r in rs], '{:.0f}')} "
+            f"| {100 * mean:.1f}% ({spread}) | {fails} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
     runs = sorted(p for p in RUNS.iterdir() if (p / "summary.json").exists()) if RUNS.exists() else []
     summary = {"runs": [e for p in runs for e in entries(p)]}
     (HERE / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
     print(f"{len(summary['runs'])} entries from {len(runs)} runs -> {HERE / 'summary.json'}", file=sys.stderr)
+    if "--table" in argv:
+        print(table(summary["runs"]))
     return 0
 
 
