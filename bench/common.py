@@ -34,6 +34,13 @@ HOVER = 0.59
 SERVER: dict = {"pid": None}
 
 
+def debug_bins() -> dict:
+    """The debug server and loadgen, as ``server_bin``/``loadgen_bin`` keywords
+    (for the benches' ``--debug`` smoke tests)."""
+    dbg = ROOT / "target" / "debug"
+    return {"server_bin": dbg / "uavsim-server", "loadgen_bin": dbg / "examples" / "loadgen"}
+
+
 def log(msg: str) -> None:
     print(f"[bench {time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
 

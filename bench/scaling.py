@@ -20,7 +20,7 @@ import resource
 import subprocess
 import sys
 
-from common import LOADGEN, ROOT, SERVER_BIN, loadavg, log, proc_cpu
+from common import LOADGEN, SERVER_BIN, debug_bins, loadavg, log, proc_cpu
 from uavsim.testing import ServerProcess
 
 #: Client processes at most (each steps its share of the sessions).
@@ -106,10 +106,7 @@ def main(argv=None) -> int:
     ap.add_argument("--max-sessions", type=int, default=1024)
     ap.add_argument("--debug", action="store_true", help="the debug binaries (a smoke test)")
     args = ap.parse_args(argv)
-    bins = {}
-    if args.debug:
-        dbg = ROOT / "target" / "debug"
-        bins = {"server_bin": dbg / "uavsim-server", "loadgen_bin": dbg / "examples" / "loadgen"}
+    bins = debug_bins() if args.debug else {}
     res = scaling(secs=args.secs, max_sessions=args.max_sessions, **bins)
     if "error" in res:
         print(res["error"], file=sys.stderr)

@@ -22,7 +22,7 @@ import time
 import urllib.request
 
 import common
-from common import LOADGEN, ROOT, SERVER_BIN, loadavg, log
+from common import LOADGEN, SERVER_BIN, debug_bins, loadavg, log
 from remote import loadgen
 from uavsim.testing import ServerProcess, free_port
 
@@ -122,10 +122,7 @@ def main(argv=None) -> int:
     ap.add_argument("--secs", type=float, default=3.0)
     ap.add_argument("--debug", action="store_true", help="the debug binaries (a smoke test)")
     args = ap.parse_args(argv)
-    bins = {}
-    if args.debug:
-        dbg = ROOT / "target" / "debug"
-        bins = {"server_bin": dbg / "uavsim-server", "loadgen_bin": dbg / "examples" / "loadgen"}
+    bins = debug_bins() if args.debug else {}
     res = viewer_cost(secs=args.secs, **bins)
     if "error" in res:
         print(res["error"], file=sys.stderr)

@@ -5,31 +5,9 @@
 mod common;
 
 use common::*;
-use tonic::metadata::MetadataValue;
-use tonic::service::interceptor::InterceptedService;
-use tonic::transport::Channel;
-use tonic::{Code, Request, Status};
+use tonic::Code;
 use uavsim_proto::v1 as pb;
-use uavsim_proto::v1::simulator_client::SimulatorClient;
 use uavsim_server::{BearerToken, TenantToken};
-
-/// Adds a tenant's bearer token to every request.
-type AuthFn = Box<dyn FnMut(Request<()>) -> Result<Request<()>, Status> + Send>;
-type Authed = SimulatorClient<InterceptedService<Channel, AuthFn>>;
-
-async fn as_token(server: &uavsim_server::Server, token: &'static str) -> Authed {
-    let ch = Channel::from_shared(format!("http://{}", server.local_addr()))
-        .unwrap()
-        .connect()
-        .await
-        .unwrap();
-    let auth: AuthFn = Box::new(move |mut r: Request<()>| {
-        let v: MetadataValue<_> = format!("Bearer {token}").parse().unwrap();
-        r.metadata_mut().insert("authorization", v);
-        Ok(r)
-    });
-    SimulatorClient::with_interceptor(ch, auth)
-}
 
 fn join_req(s: &str, role: pb::Role, credential: &str) -> pb::JoinSessionRequest {
     pb::JoinSessionRequest {

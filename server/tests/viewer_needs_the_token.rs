@@ -6,32 +6,8 @@ mod common;
 
 use common::http::{get, Events};
 use common::*;
-use tonic::metadata::MetadataValue;
-use tonic::service::interceptor::InterceptedService;
-use tonic::transport::Channel;
-use tonic::{Request, Status};
 use uavsim_proto::v1 as pb;
-use uavsim_proto::v1::simulator_client::SimulatorClient;
 use uavsim_server::{BearerToken, TenantToken};
-
-type AuthFn = Box<dyn FnMut(Request<()>) -> Result<Request<()>, Status> + Send>;
-
-async fn as_token(
-    server: &uavsim_server::Server,
-    token: &'static str,
-) -> SimulatorClient<InterceptedService<Channel, AuthFn>> {
-    let ch = Channel::from_shared(format!("http://{}", server.local_addr()))
-        .unwrap()
-        .connect()
-        .await
-        .unwrap();
-    let auth: AuthFn = Box::new(move |mut r: Request<()>| {
-        let v: MetadataValue<_> = format!("Bearer {token}").parse().unwrap();
-        r.metadata_mut().insert("authorization", v);
-        Ok(r)
-    });
-    SimulatorClient::with_interceptor(ch, auth)
-}
 
 fn listed(body: &str) -> Vec<String> {
     let v: serde_json::Value = serde_json::from_str(body).expect("JSON");

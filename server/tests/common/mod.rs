@@ -54,6 +54,27 @@ pub async fn client(server: &Server) -> Client {
         .max_encoding_message_size(usize::MAX)
 }
 
+/// Adds a tenant's bearer token to every request.
+pub type AuthFn =
+    Box<dyn FnMut(tonic::Request<()>) -> Result<tonic::Request<()>, tonic::Status> + Send>;
+/// A client whose every request carries a bearer token.
+pub type Authed = SimulatorClient<tonic::service::interceptor::InterceptedService<Channel, AuthFn>>;
+
+/// A client of `server` on its own connection, sending `token` with every call.
+pub async fn as_token(server: &Server, token: &'static str) -> Authed {
+    let ch = Channel::from_shared(format!("http://{}", server.local_addr()))
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
+    let auth: AuthFn = Box::new(move |mut r: tonic::Request<()>| {
+        let v: tonic::metadata::MetadataValue<_> = format!("Bearer {token}").parse().unwrap();
+        r.metadata_mut().insert("authorization", v);
+        Ok(r)
+    });
+    SimulatorClient::with_interceptor(ch, auth)
+}
+
 /// Packs f64 values as F64LE.
 pub fn pack(values: &[f64]) -> Bytes {
     values
