@@ -65,9 +65,17 @@ def _span(values, fmt="{:,.0f}") -> str:
     return fmt.format(lo) if lo == hi else f"{fmt.format(lo)}-{fmt.format(hi)}"
 
 
+def _budget(r: dict) -> str:
+    """What stopped the run: its episode budget (whatever its wall cap, which it did not
+    reach) or its wall cap."""
+    if r["stop_reason"] == "max_episodes":
+        return "2,000 episodes" if r["episodes"] >= 2000 else f"{r['episodes']:,} episodes"
+    return f"{r['max_wall_minutes']:g} min"
+
+
 def table(runs: list[dict]) -> str:
     """Markdown rows, one per setting (scenario, algorithm, role, update ratio,
-    action repeat, wall cap, experiments): seeds, episodes, wall minutes, and
+    action repeat, budget, experiments): seeds, episodes, wall minutes, and
     the evaluated success rate as the mean over seeds with its range (a single
     seed shows its standard error instead)."""
     groups: dict[tuple, list[dict]] = {}
@@ -80,17 +88,17 @@ def table(runs: list[dict]) -> str:
             r["role"],
             r["updates_per_frame"],
             r["action_repeat"],
-            r.get("max_wall_minutes"),
+            _budget(r),
             tuple(r["experiments"]),
         )
         groups.setdefault(key, []).append(r)
     lines = [
-        "| scenario | algorithm | role | grad steps per decision | wall cap min | seeds | episodes | wall min "
+        "| scenario | algorithm | role | grad steps per decision | stopped by | seeds | episodes | wall min "
         "| success, mean (range or SE) | crashed / timed out / intercepted |",
         "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
     ]
-    for key, rs in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1], kv[0][2], -kv[0][3])):
-        scenario, algo, role, ratio, _repeat, cap, exps = key
+    for key, rs in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1], kv[0][2], -kv[0][3], kv[0][5])):
+        scenario, algo, role, ratio, _repeat, budget, exps = key
         ev = [r["evaluation"] for r in rs]
         mean = sum(e["success_rate"] for e in ev) / len(ev)
         spread = (
@@ -103,7 +111,7 @@ def table(runs: list[dict]) -> str:
         )
         name = algo.upper() + (f" + {', '.join(exps)}" if exps else "")
         lines.append(
-            f"| {scenario} | {name} | {role} | 1/{round(1 / ratio)} | {cap:g} | {len(rs)} "
+            f"| {scenario} | {name} | {role} | 1/{round(1 / ratio)} | {budget} | {len(rs)} "
             f"| {_span([r['episodes'] for r in rs])} | {_span([r['wall_minutes'] for r in rs], '{:.0f}')} "
             f"| {100 * mean:.1f}% ({spread}) | {fails} |"
         )
