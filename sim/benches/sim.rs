@@ -1,5 +1,6 @@
 //! Criterion benchmarks of the simulation core: one world step, batch steps
-//! at N = 1, 64, 1024, 4096 (single thread and rayon), and dt_min alone.
+//! at N = 1, 64, 1024, 4096 (single thread and rayon), dt_min alone, and the
+//! 3-D world's step (fly_to_point, dt_min and reward included).
 //! `cargo bench -p uavsim`; figures are world-steps per second (Throughput::Elements).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
@@ -34,6 +35,32 @@ fn world_step(c: &mut Criterion) {
             })
         });
     }
+    g.finish();
+}
+
+fn world3_step(c: &mut Criterion) {
+    use uavsim::world3d::{Quad3Params, World3, World3Context};
+    let mut g = c.benchmark_group("world3_step");
+    g.throughput(Throughput::Elements(1));
+    let ctx = World3Context::new(
+        SimConfig::default(),
+        Quad3Params::default(),
+        Scenario::FlyToPoint,
+    )
+    .unwrap();
+    let mut w = World3::default();
+    w.reset(&ctx, 1, 0, 0);
+    let mut k = 0u64;
+    g.bench_function("fly_to_point", |b| {
+        b.iter(|| {
+            let rep = w.step(&ctx, black_box(&[0.59, 0.58, 0.585, 0.583]));
+            if rep.outcome.is_done() {
+                k += 1;
+                w.reset(&ctx, 1, 0, k);
+            }
+            rep
+        })
+    });
     g.finish();
 }
 
@@ -99,6 +126,6 @@ fn dt_min_alone(c: &mut Criterion) {
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(20).measurement_time(std::time::Duration::from_secs(2)).warm_up_time(std::time::Duration::from_millis(500));
-    targets = world_step, batch_step, dt_min_alone
+    targets = world_step, world3_step, batch_step, dt_min_alone
 }
 criterion_main!(benches);

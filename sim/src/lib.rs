@@ -38,6 +38,7 @@ pub mod spawn;
 pub mod types;
 pub mod validate;
 pub mod world;
+pub mod world3d;
 
 pub use batch::{Batch, BatchOptions, MAX_ACTION_REPEAT, MAX_WORLDS};
 pub use bezier::{dt_min, DtMinLimits};

@@ -1,0 +1,27 @@
+//! The 3-D quadrotor: a rigid body with four rotors in X configuration,
+//! flying through the same atmosphere, drag and integrator as the 2-D UAV.
+//!
+//! Frames: the world is (x, y, z) with z the height H above ground; the body
+//! has x forward, y left and z along the thrust. Attitude is the unit
+//! quaternion taking body vectors to world vectors; body rates are in the
+//! body frame. The default [`Quad3Params`] match the 2-D UAV's mass, total
+//! thrust, hover throttle, drag (so its top speeds) and pitch response, so
+//! that a 3-D flight kept in the x-z plane by symmetric rotor commands *is* a
+//! 2-D flight ([`planar`] maps one onto the other).
+//!
+//! On that physics: the 27 observations ([`observation`]), the world of
+//! scenario 1 ([`World3`]) and the baseline pilot ([`Pilot3`]). Not served
+//! yet: the batch and the protocol are 2-D.
+
+pub mod dynamics;
+pub mod observation;
+pub mod params;
+pub mod pilot;
+pub mod planar;
+pub mod world;
+
+pub use dynamics::{Dynamics3, Quad3State, RotorCommands};
+pub use observation::{Mover3, ACTION3_SIZE, OBS3_SIZE};
+pub use params::{Quad3Params, ROTOR_COUNT};
+pub use pilot::Pilot3;
+pub use world::{StepReport3, World3, World3Context};
