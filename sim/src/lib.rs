@@ -8,6 +8,10 @@
 //! such choice is a field of [`SimConfig`] (all listed, with their defaults
 //! and bounds, in `docs/settings.md`).
 //!
+//! [`world3d`] is the same world in 3-D: a four-rotor quadrotor whose
+//! planar flights are the 2-D UAV's, 27 observations, scenario 1 with the
+//! reward unchanged, and a pilot; a batch of it is `BatchOptions::dimensions = 3`.
+//!
 //! No async, no networking, no I/O: the server wraps [`Batch`], which steps N
 //! independent worlds from flat arrays, deterministically from
 //! (seed, world index, episode index) whatever the batch size or thread count.

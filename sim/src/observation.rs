@@ -25,19 +25,20 @@ pub const OBSERVATION_UNITS: [&str; OBS_SIZE] = [
 /// Names of the actions.
 pub const ACTION_NAMES: [&str; ACTION_SIZE] = ["a1", "a2"];
 
-/// Names, units, bounds and scales of one role's observation array.
+/// Names, units, bounds and scales of one role's observation array (13
+/// values in 2-D, 27 in 3-D).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ObservationSpec {
     /// Names in order.
-    pub names: [&'static str; OBS_SIZE],
+    pub names: Vec<&'static str>,
     /// Units in order.
-    pub units: [&'static str; OBS_SIZE],
+    pub units: Vec<&'static str>,
     /// Lower bounds, as reported (after scaling).
-    pub low: [f64; OBS_SIZE],
+    pub low: Vec<f64>,
     /// Upper bounds, as reported (after scaling).
-    pub high: [f64; OBS_SIZE],
+    pub high: Vec<f64>,
     /// The divisor of each value under [`ObservationScaling::Normalized`].
-    pub scale: [f64; OBS_SIZE],
+    pub scale: Vec<f64>,
 }
 
 impl ObservationSpec {
@@ -106,25 +107,30 @@ impl ObservationSpec {
             PI,
             PI,
         ];
-        let mut spec = Self {
-            names: OBSERVATION_NAMES,
-            units: OBSERVATION_UNITS,
-            low,
-            high,
-            scale,
-        };
+        Self {
+            names: OBSERVATION_NAMES.to_vec(),
+            units: OBSERVATION_UNITS.to_vec(),
+            low: low.to_vec(),
+            high: high.to_vec(),
+            scale: scale.to_vec(),
+        }
+        .scaled(scaling)
+    }
+
+    /// The bounds as reported under `scaling` (the spec is built raw).
+    pub(crate) fn scaled(mut self, scaling: ObservationScaling) -> Self {
         if scaling == ObservationScaling::Normalized {
-            for ((lo, hi), sc) in spec
+            for ((lo, hi), sc) in self
                 .low
                 .iter_mut()
-                .zip(spec.high.iter_mut())
-                .zip(scale.iter())
+                .zip(self.high.iter_mut())
+                .zip(self.scale.iter())
             {
                 *lo /= sc;
                 *hi /= sc;
             }
         }
-        spec
+        self
     }
 }
 
@@ -217,7 +223,7 @@ fn relative(uav: &UavState, other: &Mover) -> (f64, f64, f64, f64) {
 
 /// Divides each value by its scale (in place).
 #[inline]
-pub fn apply_scaling(obs: &mut [f64], scale: &[f64; OBS_SIZE]) {
+pub fn apply_scaling(obs: &mut [f64], scale: &[f64]) {
     for (o, s) in obs.iter_mut().zip(scale.iter()) {
         *o /= s;
     }

@@ -34,7 +34,7 @@ fn next_step_resets_on_the_following_step() {
     assert!(b.truncated().iter().all(|t| !*t) && b.terminated().iter().all(|t| !*t));
     assert_ne!(b.observations(Role::Evader), &last[..]);
     assert!(b.episode_steps().iter().all(|s| *s == 0));
-    assert_eq!(b.world(0).episode(), 1);
+    assert_eq!(b.world(0).unwrap().episode(), 1);
 }
 
 #[test]
@@ -61,7 +61,7 @@ fn same_step_reports_the_final_observation() {
         b.observations(Role::Evader),
         twin.observations(Role::Evader)
     );
-    assert_eq!(b.world(0).episode(), 1);
+    assert_eq!(b.world(0).unwrap().episode(), 1);
     // The next step is an ordinary step of the new episode.
     b.step(&[&HOVER]).unwrap();
     assert!(b.reset_flags().iter().all(|r| !*r));
@@ -127,7 +127,7 @@ fn step_before_reset_and_bad_actions_are_refused_without_change() {
         Err(SimError::ActionOutOfRange { .. })
     ));
     assert_eq!(b.observations(Role::Evader), &obs[..]);
-    assert!(b.world(0).steps() == 0);
+    assert!(b.world(0).unwrap().steps() == 0);
 }
 
 #[test]
@@ -145,8 +145,8 @@ fn partial_reset_touches_only_the_mask() {
     assert_eq!(&after[..13], &before[..13]);
     assert_ne!(&after[13..26], &before[13..26]);
     assert_eq!(&after[26..], &before[26..]);
-    assert_eq!(b.world(1).episode(), 1);
-    assert_eq!(b.world(0).episode(), 0);
+    assert_eq!(b.world(1).unwrap().episode(), 1);
+    assert_eq!(b.world(0).unwrap().episode(), 0);
     assert!(matches!(
         b.reset(Some(&[true]), None),
         Err(SimError::WrongLength { field: "mask", .. })

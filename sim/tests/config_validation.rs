@@ -140,7 +140,7 @@ fn normalized_scaling_divides_by_the_published_scales() {
     let mut scaled = Batch::new(SimConfig::default(), opts).unwrap();
     raw.reset(None, None).unwrap();
     scaled.reset(None, None).unwrap();
-    let scale = scaled.observation_spec().scale;
+    let scale = scaled.observation_spec().scale.clone();
     for (i, (r, s)) in raw
         .observations(Role::Evader)
         .iter()

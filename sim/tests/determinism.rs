@@ -145,7 +145,7 @@ fn a_batch_split_with_first_world_index_replays_the_whole() {
         assert_eq!(joined, want, "step {t}");
     }
     assert!(
-        whole.world(0).episode() > 0,
+        whole.world(0).unwrap().episode() > 0,
         "the test must cross an autoreset"
     );
 }

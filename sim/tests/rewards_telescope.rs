@@ -61,13 +61,13 @@ fn run(scenario: Scenario, seed: u64, steps: usize, random: bool) -> Vec<Outcome
             if o.is_done() {
                 ended[i] = true;
                 outcomes.push(o);
-                let w = batch.world(i);
+                let w = batch.world(i).unwrap();
                 for (k, r) in roles.iter().enumerate() {
                     let end = batch.dt_min(*r)[i];
                     let mut adjust = 0.0;
                     match (o, r) {
                         (Outcome::Reached, Role::Evader) => {
-                            adjust = w.terminal_bonus(batch.context(), end);
+                            adjust = w.terminal_bonus(batch.context().unwrap(), end);
                             assert!(adjust > 0.0);
                         }
                         (Outcome::Intercepted, Role::Evader) => adjust = -100.0,

@@ -98,7 +98,7 @@ fn run(cfg: &SimConfig, scenario: Scenario, seed: u64, pilot_interceptor: bool) 
         // Validation alone suffices: `World::step`'s blown-up fallback, which
         // ends an episode out of bounds with the UAV restored inside, never fires.
         for (i, outcome) in batch.outcomes().iter().enumerate() {
-            let w = batch.world(i);
+            let w = batch.world(i).unwrap();
             let a = &cfg.arena;
             let inside = |u: &uavsim::dynamics::UavState| {
                 u.x >= a.x.min && u.x <= a.x.max && u.h >= a.h.min && u.h <= a.h.max

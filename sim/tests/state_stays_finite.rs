@@ -26,7 +26,7 @@ proptest! {
                 prop_assert!(batch.dt_min(*r).iter().all(|v| v.is_finite() && *v >= 0.0));
             }
             for i in 0..2 {
-                let w = batch.world(i);
+                let w = batch.world(i).unwrap();
                 prop_assert!(w.uav(uavsim::Role::Evader).is_finite());
             }
         }

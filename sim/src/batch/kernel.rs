@@ -3,12 +3,10 @@
 //! for large batches. Each world writes only its own rows, so the result is
 //! the same whatever the split or the thread count.
 
-#[cfg(feature = "parallel")]
-use crate::observation::ACTION_SIZE;
-use crate::observation::{apply_scaling, OBS_SIZE};
-use crate::pilot::Pilot;
+use super::model::{Model, MAX_ACTIONS, MAX_OBS};
+use crate::observation::apply_scaling;
 use crate::types::{AutoresetMode, Outcome, Role};
-use crate::world::{StepReport, World, WorldContext};
+use crate::world::StepReport;
 
 /// Worlds per parallel work item; below two of these a batch steps on the calling thread.
 #[cfg(feature = "parallel")]
@@ -48,27 +46,28 @@ fn split_ref<T>(s: &[T], at: usize) -> (&[T], &[T]) {
 }
 
 impl<'a> Out<'a> {
-    /// Splits after `k` worlds.
+    /// Splits after `k` worlds of `obs_size` observations and
+    /// `action_size` actions each.
     #[cfg(feature = "parallel")]
-    fn split(self, k: usize) -> (Out<'a>, Out<'a>) {
+    fn split(self, k: usize, obs_size: usize, action_size: usize) -> (Out<'a>, Out<'a>) {
         let [o0, o1] = self.obs;
         let [r0, r1] = self.reward;
         let [d0, d1] = self.dt_min;
         let [f0, f1] = self.final_obs;
         let [g0, g1] = self.final_dt_min;
         let [a0, a1] = self.actions;
-        let (o0a, o0b) = split_mut(o0, k * OBS_SIZE);
-        let (o1a, o1b) = split_mut(o1, k * OBS_SIZE);
+        let (o0a, o0b) = split_mut(o0, k * obs_size);
+        let (o1a, o1b) = split_mut(o1, k * obs_size);
         let (r0a, r0b) = split_mut(r0, k);
         let (r1a, r1b) = split_mut(r1, k);
         let (d0a, d0b) = split_mut(d0, k);
         let (d1a, d1b) = split_mut(d1, k);
-        let (f0a, f0b) = split_mut(f0, k * OBS_SIZE);
-        let (f1a, f1b) = split_mut(f1, k * OBS_SIZE);
+        let (f0a, f0b) = split_mut(f0, k * obs_size);
+        let (f1a, f1b) = split_mut(f1, k * obs_size);
         let (g0a, g0b) = split_mut(g0, k);
         let (g1a, g1b) = split_mut(g1, k);
-        let (a0a, a0b) = split_ref(a0, k * ACTION_SIZE);
-        let (a1a, a1b) = split_ref(a1, k * ACTION_SIZE);
+        let (a0a, a0b) = split_ref(a0, k * action_size);
+        let (a1a, a1b) = split_ref(a1, k * action_size);
         let (ta, tb) = split_mut(self.terminated, k);
         let (ua, ub) = split_mut(self.truncated, k);
         let (ca, cb) = split_mut(self.outcome, k);
@@ -106,26 +105,31 @@ impl<'a> Out<'a> {
 }
 
 /// Shared, read-only inputs of a step.
-pub(super) struct StepCtx<'a> {
-    pub(super) ctx: &'a WorldContext,
+pub(super) struct StepCtx<'a, M: Model> {
+    pub(super) ctx: &'a M::Context,
     pub(super) roles: &'static [Role],
     pub(super) agent: [bool; 2],
     pub(super) autoreset: AutoresetMode,
-    pub(super) scale: Option<&'a [f64; OBS_SIZE]>,
-    pub(super) pilot: &'a Pilot,
+    pub(super) scale: Option<&'a [f64]>,
+    pub(super) pilot: &'a M::Pilot,
     /// Control periods per step (`BatchOptions::action_repeat`, at least 1).
     pub(super) repeat: u32,
 }
 
 #[cfg(feature = "parallel")]
-pub(super) fn step_parallel(sc: &StepCtx<'_>, worlds: &mut [World], first: u64, out: Out<'_>) {
+pub(super) fn step_parallel<M: Model>(
+    sc: &StepCtx<'_, M>,
+    worlds: &mut [M],
+    first: u64,
+    out: Out<'_>,
+) {
     if worlds.len() <= PAR_CHUNK {
         step_run(sc, worlds, first, out);
         return;
     }
     let k = worlds.len() / 2;
     let (wa, wb) = worlds.split_at_mut(k);
-    let (oa, ob) = out.split(k);
+    let (oa, ob) = out.split(k, M::OBS_SIZE, M::ACTION_SIZE);
     rayon::join(
         || step_parallel(sc, wa, first, oa),
         || step_parallel(sc, wb, first + k as u64, ob),
@@ -133,9 +137,16 @@ pub(super) fn step_parallel(sc: &StepCtx<'_>, worlds: &mut [World], first: u64, 
 }
 
 /// Steps a contiguous run of worlds whose first global index is `first`.
-pub(super) fn step_run(sc: &StepCtx<'_>, worlds: &mut [World], first: u64, mut out: Out<'_>) {
+pub(super) fn step_run<M: Model>(
+    sc: &StepCtx<'_, M>,
+    worlds: &mut [M],
+    first: u64,
+    mut out: Out<'_>,
+) {
     let ctx = sc.ctx;
-    let mut raw = [0.0; OBS_SIZE];
+    const { assert!(M::OBS_SIZE <= MAX_OBS && M::ACTION_SIZE <= MAX_ACTIONS) };
+    let obs_size = M::OBS_SIZE;
+    let mut raw = [0.0; MAX_OBS];
     for (j, w) in worlds.iter_mut().enumerate() {
         let index = first + j as u64;
         if w.is_done() && sc.autoreset == AutoresetMode::NextStep {
@@ -147,7 +158,7 @@ pub(super) fn step_run(sc: &StepCtx<'_>, worlds: &mut [World], first: u64, mut o
             out.reset[j] = true;
             continue;
         }
-        let rep = step_held(sc, w, j, &out.actions, &mut raw);
+        let rep = step_held(sc, w, j, &out.actions, &mut raw[..obs_size]);
         out.terminated[j] = rep.outcome.is_terminal();
         out.truncated[j] = rep.outcome == Outcome::TimeLimit;
         out.outcome[j] = rep.outcome;
@@ -157,7 +168,7 @@ pub(super) fn step_run(sc: &StepCtx<'_>, worlds: &mut [World], first: u64, mut o
             let r = role.index();
             out.reward[r][j] = rep.reward[r];
             out.dt_min[r][j] = rep.dt_min[r];
-            let row = &mut out.obs[r][j * OBS_SIZE..(j + 1) * OBS_SIZE];
+            let row = &mut out.obs[r][j * obs_size..(j + 1) * obs_size];
             w.observe_role(ctx, role, row);
             if let Some(s) = sc.scale {
                 apply_scaling(row, s);
@@ -166,10 +177,10 @@ pub(super) fn step_run(sc: &StepCtx<'_>, worlds: &mut [World], first: u64, mut o
         if rep.outcome.is_done() && sc.autoreset == AutoresetMode::SameStep {
             for &role in sc.roles {
                 let r = role.index();
-                let (src, dst) = (&out.obs[r][j * OBS_SIZE..(j + 1) * OBS_SIZE], j * OBS_SIZE);
-                let mut tmp = [0.0; OBS_SIZE];
-                tmp.copy_from_slice(src);
-                out.final_obs[r][dst..dst + OBS_SIZE].copy_from_slice(&tmp);
+                let (src, dst) = (&out.obs[r][j * obs_size..(j + 1) * obs_size], j * obs_size);
+                let mut tmp = [0.0; MAX_OBS];
+                tmp[..obs_size].copy_from_slice(src);
+                out.final_obs[r][dst..dst + obs_size].copy_from_slice(&tmp[..obs_size]);
                 out.final_dt_min[r][j] = rep.dt_min[r];
             }
             let ep = w.episode() + 1;
@@ -178,19 +189,19 @@ pub(super) fn step_run(sc: &StepCtx<'_>, worlds: &mut [World], first: u64, mut o
             // Keep the finished episode's reward and flags; report the fresh start.
             for &role in sc.roles {
                 let r = role.index();
-                let row = &mut out.obs[r][j * OBS_SIZE..(j + 1) * OBS_SIZE];
+                let row = &mut out.obs[r][j * obs_size..(j + 1) * obs_size];
                 w.observe_role(ctx, role, row);
                 if let Some(s) = sc.scale {
                     apply_scaling(row, s);
                 }
-                out.dt_min[r][j] = w.current_dt_min()[r];
+                out.dt_min[r][j] = w.current_dt_min(ctx)[r];
             }
             out.steps[j] = 0;
             out.reset[j] = true;
         } else if sc.autoreset == AutoresetMode::SameStep {
             for &role in sc.roles {
                 let r = role.index();
-                out.final_obs[r][j * OBS_SIZE..(j + 1) * OBS_SIZE].fill(0.0);
+                out.final_obs[r][j * obs_size..(j + 1) * obs_size].fill(0.0);
                 out.final_dt_min[r][j] = 0.0;
             }
         }
@@ -200,27 +211,28 @@ pub(super) fn step_run(sc: &StepCtx<'_>, worlds: &mut [World], first: u64, mut o
 /// Flies world `w` (row `j`) for up to `sc.repeat` control periods with its
 /// agents' actions held, stopping where the episode ends; the pilot-flown
 /// roles decide every period. Rewards add up over the periods flown.
-fn step_held(
-    sc: &StepCtx<'_>,
-    w: &mut World,
+fn step_held<M: Model>(
+    sc: &StepCtx<'_, M>,
+    w: &mut M,
     j: usize,
     actions: &[&[f64]; 2],
-    raw: &mut [f64; OBS_SIZE],
+    raw: &mut [f64],
 ) -> StepReport {
     let mut total = [0.0; 2];
     let mut period = 0;
+    let k = M::ACTION_SIZE;
     loop {
-        let mut acts = [[0.0; 2]; 2];
+        let mut acts = [[0.0; MAX_ACTIONS]; 2];
         for &role in sc.roles {
             let r = role.index();
-            acts[r] = if sc.agent[r] {
-                [actions[r][j * 2], actions[r][j * 2 + 1]]
+            if sc.agent[r] {
+                acts[r][..k].copy_from_slice(&actions[r][j * k..(j + 1) * k]);
             } else {
                 w.observe_role(sc.ctx, role, raw);
-                sc.pilot.act_as(role, raw)
-            };
+                acts[r] = M::pilot_act(sc.pilot, role, raw);
+            }
         }
-        let mut rep = w.step(sc.ctx, acts);
+        let mut rep = w.step(sc.ctx, &acts);
         period += 1;
         if sc.repeat == 1 {
             return rep;
@@ -235,7 +247,8 @@ fn step_held(
 }
 
 /// Writes a freshly reset world's outputs (reward 0, flags clear).
-fn write_reset(sc: &StepCtx<'_>, w: &World, j: usize, out: &mut Out<'_>) {
+fn write_reset<M: Model>(sc: &StepCtx<'_, M>, w: &M, j: usize, out: &mut Out<'_>) {
+    let obs_size = M::OBS_SIZE;
     out.terminated[j] = false;
     out.truncated[j] = false;
     out.outcome[j] = Outcome::Running;
@@ -243,14 +256,14 @@ fn write_reset(sc: &StepCtx<'_>, w: &World, j: usize, out: &mut Out<'_>) {
     for &role in sc.roles {
         let r = role.index();
         out.reward[r][j] = 0.0;
-        out.dt_min[r][j] = w.current_dt_min()[r];
-        let row = &mut out.obs[r][j * OBS_SIZE..(j + 1) * OBS_SIZE];
+        out.dt_min[r][j] = w.current_dt_min(sc.ctx)[r];
+        let row = &mut out.obs[r][j * obs_size..(j + 1) * obs_size];
         w.observe_role(sc.ctx, role, row);
         if let Some(s) = sc.scale {
             apply_scaling(row, s);
         }
         if sc.autoreset == AutoresetMode::SameStep {
-            out.final_obs[r][j * OBS_SIZE..(j + 1) * OBS_SIZE].fill(0.0);
+            out.final_obs[r][j * obs_size..(j + 1) * obs_size].fill(0.0);
             out.final_dt_min[r][j] = 0.0;
         }
     }

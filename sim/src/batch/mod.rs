@@ -1,75 +1,30 @@
 //! N independent worlds of one scenario stepped from flat arrays.
 //!
 //! Layout: every per-role array is row-major over worlds (`N x 13`
-//! observations, `N x 2` actions, `N` rewards); per-world arrays are shared by
+//! observations and `N x 2` actions in 2-D, `N x 27` and `N x 4` in 3-D, `N`
+//! rewards); per-world arrays are shared by
 //! the roles (episodes of both roles start and end together). The batch owns
 //! its output buffers and rewrites them in place, so a caller (the server)
 //! copies each result exactly once, into its reply.
 
 use crate::config::SimConfig;
 use crate::error::SimError;
-use crate::observation::{apply_scaling, ObservationSpec, ACTION_SIZE, OBS_SIZE};
+use crate::observation::{ObservationSpec, ACTION_NAMES};
 use crate::pilot::Pilot;
 use crate::types::{AutoresetMode, ObservationScaling, Outcome, Role, Scenario};
 use crate::world::{World, WorldContext};
+use crate::world3d::observation::{spec3, ACTION3_NAMES};
+use crate::world3d::{Pilot3, Quad3Params, World3, World3Context};
 
+mod drive;
 mod kernel;
+pub mod model;
+mod options;
 
-#[cfg(feature = "parallel")]
-use kernel::{step_parallel, PAR_CHUNK};
-use kernel::{step_run, Out, StepCtx};
+pub use options::{BatchOptions, MAX_ACTION_REPEAT, MAX_WORLDS};
 
-/// Largest number of worlds one batch may hold.
-pub const MAX_WORLDS: usize = 1 << 20;
-
-/// Largest [`BatchOptions::action_repeat`]: 100 control periods (5 s at the default 0.05 s).
-pub const MAX_ACTION_REPEAT: u32 = 100;
-
-/// How a batch is built.
-#[derive(Clone, Debug, PartialEq)]
-pub struct BatchOptions {
-    /// The scenario every world runs.
-    pub scenario: Scenario,
-    /// Number of worlds N.
-    pub num_worlds: usize,
-    /// Seed of every episode series (world i's k-th episode derives from (seed, i, k)).
-    pub seed: u64,
-    /// Autoreset behaviour.
-    pub autoreset: AutoresetMode,
-    /// Observation scaling.
-    pub scaling: ObservationScaling,
-    /// Roles whose actions the caller supplies; the scenario's other roles
-    /// are flown by the baseline pilot. Empty means all roles.
-    pub agent_roles: Vec<Role>,
-    /// Step on rayon's pool when N is large (bit-identical either way).
-    pub parallel: bool,
-    /// Global index of this batch's first world: world i runs the episodes of
-    /// world `first_world_index + i`, so a vector env split over several
-    /// batches (or servers) replays exactly what one batch would.
-    pub first_world_index: u64,
-    /// Control periods each step holds the agents' actions for (1 to
-    /// [`MAX_ACTION_REPEAT`]): the agent decides every `action_repeat`
-    /// periods, the pilot-flown roles still every period. A world whose
-    /// episode ends stops there; its reward is the sum over the periods flown.
-    pub action_repeat: u32,
-}
-
-impl BatchOptions {
-    /// Defaults for `scenario` with `num_worlds` worlds and `seed`.
-    pub fn new(scenario: Scenario, num_worlds: usize, seed: u64) -> Self {
-        Self {
-            scenario,
-            num_worlds,
-            seed,
-            autoreset: AutoresetMode::NextStep,
-            scaling: ObservationScaling::Raw,
-            agent_roles: Vec::new(),
-            parallel: true,
-            first_world_index: 0,
-            action_repeat: 1,
-        }
-    }
-}
+use drive::{reset_worlds, run, Flags, ResetOut, Shared};
+use model::Model;
 
 /// Per-role output buffers.
 #[derive(Clone, Debug, Default)]
@@ -83,35 +38,52 @@ struct RoleBuffers {
 }
 
 impl RoleBuffers {
-    fn new(n: usize) -> Self {
+    fn new(n: usize, obs_size: usize, action_size: usize) -> Self {
         Self {
-            obs: vec![0.0; n * OBS_SIZE],
+            obs: vec![0.0; n * obs_size],
             reward: vec![0.0; n],
             dt_min: vec![0.0; n],
-            final_obs: vec![0.0; n * OBS_SIZE],
+            final_obs: vec![0.0; n * obs_size],
             final_dt_min: vec![0.0; n],
-            actions: vec![0.0; n * ACTION_SIZE],
+            actions: vec![0.0; n * action_size],
         }
     }
+}
+
+/// The worlds of a batch, with their context and pilot, in 2-D or 3-D.
+// A batch holds exactly one, so the variants' sizes do not matter.
+#[allow(clippy::large_enum_variant)]
+#[derive(Clone, Debug)]
+enum Engine {
+    Planar {
+        ctx: WorldContext,
+        pilot: Pilot,
+        worlds: Vec<World>,
+    },
+    Spatial {
+        ctx: World3Context,
+        pilot: Pilot3,
+        worlds: Vec<World3>,
+    },
 }
 
 /// N worlds of one scenario.
 #[derive(Clone, Debug)]
 pub struct Batch {
-    ctx: WorldContext,
+    engine: Engine,
     opts: BatchOptions,
     spec: ObservationSpec,
     roles: &'static [Role],
     agent: [bool; 2],
     agent_roles: Vec<Role>,
-    worlds: Vec<World>,
+    obs_size: usize,
+    action_size: usize,
     buf: [RoleBuffers; 2],
     terminated: Vec<bool>,
     truncated: Vec<bool>,
     outcome: Vec<Outcome>,
     reset_flag: Vec<bool>,
     episode_steps: Vec<u32>,
-    pilot: Pilot,
 }
 
 impl Batch {
@@ -164,36 +136,85 @@ impl Batch {
             }
         }
         let n = opts.num_worlds;
-        let spec = ObservationSpec::new(&cfg, opts.scaling);
-        let pilot = Pilot::new(&cfg);
-        let ctx = WorldContext::new(cfg, opts.scenario);
+        let (engine, spec, obs_size, action_size) = match opts.dimensions {
+            2 => {
+                let spec = ObservationSpec::new(&cfg, opts.scaling);
+                let pilot = Pilot::new(&cfg);
+                let ctx = WorldContext::new(cfg, opts.scenario);
+                let worlds = vec![World::default(); n];
+                (
+                    Engine::Planar { ctx, pilot, worlds },
+                    spec,
+                    World::OBS_SIZE,
+                    World::ACTION_SIZE,
+                )
+            }
+            3 => {
+                let quad = Quad3Params::matching(&cfg.uav);
+                let spec = spec3(&cfg, &quad, opts.scaling);
+                let pilot = Pilot3::new(&cfg, &quad);
+                let ctx = World3Context::new(cfg, quad, opts.scenario)?;
+                let worlds = vec![World3::default(); n];
+                (
+                    Engine::Spatial { ctx, pilot, worlds },
+                    spec,
+                    World3::OBS_SIZE,
+                    World3::ACTION_SIZE,
+                )
+            }
+            d => {
+                return Err(SimError::InvalidArgument {
+                    field: "dimensions",
+                    reason: format!("must be 2 or 3, got {d}"),
+                })
+            }
+        };
         let buf1 = if roles.len() > 1 {
-            RoleBuffers::new(n)
+            RoleBuffers::new(n, obs_size, action_size)
         } else {
             RoleBuffers::default()
         };
         let agent_roles = roles.iter().copied().filter(|r| agent[r.index()]).collect();
         Ok(Self {
-            ctx,
+            engine,
             spec,
             roles,
             agent,
             agent_roles,
-            worlds: vec![World::default(); n],
-            buf: [RoleBuffers::new(n), buf1],
+            obs_size,
+            action_size,
+            buf: [RoleBuffers::new(n, obs_size, action_size), buf1],
             terminated: vec![false; n],
             truncated: vec![false; n],
             outcome: vec![Outcome::Running; n],
             reset_flag: vec![false; n],
             episode_steps: vec![0; n],
-            pilot,
             opts,
         })
     }
 
     /// Number of worlds N.
     pub fn num_worlds(&self) -> usize {
-        self.worlds.len()
+        self.terminated.len()
+    }
+    /// 2 or 3.
+    pub fn dimensions(&self) -> u32 {
+        self.opts.dimensions
+    }
+    /// Observations per role and world: 13 in 2-D, 27 in 3-D.
+    pub fn observation_size(&self) -> usize {
+        self.obs_size
+    }
+    /// Actions per role and world: 2 in 2-D, 4 in 3-D.
+    pub fn action_size(&self) -> usize {
+        self.action_size
+    }
+    /// Names of the actions, in order.
+    pub fn action_names(&self) -> &'static [&'static str] {
+        match self.engine {
+            Engine::Planar { .. } => &ACTION_NAMES,
+            Engine::Spatial { .. } => &ACTION3_NAMES,
+        }
     }
     /// The scenario.
     pub fn scenario(&self) -> Scenario {
@@ -205,11 +226,24 @@ impl Batch {
     }
     /// The settings.
     pub fn config(&self) -> &SimConfig {
-        &self.ctx.cfg
+        match &self.engine {
+            Engine::Planar { ctx, .. } => &ctx.cfg,
+            Engine::Spatial { ctx, .. } => &ctx.cfg,
+        }
     }
-    /// The world context (settings, scenario, dynamics).
-    pub fn context(&self) -> &WorldContext {
-        &self.ctx
+    /// The 2-D world context (settings, scenario, dynamics); `None` in 3-D.
+    pub fn context(&self) -> Option<&WorldContext> {
+        match &self.engine {
+            Engine::Planar { ctx, .. } => Some(ctx),
+            Engine::Spatial { .. } => None,
+        }
+    }
+    /// The 3-D world context; `None` in 2-D.
+    pub fn context3(&self) -> Option<&World3Context> {
+        match &self.engine {
+            Engine::Spatial { ctx, .. } => Some(ctx),
+            Engine::Planar { .. } => None,
+        }
     }
     /// Every role of the scenario, evader first.
     pub fn roles(&self) -> &'static [Role] {
@@ -231,15 +265,25 @@ impl Batch {
     pub fn observation_spec(&self) -> &ObservationSpec {
         &self.spec
     }
-    /// One world (read-only).
-    pub fn world(&self, i: usize) -> &World {
-        &self.worlds[i]
+    /// 2-D world `i` (read-only); `None` in 3-D or past the end.
+    pub fn world(&self, i: usize) -> Option<&World> {
+        match &self.engine {
+            Engine::Planar { worlds, .. } => worlds.get(i),
+            Engine::Spatial { .. } => None,
+        }
+    }
+    /// 3-D world `i` (read-only); `None` in 2-D or past the end.
+    pub fn world3(&self, i: usize) -> Option<&World3> {
+        match &self.engine {
+            Engine::Spatial { worlds, .. } => worlds.get(i),
+            Engine::Planar { .. } => None,
+        }
     }
 
     fn role_buf(&self, role: Role) -> &RoleBuffers {
         &self.buf[role.index()]
     }
-    /// Observations of `role`, N x 13.
+    /// Observations of `role`, N x [`Batch::observation_size`].
     pub fn observations(&self, role: Role) -> &[f64] {
         &self.role_buf(role).obs
     }
@@ -282,7 +326,7 @@ impl Batch {
 
     /// Checks one role's action array without changing anything.
     pub fn validate_actions(&self, actions: &[f64]) -> Result<(), SimError> {
-        let expected = self.worlds.len() * ACTION_SIZE;
+        let expected = self.num_worlds() * self.action_size;
         if actions.len() != expected {
             return Err(SimError::WrongLength {
                 field: "actions",
@@ -312,7 +356,14 @@ impl Batch {
     /// Checks that a step would be accepted (every world reset, none ended
     /// with autoreset disabled) without changing anything.
     pub fn check_steppable(&self) -> Result<(), SimError> {
-        for (world, w) in self.worlds.iter().enumerate() {
+        match &self.engine {
+            Engine::Planar { worlds, .. } => self.check_worlds(worlds),
+            Engine::Spatial { worlds, .. } => self.check_worlds(worlds),
+        }
+    }
+
+    fn check_worlds<M: Model>(&self, worlds: &[M]) -> Result<(), SimError> {
+        for (world, w) in worlds.iter().enumerate() {
             if !w.ever_reset() {
                 return Err(SimError::NeedsReset {
                     world,
@@ -333,7 +384,7 @@ impl Batch {
     /// series restart at episode 0 of that seed; otherwise each moves on to
     /// its next episode (the first reset of a world is episode 0).
     pub fn reset(&mut self, mask: Option<&[bool]>, seed: Option<u64>) -> Result<(), SimError> {
-        let n = self.worlds.len();
+        let n = self.num_worlds();
         if let Some(m) = mask {
             if m.len() != n {
                 return Err(SimError::WrongLength {
@@ -343,36 +394,39 @@ impl Batch {
                 });
             }
         }
-        let scale =
-            (self.opts.scaling == ObservationScaling::Normalized).then_some(self.spec.scale);
-        for i in 0..n {
-            let selected = mask.is_none_or(|m| m[i]);
-            self.reset_flag[i] = selected;
-            if !selected {
-                continue;
-            }
-            let w = &mut self.worlds[i];
-            let (s, ep) = match seed {
-                Some(s) => (s, 0),
-                None if w.ever_reset() => (w.seed(), w.episode() + 1),
-                None => (self.opts.seed, 0),
-            };
-            w.reset(&self.ctx, s, self.opts.first_world_index + i as u64, ep);
-            self.terminated[i] = false;
-            self.truncated[i] = false;
-            self.outcome[i] = Outcome::Running;
-            self.episode_steps[i] = 0;
-            let dt = w.current_dt_min();
-            for &role in self.roles {
-                let b = &mut self.buf[role.index()];
-                let row = &mut b.obs[i * OBS_SIZE..(i + 1) * OBS_SIZE];
-                w.observe_role(&self.ctx, role, row);
-                if let Some(sc) = &scale {
-                    apply_scaling(row, sc);
-                }
-                b.dt_min[i] = dt[role.index()];
-                b.reward[i] = 0.0;
-            }
+        let Batch {
+            engine,
+            opts,
+            spec,
+            roles,
+            buf,
+            terminated,
+            truncated,
+            outcome,
+            reset_flag,
+            episode_steps,
+            obs_size,
+            ..
+        } = self;
+        let flags = Flags {
+            terminated,
+            truncated,
+            outcome,
+            reset: reset_flag,
+            steps: episode_steps,
+        };
+        let scale = (opts.scaling == ObservationScaling::Normalized).then_some(&spec.scale[..]);
+        let out = ResetOut {
+            opts,
+            scale,
+            roles,
+            obs_size: *obs_size,
+            buf,
+            flags,
+        };
+        match engine {
+            Engine::Planar { ctx, worlds, .. } => reset_worlds(ctx, worlds, mask, seed, out),
+            Engine::Spatial { ctx, worlds, .. } => reset_worlds(ctx, worlds, mask, seed, out),
         }
         Ok(())
     }
@@ -399,7 +453,7 @@ impl Batch {
                 got: actions.len(),
             });
         }
-        let len = self.worlds.len() * ACTION_SIZE;
+        let len = self.num_worlds() * self.action_size;
         if let Some(a) = actions.iter().find(|a| a.len() != len) {
             return Err(SimError::WrongLength {
                 field: "actions",
@@ -417,42 +471,31 @@ impl Batch {
 
     /// Steps with the actions already in place (validated by `step`).
     fn step_validated(&mut self) {
-        let scale = self.spec.scale;
-        let sc = StepCtx {
-            ctx: &self.ctx,
-            roles: self.roles,
-            agent: self.agent,
-            autoreset: self.opts.autoreset,
-            scale: (self.opts.scaling == ObservationScaling::Normalized).then_some(&scale),
-            pilot: &self.pilot,
-            repeat: self.opts.action_repeat,
+        let Batch {
+            engine,
+            opts,
+            spec,
+            roles,
+            agent,
+            buf,
+            terminated,
+            truncated,
+            outcome,
+            reset_flag,
+            episode_steps,
+            ..
+        } = self;
+        let flags = Flags {
+            terminated,
+            truncated,
+            outcome,
+            reset: reset_flag,
+            steps: episode_steps,
         };
-        let [b0, b1] = &mut self.buf;
-        let out = Out {
-            obs: [&mut b0.obs, &mut b1.obs],
-            reward: [&mut b0.reward, &mut b1.reward],
-            dt_min: [&mut b0.dt_min, &mut b1.dt_min],
-            final_obs: [&mut b0.final_obs, &mut b1.final_obs],
-            final_dt_min: [&mut b0.final_dt_min, &mut b1.final_dt_min],
-            actions: [&b0.actions, &b1.actions],
-            terminated: &mut self.terminated,
-            truncated: &mut self.truncated,
-            outcome: &mut self.outcome,
-            reset: &mut self.reset_flag,
-            steps: &mut self.episode_steps,
-        };
-        let worlds = &mut self.worlds[..];
-        let base = self.opts.first_world_index;
-        #[cfg(feature = "parallel")]
-        {
-            if self.opts.parallel
-                && worlds.len() >= 2 * PAR_CHUNK
-                && rayon::current_num_threads() > 1
-            {
-                step_parallel(&sc, worlds, base, out);
-                return;
-            }
+        let shared: Shared<'_> = (&*opts, &*spec, *roles, *agent, buf, flags);
+        match engine {
+            Engine::Planar { ctx, pilot, worlds } => run(ctx, pilot, worlds, shared),
+            Engine::Spatial { ctx, pilot, worlds } => run(ctx, pilot, worlds, shared),
         }
-        step_run(&sc, worlds, base, out);
     }
 }

@@ -2,9 +2,13 @@
 //! direction a unit vector in the body frame, so that nothing depends on the
 //! heading (rotating the scene about the vertical leaves them unchanged).
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
+use crate::config::SimConfig;
+use crate::observation::ObservationSpec;
+use crate::types::ObservationScaling;
 use crate::world3d::dynamics::Quad3State;
+use crate::world3d::params::Quad3Params;
 
 /// Observations per role and world in 3-D.
 pub const OBS3_SIZE: usize = 27;
@@ -77,4 +81,55 @@ pub fn observe3(uav: &Quad3State, target: &Mover3, opponent: Option<&Mover3>, ou
         Some(m) => relative(m, 19),
         None => out[19..27].fill(0.0),
     }
+}
+
+/// Names, units, bounds and scales of the 27 observations under `cfg` and
+/// `quad`, as reported under `scaling`. The bounds hold for every
+/// observation, terminal steps included, as in 2-D: the arena plus 100 m;
+/// the spin limit plus two control periods of the largest angular
+/// acceleration (the rotors' torque and the gyroscopic term at that limit);
+/// speeds up to 120 m/s; distances up to 3 arena diagonals plus 200 m.
+pub fn spec3(cfg: &SimConfig, quad: &Quad3Params, scaling: ObservationScaling) -> ObservationSpec {
+    let arena = &cfg.arena;
+    let margin = 100.0;
+    let (wx, wh) = (arena.x.width(), arena.h.width());
+    let diag = (2.0 * wx * wx + wh * wh).sqrt();
+    let l_max = 3.0 * diag + 2.0 * margin;
+    let inertia = Matrix3::from_fn(|r, c| quad.inertia[r][c]);
+    let eig = inertia.symmetric_eigenvalues();
+    let (i_min, i_max) = (eig.min(), eig.max());
+    let f = quad.max_thrust_sea_level;
+    let lever = quad.arm * std::f64::consts::FRAC_1_SQRT_2;
+    let torque =
+        (8.0 * (lever * f).powi(2) + (2.0 * quad.yaw_torque_per_thrust * f).powi(2)).sqrt();
+    let w = cfg.omega_limit;
+    let omega_max = w + (torque / i_min + w * w * i_max / i_min) * cfg.control_period * 2.0;
+    let speed_max = 120.0_f64.max(cfg.evade.speed.max * 1.5);
+    let mut low = [-1.0; OBS3_SIZE];
+    let mut high = [1.0; OBS3_SIZE];
+    let mut scale = [1.0; OBS3_SIZE];
+    let h_scale = arena.h.max.abs().max(arena.h.min.abs()).max(1.0);
+    (low[0], high[0], scale[0]) = (arena.h.min - margin, arena.h.max + margin, h_scale);
+    for k in 1..4 {
+        (low[k], high[k], scale[k]) = (-omega_max, omega_max, w);
+    }
+    let v = cfg.dt_min.v_max;
+    // speed, L_D, v_D, L_M, v_M.
+    for (k, top, sc) in [
+        (7, speed_max, v),
+        (11, l_max, diag),
+        (15, speed_max, v),
+        (19, l_max, diag),
+        (23, speed_max, v),
+    ] {
+        (low[k], high[k], scale[k]) = (0.0, top, sc);
+    }
+    ObservationSpec {
+        names: OBSERVATION3_NAMES.to_vec(),
+        units: OBSERVATION3_UNITS.to_vec(),
+        low: low.to_vec(),
+        high: high.to_vec(),
+        scale: scale.to_vec(),
+    }
+    .scaled(scaling)
 }

@@ -104,7 +104,9 @@ pub struct StepReport3 {
 /// One 3-D scenario instance.
 #[derive(Clone, Debug, Default)]
 pub struct World3 {
+    seed: u64,
     episode: u64,
+    ever_reset: bool,
     done: bool,
     time: f64,
     steps: u32,
@@ -124,6 +126,14 @@ fn on_sphere(rng: &mut ChaCha8Rng) -> Vector3<f64> {
 }
 
 impl World3 {
+    /// Seed of the current episode series.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+    /// True once the world has been reset at least once.
+    pub fn ever_reset(&self) -> bool {
+        self.ever_reset
+    }
     /// Index of the current episode in its series.
     pub fn episode(&self) -> u64 {
         self.episode
@@ -165,6 +175,7 @@ impl World3 {
     pub fn set_state(&mut self, ctx: &World3Context, uav: Quad3State, target: Mover3) {
         self.uav = uav;
         self.target = target;
+        self.ever_reset = true;
         self.done = false;
         self.outcome = Outcome::Running;
         self.prev_dt_min = self.dt_min(ctx);
@@ -179,7 +190,9 @@ impl World3 {
         let cfg = &ctx.cfg;
         let sp = &cfg.spawn;
         let mut rng = episode_rng(seed, index, episode);
+        self.seed = seed;
         self.episode = episode;
+        self.ever_reset = true;
         self.done = false;
         self.time = 0.0;
         self.steps = 0;
