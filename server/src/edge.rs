@@ -10,17 +10,28 @@
 //! tick barrier) stay with the registry and the sessions.
 
 use uavsim::{
-    AutoresetMode, BatchOptions, ObservationScaling, Role, Scenario, SimConfig, ACTION_SIZE,
-    MAX_ACTION_REPEAT,
+    AutoresetMode, BatchOptions, ObservationScaling, Role, Scenario, SimConfig, MAX_ACTION_REPEAT,
 };
 use uavsim_proto::v1 as pb;
 
 use crate::error::{Error, Reason, Result};
 
-/// Bytes a step reply takes per world at most (13 observations and 13 final
-/// observations as F64LE, reward, dt_min, final dt_min, the U8 flags and the
-/// U32 step count), used to refuse sessions whose replies would not fit.
-pub const REPLY_BYTES_PER_WORLD: usize = 2 * 13 * 8 + 3 * 8 + 4 + 4;
+/// Bytes a step reply takes per world at most with `observation_size`
+/// observations (observations and final observations as F64LE, reward,
+/// dt_min, final dt_min, the U8 flags and the U32 step count), used to refuse
+/// sessions whose replies would not fit.
+pub const fn reply_bytes_per_world(observation_size: usize) -> usize {
+    2 * observation_size * 8 + 3 * 8 + 4 + 4
+}
+
+/// Observations per world in `dimensions` (2 or 3).
+fn observation_size(dimensions: u32) -> usize {
+    if dimensions == 3 {
+        uavsim::world3d::OBS3_SIZE
+    } else {
+        uavsim::OBS_SIZE
+    }
+}
 /// Slack for field tags and headers in a reply.
 const REPLY_OVERHEAD_BYTES: usize = 1024;
 /// Longest session label, bytes (labels are kept for the session's life).
@@ -104,7 +115,18 @@ pub fn create_session(req: &pb::CreateSessionRequest, limits: CreateLimits) -> R
             ),
         ));
     }
-    let reply_bytes = n * REPLY_BYTES_PER_WORLD + REPLY_OVERHEAD_BYTES;
+    let dimensions = match req.dimensions {
+        0 | 2 => 2,
+        3 => 3,
+        d => {
+            return Err(Error::invalid(
+                "dimensions",
+                format!("must be 2 or 3 (0 means 2), got {d}"),
+            ))
+        }
+    };
+    let reply_bytes =
+        n * reply_bytes_per_world(observation_size(dimensions)) + REPLY_OVERHEAD_BYTES;
     if reply_bytes > limits.max_message_bytes {
         return Err(Error::refused(Reason::ServerLimit, format!(
             "num_worlds: a step reply for {n} worlds takes up to {reply_bytes} bytes, over the max message size of {} bytes",
@@ -137,6 +159,7 @@ pub fn create_session(req: &pb::CreateSessionRequest, limits: CreateLimits) -> R
     options.agent_roles = agent_roles;
     options.first_world_index = req.first_world_index;
     options.action_repeat = action_repeat;
+    options.dimensions = dimensions;
     Ok(NewSession {
         label: req.label.clone(),
         config,
@@ -157,8 +180,9 @@ pub fn page_size(requested: u32) -> Result<usize> {
     }
 }
 
-/// A Step's actions: a packed F64LE array of exactly N x [`ACTION_SIZE`]
-/// values (its length checked, its values not yet: the batch checks those).
+/// A Step's actions: a packed F64LE array of exactly N x the session's
+/// action size (2 in 2-D, 4 in 3-D) values (its length checked, its values
+/// not yet: the batch checks those).
 ///
 /// The one place actions are decoded. It stays a view of the request's
 /// bytes until the session decodes it, so that the single-agent fast path
@@ -169,9 +193,9 @@ pub struct Actions<'a> {
 }
 
 impl<'a> Actions<'a> {
-    /// Checks that `bytes` holds one action per world of `num_worlds`.
-    pub fn checked(bytes: &'a [u8], num_worlds: usize) -> Result<Self> {
-        let expected = num_worlds * ACTION_SIZE;
+    /// Checks that `bytes` holds `action_size` actions per world of `num_worlds`.
+    pub fn checked(bytes: &'a [u8], num_worlds: usize, action_size: usize) -> Result<Self> {
+        let expected = num_worlds * action_size;
         if bytes.len() != expected * 8 {
             return Err(Error::invalid(
                 "actions",
@@ -293,12 +317,12 @@ mod tests {
     #[test]
     fn actions_length_check_and_decoding() {
         let b = le(&[0.0, 1.5, -2.25, 4.0]);
-        let a = Actions::checked(&b, 2).unwrap();
+        let a = Actions::checked(&b, 2, uavsim::ACTION_SIZE).unwrap();
         assert_eq!(a.to_vec(), vec![0.0, 1.5, -2.25, 4.0]);
         let mut out = vec![9.0; 7];
         a.decode_into(&mut out);
         assert_eq!(out, vec![0.0, 1.5, -2.25, 4.0]);
-        let e = Actions::checked(&b[..23], 2).unwrap_err();
+        let e = Actions::checked(&b[..23], 2, uavsim::ACTION_SIZE).unwrap_err();
         assert_eq!(
             e.to_string(),
             "actions: expected 4 F64LE values (32 bytes), got 23 bytes"

@@ -7,7 +7,7 @@
 //! allocates nothing in this crate.
 
 use bytes::{BufMut, Bytes, BytesMut};
-use uavsim::{AutoresetMode, Batch, Role, OBS_SIZE};
+use uavsim::{AutoresetMode, Batch, Role};
 use uavsim_proto::v1 as pb;
 
 use crate::error::{Error, Reason, Result};
@@ -71,7 +71,8 @@ impl StepEncoder {
         let n = batch.num_worlds();
         let same_step = batch.options().autoreset == AutoresetMode::SameStep;
         // observations, rewards, dt_min (+ final ones), 4 flag/outcome bytes, episode_steps.
-        let f64s = n * OBS_SIZE + 2 * n + if same_step { n * OBS_SIZE + n } else { 0 };
+        let k = batch.observation_size();
+        let f64s = n * k + 2 * n + if same_step { n * k + n } else { 0 };
         self.buf.reserve(f64s * 8 + 4 * n + 4 * n);
         let observations = self.put_f64le(batch.observations(role));
         let rewards = self.put_f64le(batch.rewards(role));

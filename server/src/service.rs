@@ -10,17 +10,14 @@ use std::sync::Arc;
 use tokio_util::sync::CancellationToken;
 use tonic::{Request, Response, Status, Streaming};
 use tracing::Instrument;
-use uavsim::{
-    AutoresetMode, ObservationScaling, Role, Scenario, SimConfig, ACTION_NAMES, ACTION_SIZE,
-    OBS_SIZE,
-};
+use uavsim::{AutoresetMode, ObservationScaling, Role, Scenario, SimConfig};
 use uavsim_proto::v1 as pb;
 use uavsim_proto::v1::simulator_server::Simulator;
 
 use crate::admission::{conn_of, reserve, Reservation};
 use crate::auth::Tenant;
 use crate::conn::ConnInfo;
-use crate::edge::{self, Actions, REPLY_BYTES_PER_WORLD};
+use crate::edge::{self, reply_bytes_per_world, Actions};
 use crate::error::{Error, Result};
 use crate::metrics::Metrics;
 use crate::registry::Registry;
@@ -33,7 +30,7 @@ const REPLY_OVERHEAD: usize = 256;
 /// Reply bytes a Step or Reset of `session` takes at most, reserved on the
 /// connection before the tick (so a refusal advances nothing).
 fn tick_reply_bytes(session: &Session) -> usize {
-    session.num_worlds() * REPLY_BYTES_PER_WORLD + REPLY_OVERHEAD
+    session.num_worlds() * reply_bytes_per_world(session.observation_size()) + REPLY_OVERHEAD
 }
 
 /// Reserves `bytes` on the request's connection (nothing without one, as
@@ -125,7 +122,7 @@ impl SimulatorService {
     ) -> Result<(pb::StepResponse, Option<Arc<Reservation>>)> {
         let session = self.registry.get(&req.session_id)?;
         let reservation = reserve_on(conn, tick_reply_bytes(&session))?;
-        let actions = Actions::checked(&req.actions, session.num_worlds())?;
+        let actions = Actions::checked(&req.actions, session.num_worlds(), session.action_size())?;
         let reply = match session.step_single(&req.agent_id, actions) {
             Some(reply) => reply?,
             None => {
@@ -465,12 +462,13 @@ fn session_spec(spec: &SessionSpec) -> pb::SessionSpec {
         scale: os.scale.to_vec(),
         units: os.units.iter().map(|s| s.to_string()).collect(),
     };
+    let k = spec.action_names.len();
     let action = pb::ArraySpec {
-        names: ACTION_NAMES.iter().map(|s| s.to_string()).collect(),
-        low: vec![0.0; ACTION_SIZE],
-        high: vec![1.0; ACTION_SIZE],
-        scale: vec![1.0; ACTION_SIZE],
-        units: vec!["1".to_string(); ACTION_SIZE],
+        names: spec.action_names.iter().map(|s| s.to_string()).collect(),
+        low: vec![0.0; k],
+        high: vec![1.0; k],
+        scale: vec![1.0; k],
+        units: vec!["1".to_string(); k],
     };
     let roles = spec
         .roles
@@ -492,9 +490,10 @@ fn session_spec(spec: &SessionSpec) -> pb::SessionSpec {
         control_period: spec.control_period,
         roles,
         config_json: spec.config_json.clone(),
-        observation_size: OBS_SIZE as u32,
-        action_size: ACTION_SIZE as u32,
+        observation_size: os.names.len() as u32,
+        action_size: k as u32,
         action_repeat: opts.action_repeat,
+        dimensions: opts.dimensions,
     }
 }
 

@@ -37,7 +37,7 @@ fn le(values: &[f64]) -> Vec<u8> {
 /// The fast path as the service drives it: check at the edge, then step
 /// (`None`: the session wants the general path).
 fn via_fast(s: &Session, agent: &str, bytes: &[u8]) -> Option<Result<pb::StepResponse, Error>> {
-    let actions = match Actions::checked(bytes, N) {
+    let actions = match Actions::checked(bytes, N, ACTION_SIZE) {
         Ok(a) => a,
         Err(e) => return Some(Err(e)),
     };
@@ -52,7 +52,7 @@ async fn via_barrier(
     agent: &str,
     bytes: &[u8],
 ) -> Result<pb::StepResponse, Error> {
-    let actions = Actions::checked(bytes, N)?.to_vec();
+    let actions = Actions::checked(bytes, N, ACTION_SIZE)?.to_vec();
     s.submit(agent, TickKind::Step, actions).await?.into_step()
 }
 

@@ -58,6 +58,8 @@ fn create() -> impl Strategy<Value = pb::CreateSessionRequest> {
                     seed,
                     first_world_index: first,
                     action_repeat: 0,
+                    // 0, 2 and 3 are valid, 1 and 4 are not.
+                    dimensions: (seed % 5) as u32,
                     settings,
                     autoreset,
                     observation_scaling: scaling,

@@ -37,7 +37,8 @@ fn session(scenario: Scenario, n: usize, autoreset: AutoresetMode) -> Arc<Sessio
 /// One step as the service drives the hot path: the edge's length check,
 /// then the session (`None`: it wants the general path).
 fn step(s: &Session, agent: &str, bytes: &[u8]) -> Option<pb::StepResponse> {
-    let actions = Actions::checked(bytes, s.num_worlds()).expect("actions of the right length");
+    let actions = Actions::checked(bytes, s.num_worlds(), s.action_size())
+        .expect("actions of the right length");
     s.step_single(agent, actions).map(|r| {
         r.and_then(|reply| reply.into_step())
             .expect("step succeeds")

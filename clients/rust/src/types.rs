@@ -157,7 +157,7 @@ pub struct RoleSpec {
     pub agent_controlled: bool,
     /// The 13 observations (bounds as reported, after scaling).
     pub observation: ArraySpec,
-    /// The 2 actions `(a1, a2)`, each in `[0, 1]`.
+    /// The actions, each in `[0, 1]`: `(a1, a2)` in 2-D, one per rotor in 3-D.
     pub action: ArraySpec,
 }
 
@@ -180,12 +180,14 @@ pub struct SessionSpec {
     pub roles: Vec<RoleSpec>,
     /// The effective simulation settings as JSON.
     pub config_json: String,
-    /// Width of one observation row (13).
+    /// Width of one observation row (13 in 2-D, 27 in 3-D).
     pub observation_size: usize,
-    /// Width of one action row (2).
+    /// Width of one action row (2 in 2-D, 4 in 3-D).
     pub action_size: usize,
     /// Control periods per step (1 unless the session asked for more).
     pub action_repeat: u32,
+    /// 2 for the planar world, 3 for the quadrotor world.
+    pub dimensions: u32,
 }
 
 impl SessionSpec {
@@ -229,6 +231,8 @@ impl TryFrom<pb::SessionSpec> for SessionSpec {
             action_size: m.action_size as usize,
             // (a server that predates the field sends 0: one period per step)
             action_repeat: m.action_repeat.max(1),
+            // (likewise 0 from an older server: its worlds are 2-D)
+            dimensions: m.dimensions.max(2),
         })
     }
 }
@@ -311,6 +315,9 @@ pub struct SessionConfig {
     /// Control periods each step holds the actions for, 1 to 100 (default 1):
     /// the agents decide every `action_repeat` periods.
     pub action_repeat: u32,
+    /// 2 (default) for the planar world, 3 for the quadrotor world
+    /// (fly_to_point only so far; 27 observations and 4 actions per world).
+    pub dimensions: u32,
 }
 
 impl SessionConfig {
@@ -326,6 +333,7 @@ impl SessionConfig {
             scaling: ObservationScaling::Raw,
             first_world_index: 0,
             action_repeat: 1,
+            dimensions: 2,
             agent_roles: Vec::new(),
             label: String::new(),
         }
@@ -388,6 +396,11 @@ impl SessionConfig {
         self.action_repeat = periods;
         self
     }
+    /// Sets the world's dimensions: 2 or 3 (the server refuses others).
+    pub fn dimensions(mut self, dimensions: u32) -> Self {
+        self.dimensions = dimensions;
+        self
+    }
     /// The protocol request this config sends.
     pub fn to_request(&self) -> pb::CreateSessionRequest {
         pb::CreateSessionRequest {
@@ -401,6 +414,7 @@ impl SessionConfig {
             label: self.label.clone(),
             first_world_index: self.first_world_index,
             action_repeat: self.action_repeat,
+            dimensions: self.dimensions,
         }
     }
 }

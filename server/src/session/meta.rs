@@ -20,6 +20,8 @@ pub struct SessionSpec {
     pub roles: Vec<(Role, bool)>,
     /// Names, units, bounds and scales of each role's observation array.
     pub observation: ObservationSpec,
+    /// Names of each role's actions, in order.
+    pub action_names: &'static [&'static str],
     /// Simulated seconds per step.
     pub control_period: f64,
     /// The settings in force, as JSON (rendered once: List/GetSession send it often).
@@ -39,6 +41,7 @@ impl SessionSpec {
                 .map(|&r| (r, batch.is_agent_role(r)))
                 .collect(),
             observation: batch.observation_spec().clone(),
+            action_names: batch.action_names(),
             control_period: batch.config().control_period,
             config_json: batch.config().to_json(),
         }

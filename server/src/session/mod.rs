@@ -220,6 +220,14 @@ impl Session {
     pub fn num_worlds(&self) -> usize {
         self.num_worlds
     }
+    /// Observations per role and world (13 in 2-D, 27 in 3-D).
+    pub fn observation_size(&self) -> usize {
+        self.spec.observation.names.len()
+    }
+    /// Actions per role and world (2 in 2-D, 4 in 3-D).
+    pub fn action_size(&self) -> usize {
+        self.spec.action_names.len()
+    }
     /// The roles that must submit for a tick to complete.
     pub fn agent_roles(&self) -> &[Role] {
         &self.agent_roles

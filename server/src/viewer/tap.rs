@@ -20,7 +20,7 @@ pub const MAX_VIEW_WORLDS: usize = 64;
 pub const FRAME_INTERVAL: Duration = Duration::from_millis(50);
 
 /// One world in a frame. Positions are (x, H) in metres, angles in radians.
-#[derive(Clone, Debug, Serialize, PartialEq)]
+#[derive(Clone, Debug, Default, Serialize, PartialEq)]
 pub struct WorldView {
     /// The evader UAV: x, H, inclination beta.
     pub evader: [f32; 3],
@@ -175,7 +175,32 @@ impl ViewTap {
 }
 
 fn world_view(batch: &Batch, i: usize, last: Outcome) -> WorldView {
-    let w = batch.world(i);
+    if let Some(w) = batch.world3(i) {
+        // A 3-D world shows in its x-H plane (the page draws that plane),
+        // the UAV's tilt as the angle of its thrust axis there.
+        let (e, d) = (w.uav(), w.target());
+        let axis = e.thrust_axis();
+        return WorldView {
+            evader: [
+                e.pos.x as f32,
+                e.pos.z as f32,
+                (-axis.x).atan2(axis.z) as f32,
+            ],
+            interceptor: None,
+            target: [
+                d.pos.x as f32,
+                d.pos.z as f32,
+                d.vel.x as f32,
+                d.vel.z as f32,
+            ],
+            episode: w.episode(),
+            last,
+            t: w.time() as f32,
+        };
+    }
+    let Some(w) = batch.world(i) else {
+        return WorldView::default();
+    };
     let e = w.uav(Role::Evader);
     let interceptor = if batch.roles().contains(&Role::Interceptor) {
         let m = w.uav(Role::Interceptor);
