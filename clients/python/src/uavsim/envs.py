@@ -53,9 +53,11 @@ __all__ = [
     "UavEnv",
     "UavVectorEnv",
     "FlyToPointEnv",
+    "FlyToPoint3DEnv",
     "EvadeEnv",
     "InterceptEnv",
     "make_fly_to_point_vec",
+    "make_fly_to_point_3d_vec",
     "make_evade_vec",
     "make_intercept_vec",
     "ENV_IDS",
@@ -63,11 +65,12 @@ __all__ = [
     "resolve_address",
 ]
 
-#: gymnasium id -> scenario.
+#: gymnasium id -> scenario (the ``3D`` id in the 3-D world).
 ENV_IDS = {
     "uavsim/FlyToPoint-v0": Scenario.FLY_TO_POINT,
     "uavsim/Evade-v0": Scenario.EVADE,
     "uavsim/Intercept-v0": Scenario.INTERCEPT,
+    "uavsim/FlyToPoint3D-v0": Scenario.FLY_TO_POINT,
 }
 
 _GYM_AUTORESET = {
@@ -110,6 +113,8 @@ class UavEnv(gymnasium.Env):
             :class:`uavsim.DeadlineExceeded`.
         label: label of the created session.
         action_repeat: control periods each step holds the actions for (1 to 100; see :meth:`uavsim.Client.create_session`).
+        dimensions: 2 (default) or 3, the quadrotor world (fly_to_point only
+            so far: 27 observations, 4 actions; the ``...3D-v0`` ids set it).
         render_mode: ``None`` (default), ``"rgb_array"`` (:meth:`render`
             returns a 480x640x3 uint8 frame: arena, trail, UAV with its
             thrust, D with v_D, the opponent, the Bezier estimate; see
@@ -143,6 +148,7 @@ class UavEnv(gymnasium.Env):
         partner_wait: float = 60.0,
         label: str = "",
         action_repeat: int = 1,
+        dimensions: int = 2,
         render_mode: str | None = None,
     ):
         """Connect, create or join the session and build the spaces."""
@@ -170,6 +176,7 @@ class UavEnv(gymnasium.Env):
             partner_wait=partner_wait,
             label=label or f"gymnasium {scen.short_name} {self.role.short_name}",
             action_repeat=action_repeat,
+            dimensions=dimensions,
         )
         self._closed = False
         self._agent: Agent = self._shards.agent(self.role)
@@ -259,6 +266,15 @@ class FlyToPointEnv(UavEnv):
         super().__init__(address, Scenario.FLY_TO_POINT, **kwargs)
 
 
+class FlyToPoint3DEnv(UavEnv):
+    """:class:`UavEnv` of fly_to_point in the 3-D quadrotor world (``uavsim/FlyToPoint3D-v0``):
+    27 observations and 4 rotor commands (see docs/world3d.md)."""
+
+    def __init__(self, address: str | None = None, **kwargs):
+        """See :class:`UavEnv`."""
+        super().__init__(address, Scenario.FLY_TO_POINT, dimensions=3, **kwargs)
+
+
 class EvadeEnv(UavEnv):
     """:class:`UavEnv` of the evade scenario (``uavsim/Evade-v0``)."""
 
@@ -334,6 +350,7 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
         partner_wait: float = 60.0,
         label: str = "",
         action_repeat: int = 1,
+        dimensions: int = 2,
         render_mode: str | None = None,
         render_worlds: int | None = None,
     ):
@@ -365,6 +382,7 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
             partner_wait=partner_wait,
             label=label or f"gymnasium vector {scen.short_name} {self.role.short_name}",
             action_repeat=action_repeat,
+            dimensions=dimensions,
         )
         self._closed = False
         self._agent = self._shards.agent(self.role)
@@ -492,12 +510,18 @@ make_evade_vec = _vec_factory(Scenario.EVADE)
 make_intercept_vec = _vec_factory(Scenario.INTERCEPT)
 
 
+def make_fly_to_point_3d_vec(num_envs: int = 1, address=None, **kwargs) -> UavVectorEnv:
+    """Vector entry point of the 3-D fly_to_point scenario (see :class:`UavVectorEnv`)."""
+    return UavVectorEnv(num_envs=num_envs, address=address, scenario=Scenario.FLY_TO_POINT, dimensions=3, **kwargs)
+
+
 def register_envs() -> None:
-    """Register the three gymnasium ids (idempotent; done on ``import uavsim``)."""
+    """Register the gymnasium ids: the three scenarios and 3-D fly_to_point (idempotent; done on ``import uavsim``)."""
     entries = {
         "uavsim/FlyToPoint-v0": ("uavsim.envs:FlyToPointEnv", "uavsim.envs:make_fly_to_point_vec"),
         "uavsim/Evade-v0": ("uavsim.envs:EvadeEnv", "uavsim.envs:make_evade_vec"),
         "uavsim/Intercept-v0": ("uavsim.envs:InterceptEnv", "uavsim.envs:make_intercept_vec"),
+        "uavsim/FlyToPoint3D-v0": ("uavsim.envs:FlyToPoint3DEnv", "uavsim.envs:make_fly_to_point_3d_vec"),
     }
     for env_id, (entry, vec_entry) in entries.items():
         if env_id in gymnasium.registry:

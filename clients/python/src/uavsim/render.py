@@ -31,7 +31,7 @@ from PIL import Image, ImageDraw, ImageFont
 
 from .enums import Outcome, Role
 
-__all__ = ["RENDER_MODES", "Renderer", "WorldViews", "check_render_mode", "world_points"]
+__all__ = ["RENDER_MODES", "Renderer", "WorldViews", "check_render_mode", "plane_view", "world_points"]
 
 SKY = (232, 240, 250)
 GROUND = (120, 150, 95)
@@ -247,6 +247,55 @@ def check_render_mode(mode: str | None) -> None:
         raise ValueError(f"render_mode must be one of {RENDER_MODES} or None, not {mode!r}")
 
 
+def _angle(x: float, y: float) -> float:
+    return 0.0 if x == 0.0 and y == 0.0 else math.atan2(y, x)
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def plane_view(obs: np.ndarray) -> np.ndarray:
+    """The 13 values of the 2-D layout for one raw 27-value 3-D row, seen in
+    the vertical plane through the UAV and D: x along the horizontal line of
+    sight to D, H up. What lies off that plane (a sideways velocity, the
+    rates about other axes) is projected away; it is a picture, not a state."""
+    o = np.asarray(obs, dtype=np.float64).reshape(-1)
+    up = -o[4:7]
+    los = o[12:15]
+    horiz = los - np.dot(los, up) * up
+    n = np.linalg.norm(horiz)
+    if n < 1e-9:
+        # D straight above or below: any horizontal body direction will do.
+        horiz = np.array([1.0, 0.0, 0.0]) - up[0] * up
+        n = np.linalg.norm(horiz)
+    e_x = horiz / n if n > 0 else np.array([1.0, 0.0, 0.0])
+
+    def planar(v: np.ndarray) -> tuple[float, float]:
+        return float(np.dot(v, e_x)), float(np.dot(v, up))
+
+    zx, zh = planar(np.array([0.0, 0.0, 1.0]))
+    beta = math.atan2(-zx, zh)
+    vx, vh = planar(o[7] * o[8:11])
+    lx, lh = planar(o[11] * los)
+    dvx, dvh = planar(o[15] * o[16:19])
+    omega = float(np.dot(o[1:4], np.cross(e_x, up)))
+    theta_v, theta_los, theta_d = _angle(vx, vh), _angle(lx, lh), _angle(dvx, dvh)
+    out = np.zeros(13)
+    out[:9] = [
+        o[0],
+        omega,
+        _wrap(theta_v - beta) if (vx or vh) else 0.0,
+        beta,
+        math.hypot(vx, vh),
+        math.hypot(lx, lh),
+        math.hypot(dvx, dvh),
+        _wrap(theta_los - beta),
+        _wrap(theta_los - theta_d),
+    ]
+    return out
+
+
 class WorldViews:
     """What an env keeps to render: one :class:`Renderer` per drawn world,
     fed the raw observations of every reset and step, and a window in
@@ -283,7 +332,19 @@ class WorldViews:
 
     def _raw(self, obs: np.ndarray) -> np.ndarray:
         obs = np.atleast_2d(np.asarray(obs, dtype=np.float64))
-        return obs * self._unscale if self._unscale is not None else obs
+        raw = obs * self._unscale if self._unscale is not None else obs
+        # A 3-D world is drawn in the vertical plane through the UAV and D.
+        return np.stack([plane_view(r) for r in raw]) if raw.shape[1] == 27 else raw
+
+    @staticmethod
+    def _actions(actions) -> np.ndarray:
+        acts = np.atleast_2d(np.asarray(actions, dtype=np.float64))
+        # 3-D: the rear pair (rotors 1, 2) and the front pair (0, 3), as the 2-D a1 and a2.
+        return (
+            np.stack([(acts[:, 1] + acts[:, 2]) / 2, (acts[:, 0] + acts[:, 3]) / 2], axis=1)
+            if acts.shape[1] == 4
+            else acts
+        )
 
     def reset(self, obs, dt_min, mask=None) -> None:
         """Worlds reset to ``obs`` (only those in ``mask``, when given)."""
@@ -295,7 +356,7 @@ class WorldViews:
 
     def step(self, obs, actions, dt_min, outcome, episode_steps) -> None:
         """Every world stepped with ``actions`` to ``obs``."""
-        raw, acts = self._raw(obs), np.atleast_2d(actions)
+        raw, acts = self._raw(obs), self._actions(actions)
         dt, out, steps = np.atleast_1d(dt_min), np.atleast_1d(outcome), np.atleast_1d(episode_steps)
         for i, v in enumerate(self.views):
             if steps[i] == 0:

@@ -114,8 +114,9 @@ class UavEnv(EnvBase):
             (another process joins the other role with this env's
             ``join_ticket``).
         seed: session seed (else random).
-        settings, observation_scaling, timeout, label, action_repeat: see
-            :meth:`uavsim.Client.create_session`.
+        settings, observation_scaling, timeout, label, action_repeat, dimensions: see
+            :meth:`uavsim.Client.create_session` (``dimensions=3``: the
+            quadrotor world, fly_to_point only so far).
         dtype: floating dtype of observations, actions and rewards (default float32).
         device: torch device of the tensors (default cpu).
         clip_actions: clip finite actions into [0, 1] instead of raising.
@@ -142,6 +143,7 @@ class UavEnv(EnvBase):
         partner_wait: float = 60.0,
         label: str = "",
         action_repeat: int = 1,
+        dimensions: int = 2,
     ):
         """Connect, create (or join) the session(s) and build the specs."""
         self.role = Role.parse(role)
@@ -162,6 +164,7 @@ class UavEnv(EnvBase):
             partner_wait=partner_wait,
             label=label or f"torchrl {scen.short_name} {self.role.short_name}",
             action_repeat=action_repeat,
+            dimensions=dimensions,
         )
         self._agent = self._shards.agent(self.role)
         spec = self._agent.spec

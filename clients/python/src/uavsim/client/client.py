@@ -117,6 +117,7 @@ class Client(Connection):
         label: str = "",
         first_world_index: int = 0,
         action_repeat: int = 1,
+        dimensions: int = 2,
     ) -> Session:
         """Create a session of ``num_worlds`` worlds (``CreateSession``).
 
@@ -143,6 +144,9 @@ class Client(Connection):
                 (1 to 100): the agents decide every ``action_repeat`` periods,
                 and a step's reward is the sum over the periods flown (a world
                 stops where its episode ends).
+            dimensions: 2 (the paper's planar world) or 3 (the quadrotor
+                world: 27 observations and 4 actions per world, fly_to_point
+                only so far; see docs/world3d.md).
 
         Returns:
             a :class:`Session` that closes the server session when used as a
@@ -159,6 +163,7 @@ class Client(Connection):
             label=label or "",
             first_world_index=int(first_world_index),
             action_repeat=int(action_repeat),
+            dimensions=int(dimensions),
         )
         resp = self._call("CreateSession", req)
         sid = resp.session_id

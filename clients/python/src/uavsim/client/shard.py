@@ -274,6 +274,7 @@ def open_shards(
     partner_wait: float = 0.0,
     label: str = "",
     action_repeat: int = 1,
+    dimensions: int = 2,
 ) -> Shards:
     """Create (or join) the sessions of an environment and join ``roles`` in each.
 
@@ -293,9 +294,9 @@ def open_shards(
             ``"baseline"`` (default: the server's pilot flies the other role)
             or ``"agent"`` (another process joins it).
         seed: the seed of every session created (default: one random seed).
-        settings, autoreset, observation_scaling, label, action_repeat: as for
-            :meth:`uavsim.Client.create_session` (``action_repeat`` only for
-            sessions created here: a joined one has its creator's).
+        settings, autoreset, observation_scaling, label, action_repeat, dimensions: as for
+            :meth:`uavsim.Client.create_session` (``action_repeat`` and
+            ``dimensions`` only for sessions created here: a joined one has its creator's).
         clip: the agents' :attr:`uavsim.Agent.clip`.
         timeout: each client's call deadline in seconds.
         partner_wait: :attr:`uavsim.Agent.partner_wait` of agents in a
@@ -344,6 +345,7 @@ def open_shards(
                     agent_roles=agent_roles,
                     label=label,
                     action_repeat=action_repeat,
+                    dimensions=dimensions,
                 )
                 shards.sessions.append(sess)
                 for r in want:

@@ -98,6 +98,8 @@ class SessionSpec:
     #: Control periods one step holds the actions for (the decision period
     #: is ``action_repeat * control_period``).
     action_repeat: int = 1
+    #: 2 for the planar world, 3 for the quadrotor world.
+    dimensions: int = 2
 
     @classmethod
     def from_proto(cls, msg: pb.SessionSpec) -> SessionSpec:
@@ -116,6 +118,7 @@ class SessionSpec:
             observation_size=int(msg.observation_size) or 13,
             action_size=int(msg.action_size) or 2,
             action_repeat=int(msg.action_repeat) or 1,
+            dimensions=int(msg.dimensions) or 2,
         )
 
     @property

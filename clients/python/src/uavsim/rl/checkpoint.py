@@ -88,14 +88,23 @@ def save_full(path: Path, learner: Learner, meta: dict) -> None:
     save_policy_state(path, learner.algo, learner.actor.state_dict(), {"train_state": learner.state_dict(), **meta})
 
 
+def network_dims(algo: str, actor_state: dict) -> tuple[int, int]:
+    """(observations, actions) of an actor from its ``state_dict``: the first layer's inputs
+    and the last layer's outputs (SAC's last layer gives a mean and a scale per action)."""
+    weights = [v for k, v in actor_state.items() if k.endswith("weight") and v.dim() == 2]
+    out = int(weights[-1].shape[0])
+    return int(weights[0].shape[1]), out // 2 if algo == "sac" else out
+
+
 def load_policy(path: Path, device: torch.device | str = "cpu"):
     """(actor module in eval mode on ``device``, checkpoint dict) from a policy or training checkpoint."""
     ck = torch.load(Path(path), map_location="cpu", weights_only=False)
     if ck.get("format") != CHECKPOINT_FORMAT:
         raise ValueError(f"{path} is not a uavsim policy checkpoint")
-    actor = make_actor(ck["algo"], device=device)
+    obs_dim, act_dim = network_dims(ck["algo"], ck["actor"])
+    actor = make_actor(ck["algo"], obs_dim, act_dim, device=device)
     with torch.no_grad():  # (sets the lazy shapes)
-        actor(TensorDict({"observation": torch.zeros(1, 13, device=device)}, batch_size=[1]))
+        actor(TensorDict({"observation": torch.zeros(1, obs_dim, device=device)}, batch_size=[1]))
     actor.load_state_dict(ck["actor"])
     actor.eval()
     return actor, ck
@@ -169,8 +178,8 @@ def load_resume(args, *, fixed: dict[str, object], experiments: list[str]) -> di
             f"clients/python/experiments/{missing[0]}.py"
         )
     now = vars(args)
-    # (action_repeat: runs from before the option decided every period)
-    wanted = {**{k: _MISSING for k in FIXED_OPTIONS}, "action_repeat": 1, **fixed}
+    # (action_repeat, dimensions: runs from before the options decided every period, in 2-D)
+    wanted = {**{k: _MISSING for k in FIXED_OPTIONS}, "action_repeat": 1, "dimensions": 2, **fixed}
     differ = {k: before.get(k, v) for k, v in wanted.items() if before.get(k, v) != now.get(k)}
     if sorted(before.get("settings") or []) != sorted(args.settings or []):
         differ["set"] = before.get("settings")

@@ -68,6 +68,7 @@ def run_episodes(
     record: int = 0,
     max_steps: int = 10**6,
     action_repeat: int = 1,
+    dimensions: int = 2,
 ) -> dict:
     """One episode in each of ``episodes`` worlds; ``policies`` maps each agent role to a raw-observation policy.
 
@@ -88,6 +89,7 @@ def run_episodes(
             agent_roles=roles,
             label="uavsim.evaluate",
             action_repeat=action_repeat,
+            dimensions=dimensions,
         ) as sess:
             agents = [sess.join(r) for r in roles]
             res = reset_together(agents) if len(agents) > 1 else [agents[0].reset()]
@@ -180,12 +182,16 @@ def summarize(result: dict, role: Role) -> dict:
     }
 
 
-def obs_scale(address: str, scenario: Scenario, role: Role, settings=None, *, with_config: bool = False):
+def obs_scale(
+    address: str, scenario: Scenario, role: Role, settings=None, *, with_config: bool = False, dimensions: int = 2
+):
     """The divisor that turns ``role``'s raw observations into NORMALIZED ones (the spec's ``scale``);
     with ``with_config``, also the effective settings of a session made with ``settings``."""
     roles = [Role.EVADER, Role.INTERCEPTOR] if scenario == Scenario.INTERCEPT else [Role.EVADER]
     with Client(address) as c:
-        with c.create_session(scenario, num_worlds=1, seed=0, agent_roles=roles, settings=settings) as s:
+        with c.create_session(
+            scenario, num_worlds=1, seed=0, agent_roles=roles, settings=settings, dimensions=dimensions
+        ) as s:
             scale = np.asarray(s.spec.role(role).observation.scale, dtype=np.float64)
             return (scale, s.spec.config) if with_config else scale
 
@@ -205,18 +211,23 @@ def evaluate(
     num_trajectories: int = 4,
     max_steps: int = 10**6,
     action_repeat: int = 1,
+    dimensions: int = 2,
 ) -> dict:
     """Evaluate a checkpoint (and the pilot) and return a report dict. The checkpoints decide
-    every ``action_repeat`` control periods, as they were trained; the pilot every period."""
+    every ``action_repeat`` control periods, as they were trained; the pilot every period. In
+    3-D (``dimensions=3``) the client-side pilot is 2-D only, so it is left out (the sim's
+    3-D pilot is checked by its own tests)."""
     scenario = Scenario.parse(scenario)
     role = Role.parse(role)
     other = Role.INTERCEPTOR if role == Role.EVADER else Role.EVADER
     scale, config = {}, None
     for r in [role, other] if scenario == Scenario.INTERCEPT else [role]:
-        scale[r], config = obs_scale(address, scenario, r, settings, with_config=True)
+        scale[r], config = obs_scale(address, scenario, r, settings, with_config=True, dimensions=dimensions)
     report: dict = {"scenario": scenario.short_name, "role": role.short_name, "episodes": episodes, "seed": seed}
     if action_repeat != 1:
         report["action_repeat"] = int(action_repeat)
+    if dimensions != 2:
+        report["dimensions"] = int(dimensions)
     trajs = {}
     cases = []
     if checkpoint:
@@ -224,7 +235,7 @@ def evaluate(
         if opponent_checkpoint:
             pol[other] = normalized(checkpoint_policy(opponent_checkpoint), scale[other])
         cases.append(("policy", pol, action_repeat))
-    if pilot and (role == Role.EVADER or scenario == Scenario.INTERCEPT):
+    if pilot and dimensions == 2 and (role == Role.EVADER or scenario == Scenario.INTERCEPT):
         cases.append(("pilot", {role: Pilot(config).act}, 1))
     for name, pol, repeat in cases:
         rec = num_trajectories if trajectories else 0
@@ -238,6 +249,7 @@ def evaluate(
             record=rec,
             max_steps=max_steps,
             action_repeat=repeat,
+            dimensions=dimensions,
         )
         report[name] = summarize(res, role)
         period = res["control_period"]
@@ -298,6 +310,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="control periods each of the policy's decisions holds (default: the one the checkpoint was "
         "trained with, from the checkpoint or the config.json beside it, else 1; the pilot decides every period)",
     )
+    p.add_argument(
+        "--dimensions",
+        type=int,
+        choices=[2, 3],
+        help="the world's dimensions (default: the checkpoint's run's, else 2)",
+    )
     add_set_option(p, "server setting override (must match the training run's)")
     p.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
     return p
@@ -315,20 +333,22 @@ def _from_run(args, parser) -> None:
             parser.error("--scenario is needed (no training run's config.json beside --checkpoint)")
         args.scenario = json.loads(cfg.read_text())["scenario"]
     if args.action_repeat is None:
-        args.action_repeat = _trained_repeat(ckpt) if ckpt else 1
+        args.action_repeat = _trained(ckpt, "action_repeat", 1) if ckpt else 1
+    if args.dimensions is None:
+        args.dimensions = _trained(ckpt, "dimensions", 2) if ckpt else 2
 
 
-def _trained_repeat(ckpt: Path) -> int:
-    """The action repeat a checkpoint was trained with: its own record, else its run's
-    config.json, else 1 (runs from before the option)."""
+def _trained(ckpt: Path, key: str, default: int) -> int:
+    """What a checkpoint was trained with (``action_repeat``, ``dimensions``): its own
+    record, else its run's config.json, else ``default`` (runs from before the option)."""
     import torch
 
     meta = torch.load(ckpt, map_location="cpu", weights_only=False) if ckpt.is_file() else {}
-    if "action_repeat" in meta:
-        return int(meta["action_repeat"])
+    if key in meta:
+        return int(meta[key])
     cfg = ckpt.parent / "config.json"
     run = json.loads(cfg.read_text()) if cfg.is_file() else {}
-    return int(run.get("action_repeat", 1))
+    return int(run.get(key, default))
 
 
 def _finite(x):
@@ -371,6 +391,7 @@ def main(argv: list[str] | None = None) -> int:
             settings=parse_settings(args.settings) or None,
             max_steps=args.max_steps,
             action_repeat=args.action_repeat,
+            dimensions=args.dimensions,
         )
     text = json.dumps(_finite(report), indent=1, allow_nan=False)
     print(text)

@@ -117,6 +117,14 @@ def build_parser(
         help="control periods each decision holds its action for (1-100): the agent decides every k periods, "
         "a frame is one decision, its reward the sum over the k periods (the world is unchanged)",
     )
+    p.add_argument(
+        "--dimensions",
+        type=int,
+        choices=[2, 3],
+        default=2,
+        help="2: the paper's planar world; 3: the quadrotor world (fly_to_point only so far; 27 observations, "
+        "4 rotor commands)",
+    )
     p.add_argument("--init-random-frames", type=int, default=20_000, help="uniform random actions before learning")
     p.add_argument(
         "--max-episodes",

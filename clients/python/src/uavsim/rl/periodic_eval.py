@@ -79,6 +79,7 @@ class PeriodicEval(Hook):
         restore: dict[str, dict] | None = None,
         start_episode: int = 0,
         action_repeat: int = 1,
+        dimensions: int = 2,
     ):
         """``restore``: the best states of a resumed run (:func:`resume_best`);
         ``training_config``: the training session's effective config, which the
@@ -88,7 +89,7 @@ class PeriodicEval(Hook):
             raise ValueError("PeriodicEval needs every > 0 and episodes > 0")
         self.out, self.address, self.scenario, self.roles = out, address, scenario, roles
         self.every, self.episodes, self.seed, self.settings = every, episodes, seed, settings
-        self.action_repeat = int(action_repeat)
+        self.action_repeat, self.dimensions = int(action_repeat), int(dimensions)
         self.path = out / "eval.csv"
         if not start_episode or not self.path.exists():
             with open(self.path, "w", newline="") as f:
@@ -109,7 +110,9 @@ class PeriodicEval(Hook):
             self.last = max((int(r["episodes"]) for r in csv.DictReader(f)), default=-1)
         self.scale = {}
         for r in roles:
-            self.scale[r], config = evaluate.obs_scale(address, scenario, r, settings, with_config=True)
+            self.scale[r], config = evaluate.obs_scale(
+                address, scenario, r, settings, with_config=True, dimensions=self.dimensions
+            )
             if training_config is not None and config != training_config:
                 raise SystemExit(
                     "the evaluation sessions would not run the training session's task: pass "
@@ -134,6 +137,7 @@ class PeriodicEval(Hook):
             restore=restore,
             start_episode=run.resumed["episodes"] if run.resumed else 0,
             action_repeat=run.env.spec_info.action_repeat,
+            dimensions=run.env.spec_info.dimensions,
         )
 
     @property
@@ -163,6 +167,7 @@ class PeriodicEval(Hook):
                 {r: policy},
                 settings=self.settings,
                 action_repeat=self.action_repeat,
+                dimensions=self.dimensions,
             )
             s = evaluate.summarize(res, r)
             row = {

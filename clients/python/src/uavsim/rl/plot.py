@@ -321,7 +321,14 @@ def evaluation_curves(groups: dict[tuple, list[dict]], out: Path) -> list[Path]:
 
 
 def reconstruct(obs: np.ndarray, dt_min: np.ndarray) -> dict:
-    """Positions from one episode's raw observations [T, 13] (target D at x = 0)."""
+    """Positions from one episode's raw observations [T, 13] (target D at x = 0). A 3-D
+    episode's rows [T, 27] are drawn in the vertical plane through the UAV and D
+    (:func:`uavsim.render.plane_view`): its observations carry no heading, so the flight's
+    bearing around D is not recoverable, its height and distance to D are."""
+    if obs.shape[1] == 27:
+        from ..render import plane_view
+
+        obs = np.stack([plane_view(row) for row in obs])
     h, alpha, beta, speed = obs[:, 0], obs[:, 2], obs[:, 3], obs[:, 4]
     l_d, v_d, phi_d, gamma_d = obs[:, 5], obs[:, 6], obs[:, 7], obs[:, 8]
     l_m, phi_m = obs[:, 9], obs[:, 11]

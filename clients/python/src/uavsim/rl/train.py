@@ -101,9 +101,16 @@ def make_env(args, address, settings: dict):
         action_repeat=args.action_repeat,
     )
     if args.self_play == "single":
+        if args.dimensions != 2:
+            raise SystemExit("--self-play trains intercept, which is 2-D only so far")
         return UavMultiAgentEnv(num_envs=args.num_worlds, **common)
     if args.session:
         env = UavEnv(address=address, session=args.session, role=role, partner_wait=600.0)
+        if env.spec_info.dimensions != args.dimensions:
+            env.close()
+            raise SystemExit(
+                f"the session is {env.spec_info.dimensions}-D: give --dimensions {env.spec_info.dimensions}"
+            )
         if env.spec_info.action_repeat != args.action_repeat:
             env.close()
             raise SystemExit(
@@ -113,7 +120,13 @@ def make_env(args, address, settings: dict):
         return env
     opponent = ("agent" if args.create_session else "baseline") if scenario == Scenario.INTERCEPT else None
     return UavEnv(
-        scenario=scenario, num_envs=args.num_worlds, role=role, opponent=opponent, partner_wait=600.0, **common
+        scenario=scenario,
+        num_envs=args.num_worlds,
+        role=role,
+        opponent=opponent,
+        partner_wait=600.0,
+        dimensions=args.dimensions,
+        **common,
     )
 
 
@@ -292,7 +305,8 @@ def train(args, hooks: Sequence[Hook] = ()) -> dict:
             print(f"session: {env.join_ticket}", flush=True)
         n = env.num_envs
         cfg = AlgoConfig.from_args(args)
-        learners = {r: Learner(args.algo, cfg, device=device) for r in roles}
+        dims = dict(obs_dim=env.spec_info.observation_size, act_dim=env.spec_info.action_size)
+        learners = {r: Learner(args.algo, cfg, device=device, **dims) for r in roles}
         run = Run(
             args=args,
             out=out,
@@ -348,6 +362,7 @@ def train(args, hooks: Sequence[Hook] = ()) -> dict:
         run_id = resumed["run_id"] if resumed else uuid.uuid4().hex  # (the buffer stamps carry it)
         run.meta = {"scenario": scenario.short_name, "seed": args.seed, "config": asdict(cfg), "segment": segment}
         run.meta["action_repeat"] = args.action_repeat
+        run.meta["dimensions"] = args.dimensions
         run.meta["run_id"] = run_id
         write_config(run, hooks)
         for h in hooks:

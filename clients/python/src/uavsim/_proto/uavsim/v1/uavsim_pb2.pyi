@@ -102,7 +102,7 @@ class Limits(_message.Message):
     def __init__(self, max_sessions: _Optional[int] = ..., max_worlds_per_session: _Optional[int] = ..., max_message_bytes: _Optional[int] = ..., barrier_deadline_ms: _Optional[int] = ..., session_idle_ttl_ms: _Optional[int] = ...) -> None: ...
 
 class CreateSessionRequest(_message.Message):
-    __slots__ = ("scenario", "num_worlds", "seed", "settings", "autoreset", "observation_scaling", "agent_roles", "label", "first_world_index", "action_repeat")
+    __slots__ = ("scenario", "num_worlds", "seed", "settings", "autoreset", "observation_scaling", "agent_roles", "label", "first_world_index", "action_repeat", "dimensions")
     class SettingsEntry(_message.Message):
         __slots__ = ("key", "value")
         KEY_FIELD_NUMBER: _ClassVar[int]
@@ -120,6 +120,7 @@ class CreateSessionRequest(_message.Message):
     LABEL_FIELD_NUMBER: _ClassVar[int]
     FIRST_WORLD_INDEX_FIELD_NUMBER: _ClassVar[int]
     ACTION_REPEAT_FIELD_NUMBER: _ClassVar[int]
+    DIMENSIONS_FIELD_NUMBER: _ClassVar[int]
     scenario: Scenario
     num_worlds: int
     seed: int
@@ -130,7 +131,8 @@ class CreateSessionRequest(_message.Message):
     label: str
     first_world_index: int
     action_repeat: int
-    def __init__(self, scenario: _Optional[_Union[Scenario, str]] = ..., num_worlds: _Optional[int] = ..., seed: _Optional[int] = ..., settings: _Optional[_Mapping[str, str]] = ..., autoreset: _Optional[_Union[AutoresetMode, str]] = ..., observation_scaling: _Optional[_Union[ObservationScaling, str]] = ..., agent_roles: _Optional[_Iterable[_Union[Role, str]]] = ..., label: _Optional[str] = ..., first_world_index: _Optional[int] = ..., action_repeat: _Optional[int] = ...) -> None: ...
+    dimensions: int
+    def __init__(self, scenario: _Optional[_Union[Scenario, str]] = ..., num_worlds: _Optional[int] = ..., seed: _Optional[int] = ..., settings: _Optional[_Mapping[str, str]] = ..., autoreset: _Optional[_Union[AutoresetMode, str]] = ..., observation_scaling: _Optional[_Union[ObservationScaling, str]] = ..., agent_roles: _Optional[_Iterable[_Union[Role, str]]] = ..., label: _Optional[str] = ..., first_world_index: _Optional[int] = ..., action_repeat: _Optional[int] = ..., dimensions: _Optional[int] = ...) -> None: ...
 
 class CreateSessionResponse(_message.Message):
     __slots__ = ("session_id", "spec", "owner_token", "join_secret")
@@ -171,7 +173,7 @@ class RoleSpec(_message.Message):
     def __init__(self, role: _Optional[_Union[Role, str]] = ..., agent_controlled: _Optional[bool] = ..., observation: _Optional[_Union[ArraySpec, _Mapping]] = ..., action: _Optional[_Union[ArraySpec, _Mapping]] = ...) -> None: ...
 
 class SessionSpec(_message.Message):
-    __slots__ = ("scenario", "num_worlds", "seed", "first_world_index", "autoreset", "observation_scaling", "control_period", "roles", "config_json", "observation_size", "action_size", "action_repeat")
+    __slots__ = ("scenario", "num_worlds", "seed", "first_world_index", "autoreset", "observation_scaling", "control_period", "roles", "config_json", "observation_size", "action_size", "action_repeat", "dimensions")
     SCENARIO_FIELD_NUMBER: _ClassVar[int]
     NUM_WORLDS_FIELD_NUMBER: _ClassVar[int]
     SEED_FIELD_NUMBER: _ClassVar[int]
@@ -184,6 +186,7 @@ class SessionSpec(_message.Message):
     OBSERVATION_SIZE_FIELD_NUMBER: _ClassVar[int]
     ACTION_SIZE_FIELD_NUMBER: _ClassVar[int]
     ACTION_REPEAT_FIELD_NUMBER: _ClassVar[int]
+    DIMENSIONS_FIELD_NUMBER: _ClassVar[int]
     scenario: Scenario
     num_worlds: int
     seed: int
@@ -196,7 +199,8 @@ class SessionSpec(_message.Message):
     observation_size: int
     action_size: int
     action_repeat: int
-    def __init__(self, scenario: _Optional[_Union[Scenario, str]] = ..., num_worlds: _Optional[int] = ..., seed: _Optional[int] = ..., first_world_index: _Optional[int] = ..., autoreset: _Optional[_Union[AutoresetMode, str]] = ..., observation_scaling: _Optional[_Union[ObservationScaling, str]] = ..., control_period: _Optional[float] = ..., roles: _Optional[_Iterable[_Union[RoleSpec, _Mapping]]] = ..., config_json: _Optional[str] = ..., observation_size: _Optional[int] = ..., action_size: _Optional[int] = ..., action_repeat: _Optional[int] = ...) -> None: ...
+    dimensions: int
+    def __init__(self, scenario: _Optional[_Union[Scenario, str]] = ..., num_worlds: _Optional[int] = ..., seed: _Optional[int] = ..., first_world_index: _Optional[int] = ..., autoreset: _Optional[_Union[AutoresetMode, str]] = ..., observation_scaling: _Optional[_Union[ObservationScaling, str]] = ..., control_period: _Optional[float] = ..., roles: _Optional[_Iterable[_Union[RoleSpec, _Mapping]]] = ..., config_json: _Optional[str] = ..., observation_size: _Optional[int] = ..., action_size: _Optional[int] = ..., action_repeat: _Optional[int] = ..., dimensions: _Optional[int] = ...) -> None: ...
 
 class GetSessionRequest(_message.Message):
     __slots__ = ("session_id",)
