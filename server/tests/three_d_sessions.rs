@@ -1,7 +1,7 @@
 //! CreateSession's `dimensions`: 3 serves the quadrotor world (27
 //! observations, 4 actions, the spec saying so) stepping exactly as the
-//! sim's 3-D batch does; 0 means 2; anything but 0, 2 and 3, or a 3-D
-//! scenario other than fly_to_point, is INVALID_ARGUMENT naming the field,
+//! sim's 3-D batch does; 0 means 2; 3-D evade opens; anything but 0, 2 and
+//! 3, or 3-D intercept, is INVALID_ARGUMENT naming the field,
 //! and 2 actions per world are refused by a 3-D session.
 
 mod common;
@@ -89,14 +89,17 @@ async fn bad_dimensions_and_3d_scenarios_are_invalid_arguments() {
             "dimensions: must be 2 or 3",
         );
     }
-    for scenario in [pb::Scenario::Evade, pb::Scenario::Intercept] {
-        let mut req = create_req(scenario, 2, 1);
-        req.dimensions = 3;
-        assert_status(
-            c.create_session(req).await,
-            Code::InvalidArgument,
-            "the 3-D world has fly_to_point only so far",
-        );
-    }
+    let mut req = create_req(pb::Scenario::Intercept, 2, 1);
+    req.dimensions = 3;
+    assert_status(
+        c.create_session(req).await,
+        Code::InvalidArgument,
+        "the 3-D world has fly_to_point and evade only so far",
+    );
+    let mut req = create_req(pb::Scenario::Evade, 2, 1);
+    req.dimensions = 3;
+    let created = c.create_session(req).await.unwrap().into_inner();
+    remember(&created);
+    assert_eq!(created.spec.unwrap().observation_size, 27);
     server.shutdown().await;
 }

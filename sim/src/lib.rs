@@ -9,7 +9,7 @@
 //! and bounds, in `docs/settings.md`).
 //!
 //! [`world3d`] is the same world in 3-D: a four-rotor quadrotor whose
-//! planar flights are the 2-D UAV's, 27 observations, scenario 1 with the
+//! planar flights are the 2-D UAV's, 27 observations, scenarios 1 and 2 with the
 //! reward unchanged, and a pilot; a batch of it is `BatchOptions::dimensions = 3`.
 //!
 //! No async, no networking, no I/O: the server wraps [`Batch`], which steps N

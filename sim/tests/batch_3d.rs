@@ -2,7 +2,8 @@
 //! the same episodes as [`World3`] alone, bit-identical whatever the batch
 //! split or thread count, 27 x N observations and 4 x N actions, actions of
 //! the wrong length or range refused without changing anything, and
-//! normalised observations inside the spec's bounds.
+//! normalised observations inside the spec's bounds, in fly_to_point and
+//! evade; 3-D intercept is refused.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -105,9 +106,8 @@ fn wrong_actions_are_refused_and_change_nothing() {
 }
 
 #[test]
-fn other_scenarios_and_dimensions_are_refused() {
+fn intercept_and_other_dimensions_are_refused() {
     for (scenario, dims, field) in [
-        (Scenario::Evade, 3, "scenario"),
         (Scenario::Intercept, 3, "scenario"),
         (Scenario::FlyToPoint, 4, "dimensions"),
     ] {
@@ -115,5 +115,29 @@ fn other_scenarios_and_dimensions_are_refused() {
         o.dimensions = dims;
         let err = Batch::new(SimConfig::default(), o).unwrap_err();
         assert!(err.to_string().contains(field), "{scenario} {dims}: {err}");
+    }
+}
+
+#[test]
+fn an_evade_batch_observes_its_interceptor_within_bounds() {
+    let mut o = BatchOptions::new(Scenario::Evade, 64, 2);
+    o.dimensions = 3;
+    o.scaling = ObservationScaling::Normalized;
+    let mut b = Batch::new(SimConfig::default(), o).unwrap();
+    b.reset(None, None).unwrap();
+    let spec = b.observation_spec().clone();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    for _ in 0..400 {
+        let a = actions(&mut rng, 64);
+        b.step(&[&a]).unwrap();
+        for (k, v) in b.observations(Role::Evader).iter().enumerate() {
+            let j = k % 27;
+            assert!(*v >= spec.low[j] && *v <= spec.high[j], "obs {j} = {v}");
+        }
+        // The interceptor's distance and speed are always observed.
+        assert!(b
+            .observations(Role::Evader)
+            .chunks(27)
+            .all(|r| r[19] > 0.0 && r[23] > 0.0));
     }
 }

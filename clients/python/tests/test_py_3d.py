@@ -1,8 +1,8 @@
 """The 3-D world from Python: ``uavsim/FlyToPoint3D-v0`` and its vector env
 have 27 observations and 4 rotor commands, pass gymnasium's checker, render
-in the vertical plane through the UAV and D, and step; torchrl's
-``UavEnv(dimensions=3)`` passes its spec check; a 3-D session of another
-scenario is refused; the plane view of a hand-built observation has the
+in the vertical plane through the UAV and D, and step; ``uavsim/Evade3D-v0``
+shows its interceptor; torchrl's ``UavEnv(dimensions=3)`` passes its spec
+check; a 3-D intercept session is refused; the plane view of a hand-built observation has the
 2-D layout's values."""
 
 import json
@@ -80,9 +80,23 @@ def test_torchrl_env_specs_pass_in_3d(address):
         env.close()
 
 
-def test_a_3d_evade_session_is_refused(client):
-    with pytest.raises(uavsim.InvalidArgument, match="fly_to_point only"):
-        client.create_session("evade", num_worlds=1, dimensions=3)
+def test_a_3d_intercept_session_is_refused(client):
+    with pytest.raises(uavsim.InvalidArgument, match="fly_to_point and evade only"):
+        client.create_session("intercept", num_worlds=1, dimensions=3)
+
+
+def test_the_3d_evade_id_shows_the_interceptor(address):
+    env = gym.make("uavsim/Evade3D-v0", address=address, seed=4, render_mode="rgb_array")
+    try:
+        obs, _ = env.reset(seed=4)
+        assert obs.shape == (27,) and obs[19] >= 200.0  # L_M: it spawns at least 200 m away
+        assert obs[23] > 0.0 and np.linalg.norm(obs[20:23]) == pytest.approx(1.0)
+        # The plane view keeps the interceptor's distance when it lies in that plane, and
+        # never reports it nearer than it is.
+        assert 0.0 < plane_view(obs)[9] <= obs[19] + 1e-9
+        assert env.render().shape == (480, 640, 3)
+    finally:
+        env.close()
 
 
 def test_plane_view_of_a_level_uav_with_d_ahead_and_above():

@@ -316,7 +316,7 @@ pub struct SessionConfig {
     /// the agents decide every `action_repeat` periods.
     pub action_repeat: u32,
     /// 2 (default) for the planar world, 3 for the quadrotor world
-    /// (fly_to_point only so far; 27 observations and 4 actions per world).
+    /// (fly_to_point and evade so far; 27 observations and 4 actions per world).
     pub dimensions: u32,
 }
 

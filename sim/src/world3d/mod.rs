@@ -10,10 +10,12 @@
 //! 2-D flight ([`planar`] maps one onto the other).
 //!
 //! On that physics: the 27 observations ([`observation`]), the world of
-//! scenario 1 ([`World3`]) and the baseline pilot ([`Pilot3`]). Not served
+//! scenarios 1 and 2 ([`World3`], with the scripted interceptor
+//! [`ScriptedInterceptor3`]) and the baseline pilot ([`Pilot3`]). Not served
 //! yet: the batch and the protocol are 2-D.
 
 pub mod dynamics;
+pub mod interceptor;
 pub mod observation;
 pub mod params;
 pub mod pilot;
@@ -21,6 +23,7 @@ pub mod planar;
 pub mod world;
 
 pub use dynamics::{Dynamics3, Quad3State, RotorCommands};
+pub use interceptor::ScriptedInterceptor3;
 pub use observation::{Mover3, ACTION3_SIZE, OBS3_SIZE};
 pub use params::{Quad3Params, ROTOR_COUNT};
 pub use pilot::Pilot3;

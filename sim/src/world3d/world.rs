@@ -3,7 +3,8 @@
 //! (spawn ranges, arena, l_stop, penalty, dt_min, terminal bonus, time limit)
 //! carried into 3-D: the arena and spawn box extend along y over their x
 //! ranges, and every direction drawn in 2-D on the circle is drawn here on
-//! the sphere. So far scenario 1 (fly_to_point) alone.
+//! the sphere. Scenarios 1 (fly_to_point) and 2 (evade, against the
+//! scripted interceptor in 3-D) so far.
 
 use std::f64::consts::PI;
 
@@ -19,6 +20,7 @@ use crate::spawn::{draw, MAX_SPAWN_DRAWS};
 use crate::types::{Outcome, Scenario};
 use crate::world::{episode_rng, DT_MIN_CAP, STATE_LIMIT};
 use crate::world3d::dynamics::{Dynamics3, Quad3State, RotorCommands};
+use crate::world3d::interceptor::ScriptedInterceptor3;
 use crate::world3d::observation::{observe3, Mover3};
 use crate::world3d::params::{Quad3Params, ROTOR_COUNT};
 
@@ -40,10 +42,10 @@ impl World3Context {
     pub fn new(cfg: SimConfig, quad: Quad3Params, scenario: Scenario) -> Result<Self, ConfigError> {
         cfg.validate()?;
         quad.validate("uav3")?;
-        if scenario != Scenario::FlyToPoint {
+        if scenario == Scenario::Intercept {
             return Err(ConfigError::new(
                 "scenario",
-                format!("the 3-D world has fly_to_point only so far, not {scenario}"),
+                format!("the 3-D world has fly_to_point and evade only so far, not {scenario}"),
             ));
         }
         let dynamics = Dynamics3::new(&quad, &cfg.atmosphere);
@@ -93,7 +95,7 @@ fn within(r: &Range, v: f64) -> bool {
 /// What one 3-D world step produced.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StepReport3 {
-    /// The evader's reward.
+    /// The UAV's reward.
     pub reward: f64,
     /// Its dt_min in the new state.
     pub dt_min: f64,
@@ -113,8 +115,46 @@ pub struct World3 {
     time_limit: f64,
     uav: Quad3State,
     target: Mover3,
+    scripted: Option<ScriptedInterceptor3>,
     prev_dt_min: f64,
     outcome: Outcome,
+}
+
+/// A point uniform in the shell [r_min, r_max] around `centre`, inside the
+/// arena (rejection; after 64 misses, r_min, at least 1 m, from the centre
+/// towards the arena's middle): the 2-D spawn rule of the interceptor in 3-D.
+fn spawn_near(
+    rng: &mut ChaCha8Rng,
+    ctx: &World3Context,
+    centre: Vector3<f64>,
+    r_min: f64,
+    r_max: f64,
+) -> Vector3<f64> {
+    let ar = &ctx.cfg.arena;
+    let diag = (2.0 * ar.x.width() * ar.x.width() + ar.h.width() * ar.h.width()).sqrt();
+    let r_max = r_max.min(2.0 * diag).max(r_min);
+    let (lo, hi) = (r_min.powi(3), r_max.powi(3));
+    for _ in 0..64 {
+        let u: f64 = rng.random_range(0.0..=1.0);
+        let r = (lo + u * (hi - lo)).cbrt();
+        let p = centre + on_sphere(rng) * r;
+        if ctx.inside(&p) {
+            return p;
+        }
+    }
+    let mid = Vector3::new(
+        0.5 * (ar.x.min + ar.x.max),
+        0.5 * (ar.x.min + ar.x.max),
+        0.5 * (ar.h.min + ar.h.max),
+    );
+    let dir = (mid - centre).try_normalize(0.0).unwrap_or_else(Vector3::z);
+    let half = 0.5 * ar.x.width().min(ar.h.width());
+    let p = centre + dir * r_min.max(1.0).min(half);
+    Vector3::new(
+        p.x.clamp(ar.x.min, ar.x.max),
+        p.y.clamp(ar.x.min, ar.x.max),
+        p.z.clamp(ar.h.min, ar.h.max),
+    )
 }
 
 /// A unit vector uniform on the sphere.
@@ -161,6 +201,10 @@ impl World3 {
     /// The target point D and its required velocity v_D.
     pub fn target(&self) -> &Mover3 {
         &self.target
+    }
+    /// The scripted interceptor (scenario 2).
+    pub fn scripted(&self) -> Option<&ScriptedInterceptor3> {
+        self.scripted.as_ref()
     }
     /// How the last episode ended (or `Running`).
     pub fn outcome(&self) -> Outcome {
@@ -230,6 +274,28 @@ impl World3 {
             rates,
         };
         self.prev_dt_min = self.dt_min(ctx);
+        self.scripted = None;
+        if ctx.scenario == Scenario::Evade {
+            let e = &cfg.evade;
+            let speed = draw(&mut rng, &e.speed);
+            let lateral_accel = draw(&mut rng, &e.lateral_accel);
+            let lead = draw(&mut rng, &e.lead);
+            let dead_zone = draw(&mut rng, &e.dead_zone_deg).to_radians();
+            let heading = on_sphere(&mut rng);
+            let radius =
+                (e.spawn_factor * self.prev_dt_min * speed).max(2.0 * e.min_spawn_distance);
+            let pos = spawn_near(&mut rng, ctx, a, e.min_spawn_distance, radius);
+            self.scripted = Some(ScriptedInterceptor3 {
+                pos,
+                heading,
+                speed,
+                lateral_accel,
+                lead,
+                dead_zone,
+                guidance: e.guidance,
+                pn_gain: e.pn_gain,
+            });
+        }
         let tl = &cfg.time_limit;
         self.time_limit = (tl.factor * self.prev_dt_min + tl.margin).min(tl.cap);
     }
@@ -251,9 +317,14 @@ impl World3 {
         }
     }
 
-    /// Writes the 27 raw observations.
+    /// Writes the 27 raw observations (the opponent's terms: the scripted
+    /// interceptor's, in scenario 2).
     pub fn observe(&self, out: &mut [f64]) {
-        observe3(&self.uav, &self.target, None, out);
+        let opponent = self.scripted.as_ref().map(|m| Mover3 {
+            pos: m.pos,
+            vel: m.velocity(),
+        });
+        observe3(&self.uav, &self.target, opponent.as_ref(), out);
     }
 
     /// Advances one control period under rotor commands `a` (in [0, 1], a
@@ -264,21 +335,47 @@ impl World3 {
     /// terminal bonus on arrival, minus `penalty` on a crash.
     pub fn step(&mut self, ctx: &World3Context, a: &RotorCommands) -> StepReport3 {
         let cfg = &ctx.cfg;
-        let before = self.uav;
-        ctx.dynamics
-            .integrate(&mut self.uav, a, cfg.control_period, cfg.substeps);
+        let before = (self.uav, self.scripted);
+        let n = cfg.substeps;
+        let h = cfg.control_period / n as f64;
+        let local = ctx.dynamics.local_atmosphere(self.uav.pos.z);
+        let r2 = cfg.intercept_radius * cfg.intercept_radius;
+        let mut intercepted = false;
+        for _ in 0..n {
+            // The interceptor steers on the UAV's state at the sub-step's start, as in 2-D.
+            let turn = self.scripted.as_ref().map(|m| m.turn(&self.uav));
+            ctx.dynamics.rk4_substep(&mut self.uav, a, h, &local);
+            if let (Some(m), Some((rate, towards))) = (self.scripted.as_mut(), turn) {
+                m.advance(rate, &towards, h);
+                if (self.uav.pos - m.pos).norm_squared() < r2 {
+                    intercepted = true;
+                    break;
+                }
+            }
+        }
         self.time += cfg.control_period;
         self.steps += 1;
-        let blown = self
-            .uav
-            .to_array()
-            .iter()
-            .any(|v| v.is_nan() || v.abs() > STATE_LIMIT);
-        if blown {
-            self.uav = before;
+        let wild = |v: f64| v.is_nan() || v.abs() > STATE_LIMIT;
+        let blown = if self.uav.to_array().iter().any(|&v| wild(v)) {
+            Some(Outcome::EvaderOutOfBounds)
+        } else if self
+            .scripted
+            .as_ref()
+            .is_some_and(|m| m.pos.iter().chain(m.heading.iter()).any(|&v| wild(v)))
+        {
+            Some(Outcome::InterceptorOutOfBounds)
+        } else {
+            None
+        };
+        if blown.is_some() {
+            (self.uav, self.scripted) = before;
         }
         let e = &self.uav;
-        let outcome = if blown || !ctx.inside(&e.pos) {
+        let outcome = if let Some(blown) = blown {
+            blown
+        } else if intercepted {
+            Outcome::Intercepted
+        } else if !ctx.inside(&e.pos) {
             Outcome::EvaderOutOfBounds
         } else if e.rates.norm() > cfg.omega_limit {
             Outcome::EvaderSpin
@@ -293,7 +390,9 @@ impl World3 {
         let mut reward = self.prev_dt_min - now;
         match outcome {
             Outcome::Reached => reward += self.terminal_bonus(ctx, now),
-            Outcome::EvaderOutOfBounds | Outcome::EvaderSpin => reward -= cfg.penalty,
+            Outcome::EvaderOutOfBounds | Outcome::EvaderSpin | Outcome::Intercepted => {
+                reward -= cfg.penalty
+            }
             _ => {}
         }
         self.prev_dt_min = now;

@@ -281,7 +281,13 @@ def plane_view(obs: np.ndarray) -> np.ndarray:
     dvx, dvh = planar(o[15] * o[16:19])
     omega = float(np.dot(o[1:4], np.cross(e_x, up)))
     theta_v, theta_los, theta_d = _angle(vx, vh), _angle(lx, lh), _angle(dvx, dvh)
+    mx, mh = planar(o[19] * o[20:23])
+    mvx, mvh = planar(o[23] * o[24:27])
     out = np.zeros(13)
+    if o[19] > 0.0:
+        # The opponent, projected onto the plane (its offset across it dropped).
+        theta_m = _angle(mx, mh)
+        out[9:13] = [math.hypot(mx, mh), math.hypot(mvx, mvh), _wrap(theta_m - beta), _wrap(theta_m - _angle(mvx, mvh))]
     out[:9] = [
         o[0],
         omega,

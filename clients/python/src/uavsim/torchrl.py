@@ -116,7 +116,7 @@ class UavEnv(EnvBase):
         seed: session seed (else random).
         settings, observation_scaling, timeout, label, action_repeat, dimensions: see
             :meth:`uavsim.Client.create_session` (``dimensions=3``: the
-            quadrotor world, fly_to_point only so far).
+            quadrotor world, fly_to_point and evade so far).
         dtype: floating dtype of observations, actions and rewards (default float32).
         device: torch device of the tensors (default cpu).
         clip_actions: clip finite actions into [0, 1] instead of raising.

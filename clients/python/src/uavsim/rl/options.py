@@ -122,7 +122,7 @@ def build_parser(
         type=int,
         choices=[2, 3],
         default=2,
-        help="2: the paper's planar world; 3: the quadrotor world (fly_to_point only so far; 27 observations, "
+        help="2: the paper's planar world; 3: the quadrotor world (fly_to_point and evade so far; 27 observations, "
         "4 rotor commands)",
     )
     p.add_argument("--init-random-frames", type=int, default=20_000, help="uniform random actions before learning")
