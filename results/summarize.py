@@ -35,6 +35,7 @@ def entries(folder: Path) -> list[dict]:
             {
                 "run": folder.name,
                 "scenario": config["scenario"],
+                "dimensions": config.get("dimensions", 2),
                 "algorithm": config["algo"],
                 "seed": config["seed"],
                 "role": role,
@@ -83,7 +84,7 @@ def table(runs: list[dict]) -> str:
         if r["evaluation"] is None:
             continue
         key = (
-            r["scenario"],
+            r["scenario"] + (" (3-D)" if r.get("dimensions", 2) == 3 else ""),
             r["algorithm"],
             r["role"],
             r["updates_per_frame"],
