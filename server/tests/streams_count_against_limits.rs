@@ -61,12 +61,12 @@ async fn streams_are_counted_for_their_whole_life() {
     }
     let (tx, mut rx) = reopened.expect("a freed slot");
     // The reopened stream works.
-    let (s, agent, _) = {
-        let mut d = client(&server).await;
-        drop(_b1);
-        tokio::time::sleep(Duration::from_millis(100)).await;
-        ready_session(&mut d, 1, 3).await
-    };
+    // The agent joins on its own connection, kept open to the end: an
+    // agent whose connection closes has left its session.
+    let mut d = client(&server).await;
+    drop(_b1);
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    let (s, agent, _) = ready_session(&mut d, 1, 3).await;
     tx.send(pb::StreamRequest {
         request_id: 1,
         kind: Some(pb::stream_request::Kind::Step(pb::StepRequest {
@@ -78,9 +78,11 @@ async fn streams_are_counted_for_their_whole_life() {
     .await
     .unwrap();
     let reply = rx.message().await.unwrap().unwrap();
-    assert!(matches!(
-        reply.kind,
-        Some(pb::stream_response::Kind::Step(_))
-    ));
+    assert!(
+        matches!(reply.kind, Some(pb::stream_response::Kind::Step(_))),
+        "{:?}",
+        reply.kind
+    );
+    drop(d);
     server.shutdown().await;
 }
