@@ -21,8 +21,8 @@ Files: ``eval_<scenario>.png``.
 Logs may be gzip-compressed (``--csv 'results/csv/*.csv.gz'``): a name ending in ``.gz``
 is read through gzip, and a log's name drops ``.csv.gz`` as it drops ``.csv``.
 
-Training tables (``--table --csv ... [--runs results/runs]``): a markdown row
-per log, the figures of ``results/README.md``'s training table; updates,
+Training tables (``--table --csv ... [--runs RUNS]``): a markdown row
+per log (episodes, success of the last 200, final reward); updates,
 wall time and the stop reason come from the run's ``summary.json`` where
 ``--runs`` holds one (``<runs>/<log name>/`` or, for a self-play log, the
 name without its role), else ``-``.
@@ -197,7 +197,7 @@ def run_summary(csv_path: str, role: str, runs: Path | None) -> dict | None:
 
 
 def training_row(csv_path: str, role: str, rows: list[dict], runs: Path | None = None, window: int = WINDOW) -> str:
-    """A markdown row of results/README.md's training table for one log."""
+    """A markdown training-table row for one log."""
     t = training_summary(rows, window)
     s = run_summary(csv_path, role, runs)
     updates, wall, stop = "-", f"{t['wall_min']:.1f}", "-"
@@ -278,8 +278,8 @@ def read_evals(patterns: list[str]) -> dict[tuple, list[dict]]:
         with open(f, newline="") as fh:
             scen = Scenario.parse(cfg["scenario"]).short_name
             for row in csv.DictReader(fh):
-                # (the first version of the file, that of results/runs/evade-*-85min, lacks the
-                # evaluation's own arguments: its config.json has them)
+                # (the file's first version lacks the evaluation's own
+                # arguments: its config.json has them)
                 row["eval_episodes"] = row.get("eval_episodes") or cfg.get("eval_episodes") or "?"
                 groups[(scen, row["role"], cfg["algo"], str(cfg["seed"]), f)].append(row)
     return groups
