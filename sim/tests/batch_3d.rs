@@ -2,12 +2,13 @@
 //! the same episodes as [`World3`] alone, bit-identical whatever the batch
 //! split or thread count, 27 x N observations and 4 x N actions, actions of
 //! the wrong length or range refused without changing anything, and
-//! normalised observations inside the spec's bounds, in fly_to_point and
-//! evade; 3-D intercept is refused.
+//! normalised observations inside the spec's bounds, in all three
+//! scenarios; in intercept both roles step as in the world, the pilot
+//! flying the role no agent holds; other dimensions are refused.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use uavsim::world3d::{Quad3Params, World3, World3Context, OBS3_SIZE};
+use uavsim::world3d::{Pilot3, Quad3Params, World3, World3Context, OBS3_SIZE};
 use uavsim::{Batch, BatchOptions, ObservationScaling, Role, Scenario, SimConfig, SimError};
 
 fn batch(n: usize, first: u64, parallel: bool, scaling: ObservationScaling) -> Batch {
@@ -106,16 +107,79 @@ fn wrong_actions_are_refused_and_change_nothing() {
 }
 
 #[test]
-fn intercept_and_other_dimensions_are_refused() {
-    for (scenario, dims, field) in [
-        (Scenario::Intercept, 3, "scenario"),
-        (Scenario::FlyToPoint, 4, "dimensions"),
-    ] {
-        let mut o = BatchOptions::new(scenario, 1, 0);
-        o.dimensions = dims;
-        let err = Batch::new(SimConfig::default(), o).unwrap_err();
-        assert!(err.to_string().contains(field), "{scenario} {dims}: {err}");
+fn other_dimensions_are_refused() {
+    let mut o = BatchOptions::new(Scenario::FlyToPoint, 1, 0);
+    o.dimensions = 4;
+    let err = Batch::new(SimConfig::default(), o).unwrap_err();
+    assert!(err.to_string().contains("dimensions"), "{err}");
+}
+
+fn intercept_batch(n: usize, agents: Vec<Role>) -> Batch {
+    let mut o = BatchOptions::new(Scenario::Intercept, n, 21);
+    o.dimensions = 3;
+    o.agent_roles = agents;
+    let mut b = Batch::new(SimConfig::default(), o).unwrap();
+    b.reset(None, None).unwrap();
+    b
+}
+
+fn intercept_world(index: u64) -> (World3Context, World3) {
+    let ctx = World3Context::new(
+        SimConfig::default(),
+        Quad3Params::default(),
+        Scenario::Intercept,
+    )
+    .unwrap();
+    let mut w = World3::default();
+    w.reset(&ctx, 21, index, 0);
+    (ctx, w)
+}
+
+#[test]
+fn an_intercept_batch_steps_both_roles() {
+    let mut b = intercept_batch(2, vec![Role::Evader, Role::Interceptor]);
+    let (ctx, mut w) = intercept_world(1);
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let mut obs = [0.0; OBS3_SIZE];
+    for _ in 0..300 {
+        let (ae, ai) = (actions(&mut rng, 2), actions(&mut rng, 2));
+        b.step(&[&ae, &ai]).unwrap();
+        let rep = w.step_roles(
+            &ctx,
+            &[[ae[4], ae[5], ae[6], ae[7]], [ai[4], ai[5], ai[6], ai[7]]],
+        );
+        for role in [Role::Evader, Role::Interceptor] {
+            w.observe_role(&ctx, role, &mut obs);
+            assert_eq!(&b.observations(role)[27..54], &obs[..], "{role:?}");
+            assert_eq!(b.rewards(role)[1], rep.reward[role.index()], "{role:?}");
+        }
+        if rep.outcome.is_done() {
+            break;
+        }
     }
+}
+
+#[test]
+fn the_pilot_flies_the_interceptor_no_agent_holds() {
+    let mut b = intercept_batch(1, vec![Role::Evader]);
+    let (ctx, mut w) = intercept_world(0);
+    let pilot = Pilot3::new(&ctx.cfg, &ctx.quad);
+    let mut obs = [0.0; OBS3_SIZE];
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    for _ in 0..300 {
+        let ae = actions(&mut rng, 1);
+        b.step(&[&ae]).unwrap();
+        w.observe_role(&ctx, Role::Interceptor, &mut obs);
+        let ai = pilot.act_as(Role::Interceptor, &obs);
+        let rep = w.step_roles(&ctx, &[[ae[0], ae[1], ae[2], ae[3]], ai]);
+        w.observe(&mut obs);
+        assert_eq!(b.observations(Role::Evader), &obs[..]);
+        if rep.outcome.is_done() {
+            break;
+        }
+    }
+    // A wrong number of action rows is refused.
+    assert!(b.step(&[&[0.5; 4], &[0.5; 4]]).is_err());
 }
 
 #[test]
@@ -139,5 +203,31 @@ fn an_evade_batch_observes_its_interceptor_within_bounds() {
             .observations(Role::Evader)
             .chunks(27)
             .all(|r| r[19] > 0.0 && r[23] > 0.0));
+    }
+}
+
+#[test]
+fn an_intercept_batch_observes_both_roles_within_bounds() {
+    let mut o = BatchOptions::new(Scenario::Intercept, 64, 5);
+    o.dimensions = 3;
+    o.scaling = ObservationScaling::Normalized;
+    let mut b = Batch::new(SimConfig::default(), o).unwrap();
+    b.reset(None, None).unwrap();
+    let spec = b.observation_spec().clone();
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    for _ in 0..400 {
+        let (ae, ai) = (actions(&mut rng, 64), actions(&mut rng, 64));
+        b.step(&[&ae, &ai]).unwrap();
+        for role in [Role::Evader, Role::Interceptor] {
+            for (k, v) in b.observations(role).iter().enumerate() {
+                let j = k % 27;
+                assert!(
+                    *v >= spec.low[j] && *v <= spec.high[j],
+                    "{role:?} obs {j} = {v}"
+                );
+            }
+            // Each sees the other.
+            assert!(b.observations(role).chunks(27).all(|r| r[19] > 0.0));
+        }
     }
 }

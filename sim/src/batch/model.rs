@@ -108,25 +108,20 @@ impl Model for World3 {
         World3::steps(self)
     }
     fn current_dt_min(&self, _ctx: &World3Context) -> [f64; 2] {
-        [World3::current_dt_min(self), 0.0]
+        World3::current_dt_min_roles(self)
     }
     fn reset(&mut self, ctx: &World3Context, seed: u64, index: u64, episode: u64) {
         World3::reset(self, ctx, seed, index, episode)
     }
-    fn observe_role(&self, _ctx: &World3Context, _role: Role, out: &mut [f64]) {
-        World3::observe(self, out)
+    fn observe_role(&self, ctx: &World3Context, role: Role, out: &mut [f64]) {
+        World3::observe_role(self, ctx, role, out)
     }
     #[inline]
     fn step(&mut self, ctx: &World3Context, a: &[[f64; MAX_ACTIONS]; 2]) -> StepReport {
-        let rep = World3::step(self, ctx, &a[0]);
-        StepReport {
-            reward: [rep.reward, 0.0],
-            dt_min: [rep.dt_min, 0.0],
-            outcome: rep.outcome,
-        }
+        World3::step_roles(self, ctx, a)
     }
     #[inline]
-    fn pilot_act(pilot: &Pilot3, _role: Role, obs: &[f64]) -> [f64; MAX_ACTIONS] {
-        pilot.act(obs)
+    fn pilot_act(pilot: &Pilot3, role: Role, obs: &[f64]) -> [f64; MAX_ACTIONS] {
+        pilot.act_as(role, obs)
     }
 }

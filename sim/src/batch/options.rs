@@ -36,7 +36,7 @@ pub struct BatchOptions {
     /// episode ends stops there; its reward is the sum over the periods flown.
     pub action_repeat: u32,
     /// 2 for the paper's planar world, 3 for the quadrotor world
-    /// ([`crate::world3d`]; scenario 1 only so far), whose UAV takes the
+    /// ([`crate::world3d`], every scenario), whose UAVs take the
     /// settings' `uav` through [`Quad3Params::matching`](crate::world3d::Quad3Params::matching).
     pub dimensions: u32,
 }

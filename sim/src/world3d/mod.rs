@@ -10,9 +10,9 @@
 //! 2-D flight ([`planar`] maps one onto the other).
 //!
 //! On that physics: the 27 observations ([`observation`]), the world of
-//! scenarios 1 and 2 ([`World3`], with the scripted interceptor
-//! [`ScriptedInterceptor3`]) and the baseline pilot ([`Pilot3`]). Not served
-//! yet: the batch and the protocol are 2-D.
+//! all three scenarios ([`World3`], with the scripted interceptor
+//! [`ScriptedInterceptor3`] of scenario 2 and the spawn rules in
+//! [`spawn`]) and the baseline pilot ([`Pilot3`]), which flies either role.
 
 pub mod dynamics;
 pub mod interceptor;
@@ -20,6 +20,7 @@ pub mod observation;
 pub mod params;
 pub mod pilot;
 pub mod planar;
+pub mod spawn;
 pub mod world;
 
 pub use dynamics::{Dynamics3, Quad3State, RotorCommands};

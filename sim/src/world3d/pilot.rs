@@ -9,11 +9,14 @@
 //! to the desired one sets the desired roll and pitch accelerations (PD, yaw
 //! rate damped); rate loop: torques from the inertia, mixed onto the four
 //! rotors. Like the 2-D pilot it ignores v_D: a yardstick, not a competitor.
+//! As the interceptor of scenario 3 it pursues as the 2-D pilot does.
 
 use nalgebra::Vector3;
 
 use crate::atmosphere;
 use crate::config::{AtmosphereParams, SimConfig};
+use crate::intercept::Aim;
+use crate::types::Role;
 use crate::world3d::params::Quad3Params;
 
 /// The 3-D baseline controller's gains and the model constants it uses.
@@ -22,6 +25,8 @@ pub struct Pilot3 {
     quad: Quad3Params,
     atmosphere: AtmosphereParams,
     floor: f64,
+    /// The interceptor's objective aims at D at rest (`guard`).
+    interceptor_guards: bool,
     /// Cruise speed, m/s.
     pub cruise_speed: f64,
     /// Deceleration planned for the approach, m/s^2.
@@ -48,6 +53,7 @@ impl Pilot3 {
             quad: quad.clone(),
             atmosphere: cfg.atmosphere.clone(),
             floor: cfg.arena.h.min,
+            interceptor_guards: cfg.intercept.objective.aim() == Aim::TargetAtRest,
             cruise_speed: 25.0,
             approach_decel: 2.0,
             velocity_gain: 1.0,
@@ -67,6 +73,25 @@ impl Pilot3 {
             .cruise_speed
             .min((2.0 * self.approach_decel * (obs[11] - 3.0).max(0.0)).sqrt() + 1.0);
         self.track(obs, los * v_cmd)
+    }
+
+    /// Rotor commands for one raw observation row of `role`. The
+    /// interceptor pursues without slowing down, as in 2-D: 28 m/s along the
+    /// line of sight to the evader plus the evader's own velocity (the M
+    /// terms), capped at 34 m/s; under `intercept.objective: guard` it flies
+    /// to its target terms, D at rest, as the evader flies to its own.
+    pub fn act_as(&self, role: Role, obs: &[f64]) -> [f64; 4] {
+        match role {
+            Role::Evader => self.act(obs),
+            Role::Interceptor if self.interceptor_guards => self.act(obs),
+            Role::Interceptor => {
+                let los = Vector3::new(obs[20], obs[21], obs[22]);
+                let evader = Vector3::new(obs[24], obs[25], obs[26]) * obs[23];
+                let want = los * 28.0 + evader;
+                let n = want.norm();
+                self.track(obs, if n > 34.0 { want * (34.0 / n) } else { want })
+            }
+        }
     }
 
     /// Rotor commands that track the desired velocity `want`, in the body

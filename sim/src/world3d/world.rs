@@ -3,26 +3,25 @@
 //! (spawn ranges, arena, l_stop, penalty, dt_min, terminal bonus, time limit)
 //! carried into 3-D: the arena and spawn box extend along y over their x
 //! ranges, and every direction drawn in 2-D on the circle is drawn here on
-//! the sphere. Scenarios 1 (fly_to_point) and 2 (evade, against the
-//! scripted interceptor in 3-D) so far.
+//! the sphere. All three scenarios: 1 (fly_to_point), 2 (evade, against the
+//! scripted interceptor in 3-D) and 3 (intercept: a second quadrotor,
+//! flown by an agent or the pilot, pursues the evader).
 
-use std::f64::consts::PI;
-
-use nalgebra::{Unit, UnitQuaternion, Vector3};
-use rand::Rng;
-use rand_chacha::ChaCha8Rng;
+use nalgebra::Vector3;
 
 use crate::atmosphere;
 use crate::bezier::{dt_min, DtMinLimits};
 use crate::config::{AccelBound, Range, SimConfig, TerminalBonusKind};
 use crate::error::ConfigError;
-use crate::spawn::{draw, MAX_SPAWN_DRAWS};
-use crate::types::{Outcome, Scenario};
-use crate::world::{episode_rng, DT_MIN_CAP, STATE_LIMIT};
+use crate::intercept::Aim;
+use crate::spawn::draw;
+use crate::types::{Outcome, Role, Scenario};
+use crate::world::{episode_rng, StepReport, DT_MIN_CAP, STATE_LIMIT};
 use crate::world3d::dynamics::{Dynamics3, Quad3State, RotorCommands};
 use crate::world3d::interceptor::ScriptedInterceptor3;
 use crate::world3d::observation::{observe3, Mover3};
 use crate::world3d::params::{Quad3Params, ROTOR_COUNT};
+use crate::world3d::spawn::{draw_start_and_target, on_sphere, spawn_near, spawn_quad};
 
 /// Per-world constants shared by the worlds of a batch.
 #[derive(Clone, Debug)]
@@ -42,12 +41,6 @@ impl World3Context {
     pub fn new(cfg: SimConfig, quad: Quad3Params, scenario: Scenario) -> Result<Self, ConfigError> {
         cfg.validate()?;
         quad.validate("uav3")?;
-        if scenario == Scenario::Intercept {
-            return Err(ConfigError::new(
-                "scenario",
-                format!("the 3-D world has fly_to_point and evade only so far, not {scenario}"),
-            ));
-        }
         let dynamics = Dynamics3::new(&quad, &cfg.atmosphere);
         Ok(Self {
             cfg,
@@ -113,56 +106,14 @@ pub struct World3 {
     time: f64,
     steps: u32,
     time_limit: f64,
-    uav: Quad3State,
+    /// The evader's quadrotor, then the interceptor's (scenario 3 only).
+    uav: [Quad3State; 2],
     target: Mover3,
     scripted: Option<ScriptedInterceptor3>,
-    prev_dt_min: f64,
+    prev_dt_min: [f64; 2],
     outcome: Outcome,
-}
-
-/// A point uniform in the shell [r_min, r_max] around `centre`, inside the
-/// arena (rejection; after 64 misses, r_min, at least 1 m, from the centre
-/// towards the arena's middle): the 2-D spawn rule of the interceptor in 3-D.
-fn spawn_near(
-    rng: &mut ChaCha8Rng,
-    ctx: &World3Context,
-    centre: Vector3<f64>,
-    r_min: f64,
-    r_max: f64,
-) -> Vector3<f64> {
-    let ar = &ctx.cfg.arena;
-    let diag = (2.0 * ar.x.width() * ar.x.width() + ar.h.width() * ar.h.width()).sqrt();
-    let r_max = r_max.min(2.0 * diag).max(r_min);
-    let (lo, hi) = (r_min.powi(3), r_max.powi(3));
-    for _ in 0..64 {
-        let u: f64 = rng.random_range(0.0..=1.0);
-        let r = (lo + u * (hi - lo)).cbrt();
-        let p = centre + on_sphere(rng) * r;
-        if ctx.inside(&p) {
-            return p;
-        }
-    }
-    let mid = Vector3::new(
-        0.5 * (ar.x.min + ar.x.max),
-        0.5 * (ar.x.min + ar.x.max),
-        0.5 * (ar.h.min + ar.h.max),
-    );
-    let dir = (mid - centre).try_normalize(0.0).unwrap_or_else(Vector3::z);
-    let half = 0.5 * ar.x.width().min(ar.h.width());
-    let p = centre + dir * r_min.max(1.0).min(half);
-    Vector3::new(
-        p.x.clamp(ar.x.min, ar.x.max),
-        p.y.clamp(ar.x.min, ar.x.max),
-        p.z.clamp(ar.h.min, ar.h.max),
-    )
-}
-
-/// A unit vector uniform on the sphere.
-fn on_sphere(rng: &mut ChaCha8Rng) -> Vector3<f64> {
-    let z: f64 = rng.random_range(-1.0..=1.0);
-    let phi = rng.random_range(-PI..=PI);
-    let r = (1.0 - z * z).max(0.0).sqrt();
-    Vector3::new(r * phi.cos(), r * phi.sin(), z)
+    /// Scenario 3: the interceptor's quadrotor flies.
+    two_uavs: bool,
 }
 
 impl World3 {
@@ -194,9 +145,13 @@ impl World3 {
     pub fn time_limit(&self) -> f64 {
         self.time_limit
     }
-    /// The quadrotor's state.
+    /// The evader's quadrotor.
     pub fn uav(&self) -> &Quad3State {
-        &self.uav
+        &self.uav[0]
+    }
+    /// A role's quadrotor (the interceptor's only in scenario 3).
+    pub fn uav_of(&self, role: Role) -> &Quad3State {
+        &self.uav[role.index()]
     }
     /// The target point D and its required velocity v_D.
     pub fn target(&self) -> &Mover3 {
@@ -210,26 +165,42 @@ impl World3 {
     pub fn outcome(&self) -> Outcome {
         self.outcome
     }
-    /// dt_min in the current state.
+    /// The evader's dt_min in the current state.
     pub fn current_dt_min(&self) -> f64 {
+        self.prev_dt_min[0]
+    }
+    /// dt_min of each role in the current state (the interceptor's 0
+    /// outside scenario 3).
+    pub fn current_dt_min_roles(&self) -> [f64; 2] {
         self.prev_dt_min
     }
 
-    /// Overwrites the state (tests and tools that need a chosen start).
+    /// Overwrites the evader's state and D (tests and tools that need a
+    /// chosen start).
     pub fn set_state(&mut self, ctx: &World3Context, uav: Quad3State, target: Mover3) {
+        let interceptor = self.uav[1];
+        self.set_states(ctx, [uav, interceptor], target);
+    }
+
+    /// Overwrites both quadrotors' states and D.
+    pub fn set_states(&mut self, ctx: &World3Context, uav: [Quad3State; 2], target: Mover3) {
         self.uav = uav;
         self.target = target;
+        self.two_uavs = ctx.scenario == Scenario::Intercept;
         self.ever_reset = true;
         self.done = false;
         self.outcome = Outcome::Running;
-        self.prev_dt_min = self.dt_min(ctx);
+        self.prev_dt_min = self.dt_min_all(ctx);
     }
 
     /// Starts episode `episode` of series `seed` for world index `index`:
     /// A and D uniform in the spawn box more than 2 `l_stop` apart, v_D's
     /// direction uniform on the sphere, the UAV's initial velocity likewise,
     /// its tilt drawn from `spawn.beta_deg` about a random horizontal axis,
-    /// its heading uniform, each body rate from `spawn.omega`.
+    /// its heading uniform, each body rate from `spawn.omega`. Scenario 2
+    /// adds the scripted interceptor in a shell around A; scenario 3 the
+    /// interceptor's quadrotor, spawned as the evader's, within
+    /// `intercept.spawn_radius` of D and clear of A (the 2-D rules).
     pub fn reset(&mut self, ctx: &World3Context, seed: u64, index: u64, episode: u64) {
         let cfg = &ctx.cfg;
         let sp = &cfg.spawn;
@@ -241,75 +212,88 @@ impl World3 {
         self.time = 0.0;
         self.steps = 0;
         self.outcome = Outcome::Running;
-        let point = |rng: &mut ChaCha8Rng| {
-            Vector3::new(draw(rng, &sp.x), draw(rng, &sp.x), draw(rng, &sp.h))
-        };
-        let (mut a, mut d) = (point(&mut rng), point(&mut rng));
-        let mut draws = 1;
-        while (a - d).norm() <= 2.0 * cfg.l_stop && draws < MAX_SPAWN_DRAWS {
-            (a, d) = (point(&mut rng), point(&mut rng));
-            draws += 1;
-        }
-        if (a - d).norm() <= 2.0 * cfg.l_stop {
-            // The box corner farthest from A, at least half the box's
-            // diagonal away (validation keeps that above 2 l_stop in 2-D,
-            // and the 3-D diagonal is longer).
-            let far = |v: f64, r: &Range| if v - r.min >= r.max - v { r.min } else { r.max };
-            d = Vector3::new(far(a.x, &sp.x), far(a.y, &sp.x), far(a.z, &sp.h));
-        }
+        let (a, d) = draw_start_and_target(&mut rng, sp, cfg.l_stop);
         let vd = on_sphere(&mut rng) * draw(&mut rng, &sp.target_speed);
         self.target = Mover3 { pos: d, vel: vd };
-        let vel = on_sphere(&mut rng) * draw(&mut rng, &sp.speed);
-        let tilt_axis = rng.random_range(-PI..=PI);
-        let tilt = draw(&mut rng, &sp.beta_deg).to_radians();
-        let heading = rng.random_range(-PI..=PI);
-        let axis = Unit::new_unchecked(Vector3::new(tilt_axis.cos(), tilt_axis.sin(), 0.0));
-        let attitude = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), heading)
-            * UnitQuaternion::from_axis_angle(&axis, tilt);
-        let rates = Vector3::from_fn(|_, _| draw(&mut rng, &sp.omega));
-        self.uav = Quad3State {
-            pos: a,
-            vel,
-            attitude,
-            rates,
-        };
-        self.prev_dt_min = self.dt_min(ctx);
+        self.uav = [spawn_quad(&mut rng, sp, a), Quad3State::default()];
         self.scripted = None;
-        if ctx.scenario == Scenario::Evade {
-            let e = &cfg.evade;
-            let speed = draw(&mut rng, &e.speed);
-            let lateral_accel = draw(&mut rng, &e.lateral_accel);
-            let lead = draw(&mut rng, &e.lead);
-            let dead_zone = draw(&mut rng, &e.dead_zone_deg).to_radians();
-            let heading = on_sphere(&mut rng);
-            let radius =
-                (e.spawn_factor * self.prev_dt_min * speed).max(2.0 * e.min_spawn_distance);
-            let pos = spawn_near(&mut rng, ctx, a, e.min_spawn_distance, radius);
-            self.scripted = Some(ScriptedInterceptor3 {
-                pos,
-                heading,
-                speed,
-                lateral_accel,
-                lead,
-                dead_zone,
-                guidance: e.guidance,
-                pn_gain: e.pn_gain,
-            });
+        self.two_uavs = ctx.scenario == Scenario::Intercept;
+        let dt0 = self.dt_min_role(ctx, Role::Evader);
+        match ctx.scenario {
+            Scenario::FlyToPoint => {}
+            Scenario::Evade => {
+                let e = &cfg.evade;
+                let speed = draw(&mut rng, &e.speed);
+                let lateral_accel = draw(&mut rng, &e.lateral_accel);
+                let lead = draw(&mut rng, &e.lead);
+                let dead_zone = draw(&mut rng, &e.dead_zone_deg).to_radians();
+                let heading = on_sphere(&mut rng);
+                let radius = (e.spawn_factor * dt0 * speed).max(2.0 * e.min_spawn_distance);
+                let pos = spawn_near(&mut rng, ctx, a, e.min_spawn_distance, radius);
+                self.scripted = Some(ScriptedInterceptor3 {
+                    pos,
+                    heading,
+                    speed,
+                    lateral_accel,
+                    lead,
+                    dead_zone,
+                    guidance: e.guidance,
+                    pn_gain: e.pn_gain,
+                });
+            }
+            Scenario::Intercept => {
+                let min_gap = 2.0 * cfg.intercept_radius;
+                let radius = cfg.intercept.spawn_radius.max(2.0 * min_gap);
+                let mut m = spawn_near(&mut rng, ctx, d, 0.0, radius);
+                if (m - a).norm() <= min_gap {
+                    // D drawn next to A: keep the interceptor clear of the evader.
+                    m = spawn_near(&mut rng, ctx, a, min_gap, radius + min_gap);
+                }
+                self.uav[1] = spawn_quad(&mut rng, sp, m);
+            }
         }
+        let di = if self.two_uavs {
+            self.dt_min_role(ctx, Role::Interceptor)
+        } else {
+            0.0
+        };
+        self.prev_dt_min = [dt0, di];
         let tl = &cfg.time_limit;
-        self.time_limit = (tl.factor * self.prev_dt_min + tl.margin).min(tl.cap);
+        self.time_limit = (tl.factor * dt0 + tl.margin).min(tl.cap);
     }
 
-    /// dt_min of the UAV to D with v_D in the current state, capped at [`DT_MIN_CAP`].
+    /// The target (position, required velocity) of a role, as in 2-D: the
+    /// evader flies to D with v_D; the interceptor to the evader's position
+    /// with `speed_ratio` |v_evader| along its line of sight to the evader,
+    /// or to D at rest when its objective aims there.
+    pub fn role_target(&self, ctx: &World3Context, role: Role) -> Mover3 {
+        match role {
+            Role::Evader => self.target,
+            Role::Interceptor if ctx.cfg.intercept.objective.aim() == Aim::TargetAtRest => Mover3 {
+                pos: self.target.pos,
+                vel: Vector3::zeros(),
+            },
+            Role::Interceptor => {
+                let (e, i) = (&self.uav[0], &self.uav[1]);
+                let los = (e.pos - i.pos).try_normalize(0.0).unwrap_or_default();
+                Mover3 {
+                    pos: e.pos,
+                    vel: los * (ctx.cfg.intercept.speed_ratio * e.vel.norm()),
+                }
+            }
+        }
+    }
+
+    /// The evader's dt_min to D with v_D in the current state, capped at [`DT_MIN_CAP`].
     pub fn dt_min(&self, ctx: &World3Context) -> f64 {
-        let u = &self.uav;
-        let v = dt_min(
-            &u.pos,
-            &u.vel,
-            &self.target.pos,
-            &self.target.vel,
-            &ctx.limits(u.pos.z),
-        );
+        self.dt_min_role(ctx, Role::Evader)
+    }
+
+    /// A role's dt_min to its [`World3::role_target`], capped at [`DT_MIN_CAP`].
+    pub fn dt_min_role(&self, ctx: &World3Context, role: Role) -> f64 {
+        let u = &self.uav[role.index()];
+        let t = self.role_target(ctx, role);
+        let v = dt_min(&u.pos, &u.vel, &t.pos, &t.vel, &ctx.limits(u.pos.z));
         if v.is_finite() {
             v.min(DT_MIN_CAP)
         } else {
@@ -317,51 +301,123 @@ impl World3 {
         }
     }
 
-    /// Writes the 27 raw observations (the opponent's terms: the scripted
-    /// interceptor's, in scenario 2).
-    pub fn observe(&self, out: &mut [f64]) {
-        let opponent = self.scripted.as_ref().map(|m| Mover3 {
-            pos: m.pos,
-            vel: m.velocity(),
-        });
-        observe3(&self.uav, &self.target, opponent.as_ref(), out);
+    fn dt_min_all(&self, ctx: &World3Context) -> [f64; 2] {
+        let e = self.dt_min_role(ctx, Role::Evader);
+        let i = if ctx.scenario == Scenario::Intercept {
+            self.dt_min_role(ctx, Role::Interceptor)
+        } else {
+            0.0
+        };
+        [e, i]
     }
 
-    /// Advances one control period under rotor commands `a` (in [0, 1], a
-    /// running episode: the caller checks both). Ends as the 2-D world does:
-    /// a state that blows up is restored and ends out of bounds; then leaving
-    /// the arena, |omega| above `omega_limit`, arrival within `l_stop`, the
-    /// time limit, in that order. The reward is the drop in dt_min, plus the
-    /// terminal bonus on arrival, minus `penalty` on a crash.
+    /// Writes the evader's 27 raw observations (the opponent's terms: the
+    /// scripted interceptor's in scenario 2, the interceptor's in scenario 3).
+    pub fn observe(&self, out: &mut [f64]) {
+        let opponent = match &self.scripted {
+            Some(m) => Some(Mover3 {
+                pos: m.pos,
+                vel: m.velocity(),
+            }),
+            None if self.two_uavs => Some(self.mover(Role::Interceptor)),
+            None => None,
+        };
+        observe3(&self.uav[0], &self.target, opponent.as_ref(), out);
+    }
+
+    /// Writes a role's 27 raw observations: its target terms are its
+    /// [`World3::role_target`] (D and v_D for an interceptor whose objective
+    /// shows it the evader's target), its opponent terms the other UAV's.
+    pub fn observe_role(&self, ctx: &World3Context, role: Role, out: &mut [f64]) {
+        if role == Role::Evader {
+            return self.observe(out);
+        }
+        let seen = if ctx.cfg.intercept.objective.sees_evader_target() {
+            Role::Evader
+        } else {
+            role
+        };
+        let target = self.role_target(ctx, seen);
+        let opponent = self.mover(Role::Evader);
+        observe3(&self.uav[1], &target, Some(&opponent), out);
+    }
+
+    fn mover(&self, role: Role) -> Mover3 {
+        let u = &self.uav[role.index()];
+        Mover3 {
+            pos: u.pos,
+            vel: u.vel,
+        }
+    }
+
+    /// Advances one control period under the evader's rotor commands `a`
+    /// (the interceptor's rotors, in scenario 3, at 0: use
+    /// [`World3::step_roles`] there), reporting the evader's reward.
     pub fn step(&mut self, ctx: &World3Context, a: &RotorCommands) -> StepReport3 {
+        let rep = self.step_roles(ctx, &[*a, [0.0; ROTOR_COUNT]]);
+        StepReport3 {
+            reward: rep.reward[0],
+            dt_min: rep.dt_min[0],
+            outcome: rep.outcome,
+        }
+    }
+
+    /// Advances one control period under each role's rotor commands (in
+    /// [0, 1], a running episode: the caller checks both; the interceptor's
+    /// are ignored outside scenario 3). Ends as the 2-D world does: a state
+    /// that blows up is restored and ends out of bounds; then interception,
+    /// leaving the arena or |omega| above `omega_limit` (the evader before
+    /// the interceptor), arrival within `l_stop`, the time limit, in that
+    /// order. Each reward is the drop in its role's dt_min; the evader gains
+    /// the terminal bonus on arrival; a crash costs its role `penalty`, and
+    /// an interception moves `penalty` from the evader to the interceptor.
+    pub fn step_roles(&mut self, ctx: &World3Context, a: &[RotorCommands; 2]) -> StepReport {
         let cfg = &ctx.cfg;
         let before = (self.uav, self.scripted);
         let n = cfg.substeps;
         let h = cfg.control_period / n as f64;
-        let local = ctx.dynamics.local_atmosphere(self.uav.pos.z);
+        let two = self.two_uavs;
+        let local0 = ctx.dynamics.local_atmosphere(self.uav[0].pos.z);
+        let local1 = if two {
+            ctx.dynamics.local_atmosphere(self.uav[1].pos.z)
+        } else {
+            local0
+        };
         let r2 = cfg.intercept_radius * cfg.intercept_radius;
         let mut intercepted = false;
         for _ in 0..n {
             // The interceptor steers on the UAV's state at the sub-step's start, as in 2-D.
-            let turn = self.scripted.as_ref().map(|m| m.turn(&self.uav));
-            ctx.dynamics.rk4_substep(&mut self.uav, a, h, &local);
+            let turn = self.scripted.as_ref().map(|m| m.turn(&self.uav[0]));
+            ctx.dynamics
+                .rk4_substep(&mut self.uav[0], &a[0], h, &local0);
+            if two {
+                ctx.dynamics
+                    .rk4_substep(&mut self.uav[1], &a[1], h, &local1);
+            }
             if let (Some(m), Some((rate, towards))) = (self.scripted.as_mut(), turn) {
                 m.advance(rate, &towards, h);
-                if (self.uav.pos - m.pos).norm_squared() < r2 {
-                    intercepted = true;
-                    break;
-                }
+            }
+            let other = match (&self.scripted, two) {
+                (Some(m), _) => Some(m.pos),
+                (None, true) => Some(self.uav[1].pos),
+                _ => None,
+            };
+            if other.is_some_and(|p| (self.uav[0].pos - p).norm_squared() < r2) {
+                intercepted = true;
+                break;
             }
         }
         self.time += cfg.control_period;
         self.steps += 1;
         let wild = |v: f64| v.is_nan() || v.abs() > STATE_LIMIT;
-        let blown = if self.uav.to_array().iter().any(|&v| wild(v)) {
+        let blown_up = |u: &Quad3State| u.to_array().iter().any(|&v| wild(v));
+        let blown = if blown_up(&self.uav[0]) {
             Some(Outcome::EvaderOutOfBounds)
-        } else if self
-            .scripted
-            .as_ref()
-            .is_some_and(|m| m.pos.iter().chain(m.heading.iter()).any(|&v| wild(v)))
+        } else if (two && blown_up(&self.uav[1]))
+            || self
+                .scripted
+                .as_ref()
+                .is_some_and(|m| m.pos.iter().chain(m.heading.iter()).any(|&v| wild(v)))
         {
             Some(Outcome::InterceptorOutOfBounds)
         } else {
@@ -370,15 +426,20 @@ impl World3 {
         if blown.is_some() {
             (self.uav, self.scripted) = before;
         }
-        let e = &self.uav;
+        let spinning = |u: &Quad3State| u.rates.norm() > cfg.omega_limit;
+        let (e, i) = (&self.uav[0], &self.uav[1]);
         let outcome = if let Some(blown) = blown {
             blown
         } else if intercepted {
             Outcome::Intercepted
         } else if !ctx.inside(&e.pos) {
             Outcome::EvaderOutOfBounds
-        } else if e.rates.norm() > cfg.omega_limit {
+        } else if spinning(e) {
             Outcome::EvaderSpin
+        } else if two && !ctx.inside(&i.pos) {
+            Outcome::InterceptorOutOfBounds
+        } else if two && spinning(i) {
+            Outcome::InterceptorSpin
         } else if (e.pos - self.target.pos).norm_squared() < cfg.l_stop * cfg.l_stop {
             Outcome::Reached
         } else if self.time >= self.time_limit - 1e-9 {
@@ -386,19 +447,34 @@ impl World3 {
         } else {
             Outcome::Running
         };
-        let now = self.dt_min(ctx);
-        let mut reward = self.prev_dt_min - now;
+        let now = self.dt_min_all(ctx);
+        let mut reward = [self.prev_dt_min[0] - now[0], 0.0];
+        if two {
+            reward[1] = self.prev_dt_min[1] - now[1];
+        }
         match outcome {
-            Outcome::Reached => reward += self.terminal_bonus(ctx, now),
-            Outcome::EvaderOutOfBounds | Outcome::EvaderSpin | Outcome::Intercepted => {
-                reward -= cfg.penalty
+            Outcome::Reached => {
+                reward[0] += self.terminal_bonus(ctx, now[0]);
+                if two {
+                    reward[1] -= cfg.intercept.arrival_penalty();
+                }
             }
-            _ => {}
+            Outcome::Intercepted => {
+                reward[0] -= cfg.penalty;
+                if two {
+                    reward[1] += cfg.penalty;
+                }
+            }
+            Outcome::EvaderOutOfBounds | Outcome::EvaderSpin => reward[0] -= cfg.penalty,
+            Outcome::InterceptorOutOfBounds | Outcome::InterceptorSpin => {
+                reward[1] -= if two { cfg.penalty } else { 0.0 }
+            }
+            Outcome::Running | Outcome::TimeLimit => {}
         }
         self.prev_dt_min = now;
         self.outcome = outcome;
         self.done = outcome.is_done();
-        StepReport3 {
+        StepReport {
             reward,
             dt_min: now,
             outcome,
@@ -409,7 +485,7 @@ impl World3 {
     /// world's, with 3-D velocities.
     pub fn terminal_bonus(&self, ctx: &World3Context, dt_n: f64) -> f64 {
         let b = &ctx.cfg.terminal_bonus;
-        let (ve, vd) = (self.uav.vel, self.target.vel);
+        let (ve, vd) = (self.uav[0].vel, self.target.vel);
         match b.kind {
             TerminalBonusKind::Paper => {
                 let mean = (vd + ve).norm().max(b.speed_floor);
