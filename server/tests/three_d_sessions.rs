@@ -1,7 +1,8 @@
 //! CreateSession's `dimensions`: 3 serves the quadrotor world (27
 //! observations, 4 actions, the spec saying so) stepping exactly as the
-//! sim's 3-D batch does; 0 means 2; 3-D evade opens; anything but 0, 2 and
-//! 3, or 3-D intercept, is INVALID_ARGUMENT naming the field,
+//! sim's 3-D batch does; 0 means 2; 3-D evade opens; 3-D intercept steps
+//! two agents on their own connections as the sim's batch steps both
+//! roles; anything but 0, 2 and 3 is INVALID_ARGUMENT naming the field,
 //! and 2 actions per world are refused by a 3-D session.
 
 mod common;
@@ -77,7 +78,7 @@ async fn zero_dimensions_mean_the_planar_world() {
 }
 
 #[tokio::test]
-async fn bad_dimensions_and_3d_scenarios_are_invalid_arguments() {
+async fn bad_dimensions_are_invalid_arguments() {
     let server = start().await;
     let mut c = client(&server).await;
     for d in [1, 4, 7] {
@@ -89,17 +90,45 @@ async fn bad_dimensions_and_3d_scenarios_are_invalid_arguments() {
             "dimensions: must be 2 or 3",
         );
     }
-    let mut req = create_req(pb::Scenario::Intercept, 2, 1);
-    req.dimensions = 3;
-    assert_status(
-        c.create_session(req).await,
-        Code::InvalidArgument,
-        "the 3-D world has fly_to_point and evade only so far",
-    );
     let mut req = create_req(pb::Scenario::Evade, 2, 1);
     req.dimensions = 3;
     let created = c.create_session(req).await.unwrap().into_inner();
     remember(&created);
     assert_eq!(created.spec.unwrap().observation_size, 27);
+    server.shutdown().await;
+}
+
+#[tokio::test]
+async fn a_3d_intercept_session_steps_two_agents() {
+    let server = start().await;
+    let (s, mut ce, e, mut ci, i) = two_agents(&server, 2, 9, |r| r.dimensions = 3).await;
+    let mut opts = BatchOptions::new(Scenario::Intercept, 2, 9);
+    opts.dimensions = 3;
+    let mut local = Batch::new(SimConfig::default(), opts).unwrap();
+    local.reset(None, None).unwrap();
+    let (re, ri) = tokio::join!(reset(&mut ce, &s, &e), reset(&mut ci, &s, &i));
+    let (re, ri) = (re.unwrap(), ri.unwrap());
+    assert_eq!(unpack(&re.observations), local.observations(Role::Evader));
+    assert_eq!(
+        unpack(&ri.observations),
+        local.observations(Role::Interceptor)
+    );
+    for k in 0..20 {
+        let ae: Vec<f64> = (0..8).map(|j| 0.55 + 0.01 * ((j + k) % 5) as f64).collect();
+        let ai: Vec<f64> = (0..8).map(|j| 0.62 - 0.01 * ((j + k) % 3) as f64).collect();
+        let (re, ri) = tokio::join!(
+            step(&mut ce, &s, &e, pack(&ae)),
+            step(&mut ci, &s, &i, pack(&ai))
+        );
+        let (re, ri) = (re.unwrap(), ri.unwrap());
+        local.step(&[&ae, &ai]).unwrap();
+        assert_eq!(unpack(&re.observations), local.observations(Role::Evader));
+        assert_eq!(
+            unpack(&ri.observations),
+            local.observations(Role::Interceptor)
+        );
+        assert_eq!(unpack(&re.rewards), local.rewards(Role::Evader));
+        assert_eq!(unpack(&ri.rewards), local.rewards(Role::Interceptor));
+    }
     server.shutdown().await;
 }

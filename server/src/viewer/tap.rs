@@ -186,10 +186,20 @@ fn world_view(batch: &Batch, i: usize, last: Outcome) -> WorldView {
                 e.pos.z as f32,
                 (-axis.x).atan2(axis.z) as f32,
             ],
-            interceptor: w.scripted().map(|m| {
-                let h = m.heading;
-                [m.pos.x as f32, m.pos.z as f32, h.z.atan2(h.x) as f32]
-            }),
+            interceptor: if batch.roles().contains(&Role::Interceptor) {
+                let m = w.uav_of(Role::Interceptor);
+                let axis = m.thrust_axis();
+                Some([
+                    m.pos.x as f32,
+                    m.pos.z as f32,
+                    (-axis.x).atan2(axis.z) as f32,
+                ])
+            } else {
+                w.scripted().map(|m| {
+                    let h = m.heading;
+                    [m.pos.x as f32, m.pos.z as f32, h.z.atan2(h.x) as f32]
+                })
+            },
             target: [
                 d.pos.x as f32,
                 d.pos.z as f32,
