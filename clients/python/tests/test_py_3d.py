@@ -2,8 +2,9 @@
 have 27 observations and 4 rotor commands, pass gymnasium's checker, render
 in the vertical plane through the UAV and D, and step; ``uavsim/Evade3D-v0``
 shows its interceptor; torchrl's ``UavEnv(dimensions=3)`` passes its spec
-check; a 3-D intercept session is refused; the plane view of a hand-built observation has the
-2-D layout's values."""
+check; ``uavsim/Intercept3D-v0`` passes gymnasium's checker against the server's pilot,
+and the PettingZoo env with ``dimensions=3`` passes PettingZoo's API test with both
+quadrotors learning, as torchrl's multi-agent env passes its spec check; the plane view of a hand-built observation has the 2-D layout's values."""
 
 import json
 import math
@@ -13,8 +14,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import uavsim
-from uavsim.envs import FlyToPoint3DEnv
+from uavsim.envs3d import FlyToPoint3DEnv
 from uavsim.render import TARGET, plane_view
 
 
@@ -80,9 +80,50 @@ def test_torchrl_env_specs_pass_in_3d(address):
         env.close()
 
 
-def test_a_3d_intercept_session_is_refused(client):
-    with pytest.raises(uavsim.InvalidArgument, match="fly_to_point and evade only"):
-        client.create_session("intercept", num_worlds=1, dimensions=3)
+def test_the_3d_intercept_id_passes_the_checker(address):
+    env = gym.make("uavsim/Intercept3D-v0", address=address, seed=6)
+    try:
+        check_env(env.unwrapped, skip_render_check=True)
+        obs, _ = env.reset(seed=6)
+        assert obs.shape == (27,) and env.action_space.shape == (4,)
+        # The evader sees the interceptor's quadrotor, and the pilot flies it.
+        assert obs[19] > 0.0 and np.linalg.norm(obs[20:23]) == pytest.approx(1.0)
+        first = obs[19]
+        for _ in range(40):
+            obs, _, term, trunc, _ = env.step(np.full(4, 0.5837))
+            if term or trunc:
+                break
+        assert obs[19] != first
+    finally:
+        env.close()
+
+
+def test_torchrl_multi_agent_specs_pass_in_3d(address):
+    pytest.importorskip("torchrl")
+    from torchrl.envs.utils import check_env_specs
+
+    from uavsim.torchrl import UavMultiAgentEnv
+
+    env = UavMultiAgentEnv(address, num_envs=2, dimensions=3, seed=4)
+    try:
+        assert env.action_spec["interceptor", "action"].shape[-1] == 4
+        check_env_specs(env, break_when_any_done="both")
+    finally:
+        env.close()
+
+
+def test_pettingzoo_in_3d_passes_the_api_test(address):
+    from pettingzoo.test import parallel_api_test
+
+    import uavsim.pettingzoo
+
+    env = uavsim.pettingzoo.parallel_env(address=address, seed=2, dimensions=3)
+    try:
+        assert all(env.action_space(a).shape == (4,) for a in env.possible_agents)
+        assert all(env.observation_space(a).shape == (27,) for a in env.possible_agents)
+        parallel_api_test(env, num_cycles=300)
+    finally:
+        env.close()
 
 
 def test_the_3d_evade_id_shows_the_interceptor(address):
@@ -153,3 +194,25 @@ def test_train_evaluate_and_plot_in_3d(uavsim_server, tmp_path):  # noqa: F811 -
     assert rep["dimensions"] == 3 and rep["policy"]["episodes"] == 4 and "pilot" not in rep
     pngs = plot.trajectory_plots(npz, tmp_path / "fig")
     assert len(pngs) == 1 and pngs[0].stat().st_size > 5_000
+
+
+def test_self_play_trains_and_evaluates_in_3d(uavsim_server, tmp_path):  # noqa: F811 - fixture from conftest
+    """``--self-play single --scenario intercept --dimensions 3`` trains both quadrotors in
+    one session, and evaluate flies the evader against the trained interceptor."""
+    pytest.importorskip("torchrl")
+    from _train_helpers import SHORT, train_small
+
+    from uavsim import evaluate
+
+    out, summary = train_small(
+        tmp_path,
+        uavsim_server.address,
+        *("--algo", "td3", "--scenario", "intercept", "--self-play", "single", "--dimensions", "3"),
+    )
+    assert summary["frames"] >= 2500
+    args = ["--address", uavsim_server.address, "--checkpoint", str(out / "policy_evader.pt")]
+    args += ["--opponent-checkpoint", str(out / "policy_interceptor.pt"), "--episodes", "3", "--seed", "2"]
+    args += ["--json", str(tmp_path / "r.json"), *SHORT]
+    assert evaluate.main(args) == 0
+    rep = json.loads((tmp_path / "r.json").read_text())
+    assert rep["dimensions"] == 3 and rep["policy"]["episodes"] == 3

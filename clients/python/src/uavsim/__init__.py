@@ -1,9 +1,10 @@
-"""uavsim: Python client of the uavsim gRPC server (2-D quadrotor RL world).
+"""uavsim: Python client of the uavsim gRPC server (the quadrotor RL world, in 2-D or 3-D).
 
 * :class:`Client` - sessions, agents, stepping (unary, futures, stream);
   see :mod:`uavsim.client`.
 * gymnasium ids ``uavsim/FlyToPoint-v0``, ``uavsim/Evade-v0`` and
-  ``uavsim/Intercept-v0``, registered on import; see :mod:`uavsim.envs`.
+  ``uavsim/Intercept-v0``, and their ``...3D-v0`` twins in the 3-D world,
+  registered on import; see :mod:`uavsim.envs` and :mod:`uavsim.envs3d`.
 * PettingZoo: :func:`uavsim.pettingzoo.parallel_env`.
 * torchrl (extra ``uavsim-client[torch]``): :class:`uavsim.torchrl.UavEnv` and
   :class:`uavsim.torchrl.UavMultiAgentEnv`.

@@ -53,13 +53,9 @@ __all__ = [
     "UavEnv",
     "UavVectorEnv",
     "FlyToPointEnv",
-    "FlyToPoint3DEnv",
-    "Evade3DEnv",
     "EvadeEnv",
     "InterceptEnv",
     "make_fly_to_point_vec",
-    "make_fly_to_point_3d_vec",
-    "make_evade_3d_vec",
     "make_evade_vec",
     "make_intercept_vec",
     "ENV_IDS",
@@ -74,6 +70,7 @@ ENV_IDS = {
     "uavsim/Intercept-v0": Scenario.INTERCEPT,
     "uavsim/FlyToPoint3D-v0": Scenario.FLY_TO_POINT,
     "uavsim/Evade3D-v0": Scenario.EVADE,
+    "uavsim/Intercept3D-v0": Scenario.INTERCEPT,
 }
 
 _GYM_AUTORESET = {
@@ -116,8 +113,8 @@ class UavEnv(gymnasium.Env):
             :class:`uavsim.DeadlineExceeded`.
         label: label of the created session.
         action_repeat: control periods each step holds the actions for (1 to 100; see :meth:`uavsim.Client.create_session`).
-        dimensions: 2 (default) or 3, the quadrotor world (fly_to_point and
-            evade so far: 27 observations, 4 actions; the ``...3D-v0`` ids set it).
+        dimensions: 2 (default) or 3, the quadrotor world (27 observations,
+            4 actions; the ``...3D-v0`` ids of :mod:`uavsim.envs3d` set it).
         render_mode: ``None`` (default), ``"rgb_array"`` (:meth:`render`
             returns a 480x640x3 uint8 frame: arena, trail, UAV with its
             thrust, D with v_D, the opponent, the Bezier estimate; see
@@ -267,24 +264,6 @@ class FlyToPointEnv(UavEnv):
     def __init__(self, address: str | None = None, **kwargs):
         """See :class:`UavEnv`."""
         super().__init__(address, Scenario.FLY_TO_POINT, **kwargs)
-
-
-class FlyToPoint3DEnv(UavEnv):
-    """:class:`UavEnv` of fly_to_point in the 3-D quadrotor world (``uavsim/FlyToPoint3D-v0``):
-    27 observations and 4 rotor commands (see docs/world3d.md)."""
-
-    def __init__(self, address: str | None = None, **kwargs):
-        """See :class:`UavEnv`."""
-        super().__init__(address, Scenario.FLY_TO_POINT, dimensions=3, **kwargs)
-
-
-class Evade3DEnv(UavEnv):
-    """:class:`UavEnv` of evade in the 3-D quadrotor world (``uavsim/Evade3D-v0``): the
-    scripted interceptor chases in 3-D (see docs/world3d.md)."""
-
-    def __init__(self, address: str | None = None, **kwargs):
-        """See :class:`UavEnv`."""
-        super().__init__(address, Scenario.EVADE, dimensions=3, **kwargs)
 
 
 class EvadeEnv(UavEnv):
@@ -522,24 +501,15 @@ make_evade_vec = _vec_factory(Scenario.EVADE)
 make_intercept_vec = _vec_factory(Scenario.INTERCEPT)
 
 
-def make_evade_3d_vec(num_envs: int = 1, address=None, **kwargs) -> UavVectorEnv:
-    """Vector entry point of the 3-D evade scenario (see :class:`UavVectorEnv`)."""
-    return UavVectorEnv(num_envs=num_envs, address=address, scenario=Scenario.EVADE, dimensions=3, **kwargs)
-
-
-def make_fly_to_point_3d_vec(num_envs: int = 1, address=None, **kwargs) -> UavVectorEnv:
-    """Vector entry point of the 3-D fly_to_point scenario (see :class:`UavVectorEnv`)."""
-    return UavVectorEnv(num_envs=num_envs, address=address, scenario=Scenario.FLY_TO_POINT, dimensions=3, **kwargs)
-
-
 def register_envs() -> None:
-    """Register the gymnasium ids: the three scenarios and 3-D fly_to_point (idempotent; done on ``import uavsim``)."""
+    """Register the gymnasium ids: the three scenarios in 2-D and in 3-D (idempotent; done on ``import uavsim``)."""
     entries = {
         "uavsim/FlyToPoint-v0": ("uavsim.envs:FlyToPointEnv", "uavsim.envs:make_fly_to_point_vec"),
         "uavsim/Evade-v0": ("uavsim.envs:EvadeEnv", "uavsim.envs:make_evade_vec"),
         "uavsim/Intercept-v0": ("uavsim.envs:InterceptEnv", "uavsim.envs:make_intercept_vec"),
-        "uavsim/FlyToPoint3D-v0": ("uavsim.envs:FlyToPoint3DEnv", "uavsim.envs:make_fly_to_point_3d_vec"),
-        "uavsim/Evade3D-v0": ("uavsim.envs:Evade3DEnv", "uavsim.envs:make_evade_3d_vec"),
+        "uavsim/FlyToPoint3D-v0": ("uavsim.envs3d:FlyToPoint3DEnv", "uavsim.envs3d:make_fly_to_point_3d_vec"),
+        "uavsim/Evade3D-v0": ("uavsim.envs3d:Evade3DEnv", "uavsim.envs3d:make_evade_3d_vec"),
+        "uavsim/Intercept3D-v0": ("uavsim.envs3d:Intercept3DEnv", "uavsim.envs3d:make_intercept_3d_vec"),
     }
     for env_id, (entry, vec_entry) in entries.items():
         if env_id in gymnasium.registry:

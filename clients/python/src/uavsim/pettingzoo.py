@@ -48,6 +48,8 @@ class UavParallelEnv(ParallelEnv):
         timeout: per-call deadline in seconds.
         label: session label.
         action_repeat: control periods each step holds the actions for (1 to 100; see :meth:`uavsim.Client.create_session`).
+        dimensions: 2 (default) or 3, two quadrotors in the 3-D world (27
+            observations and 4 rotor commands per agent).
         render_mode: must be ``None``.
 
     Attributes:
@@ -68,6 +70,7 @@ class UavParallelEnv(ParallelEnv):
         timeout: float = 30.0,
         label: str = "",
         action_repeat: int = 1,
+        dimensions: int = 2,
         render_mode: str | None = None,
     ):
         """Connect, create the session and join both roles."""
@@ -92,6 +95,7 @@ class UavParallelEnv(ParallelEnv):
             timeout=timeout,
             label=label or "pettingzoo intercept",
             action_repeat=action_repeat,
+            dimensions=dimensions,
         )
         self._closed = False
         self._agents = {name: self._shards.agent(_ROLES[name]) for name in AGENTS}

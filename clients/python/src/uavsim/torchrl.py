@@ -258,7 +258,7 @@ class UavMultiAgentEnv(EnvBase):
         address: ``"host:port"`` (default ``$UAVSIM_ADDRESS``).
         num_envs: number of worlds N.
         seed, settings, observation_scaling, timeout, label, action_repeat: as for :class:`UavEnv`.
-        dtype, device, clip_actions: as for :class:`UavEnv`.
+        dtype, device, clip_actions, dimensions: as for :class:`UavEnv`.
     """
 
     #: group name -> agent names (one agent per group).
@@ -278,6 +278,7 @@ class UavMultiAgentEnv(EnvBase):
         timeout: float = 30.0,
         label: str = "",
         action_repeat: int = 1,
+        dimensions: int = 2,
     ):
         """Connect, create the session, join both roles and build the specs."""
         address = resolve_address(address)
@@ -296,6 +297,7 @@ class UavMultiAgentEnv(EnvBase):
             timeout=timeout,
             label=label or "torchrl multi-agent intercept",
             action_repeat=action_repeat,
+            dimensions=dimensions,
         )
         self._agents = {g: self._shards.agent(g) for g in self.group_map}
         session = self._shards.sessions[0]

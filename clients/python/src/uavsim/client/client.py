@@ -145,8 +145,8 @@ class Client(Connection):
                 and a step's reward is the sum over the periods flown (a world
                 stops where its episode ends).
             dimensions: 2 (the paper's planar world) or 3 (the quadrotor
-                world: 27 observations and 4 actions per world, fly_to_point
-                only so far; see docs/world3d.md).
+                world: 27 observations and 4 actions per world, every
+                scenario; see docs/world3d.md).
 
         Returns:
             a :class:`Session` that closes the server session when used as a

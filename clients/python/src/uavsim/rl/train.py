@@ -101,9 +101,7 @@ def make_env(args, address, settings: dict):
         action_repeat=args.action_repeat,
     )
     if args.self_play == "single":
-        if args.dimensions != 2:
-            raise SystemExit("--self-play trains intercept, which is 2-D only so far")
-        return UavMultiAgentEnv(num_envs=args.num_worlds, **common)
+        return UavMultiAgentEnv(num_envs=args.num_worlds, dimensions=args.dimensions, **common)
     if args.session:
         env = UavEnv(address=address, session=args.session, role=role, partner_wait=600.0)
         if env.spec_info.dimensions != args.dimensions:
