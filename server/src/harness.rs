@@ -39,6 +39,7 @@ pub fn decode_all(data: &[u8]) {
     let _ = pb::ResetRequest::decode(data);
     let _ = pb::StepRequest::decode(data);
     let _ = pb::StreamRequest::decode(data);
+    let _ = pb::GetWorldStatesRequest::decode(data);
 }
 
 fn check<T>(what: &str, r: &Result<T, tonic::Status>) {
@@ -152,7 +153,16 @@ async fn run_async(data: &[u8]) {
         let all: Vec<_> = sends.collect();
         join_all(all).await;
     }
-    // The session still answers.
+    // The session still answers, its states too.
+    for agent in &agents {
+        let r = svc
+            .get_world_states(Request::new(pb::GetWorldStatesRequest {
+                session_id: sid.clone(),
+                agent_id: agent.clone(),
+            }))
+            .await;
+        check("GetWorldStates", &r);
+    }
     let info = svc
         .get_session(Request::new(pb::GetSessionRequest { session_id: sid }))
         .await;

@@ -38,6 +38,7 @@ pub mod admission;
 pub mod auth;
 pub mod chores;
 pub mod conn;
+pub mod convert;
 pub mod edge;
 pub mod error;
 #[doc(hidden)]

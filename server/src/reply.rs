@@ -43,7 +43,7 @@ impl Reply {
 }
 
 /// Encodes f64 values as a packed F64LE array.
-fn encode_f64le(values: &[f64]) -> Bytes {
+pub(crate) fn encode_f64le(values: &[f64]) -> Bytes {
     let mut out = Vec::with_capacity(values.len() * 8);
     for v in values {
         out.extend_from_slice(&v.to_le_bytes());

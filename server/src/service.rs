@@ -10,18 +10,20 @@ use std::sync::Arc;
 use tokio_util::sync::CancellationToken;
 use tonic::{Request, Response, Status, Streaming};
 use tracing::Instrument;
-use uavsim::{AutoresetMode, ObservationScaling, Role, Scenario, SimConfig};
+use uavsim::SimConfig;
 use uavsim_proto::v1 as pb;
 use uavsim_proto::v1::simulator_server::Simulator;
 
 use crate::admission::{conn_of, reserve, Reservation};
 use crate::auth::Tenant;
 use crate::conn::ConnInfo;
+use crate::convert::{session_info, session_spec};
 use crate::edge::{self, reply_bytes_per_world, Actions};
 use crate::error::{Error, Result};
 use crate::metrics::Metrics;
 use crate::registry::Registry;
-use crate::session::{Session, SessionInfo, SessionSpec, TickKind};
+use crate::reply::encode_f64le;
+use crate::session::{Session, TickKind};
 use crate::stream::{self, ResponseStream, StreamOut};
 
 /// Bytes a reply takes beyond its per-world arrays, at most.
@@ -243,6 +245,7 @@ impl Simulator for SimulatorService {
                 "observation_scaling",
                 "settings_overrides",
                 "reset_mask",
+                "world_states",
             ]
             .iter()
             .map(|s| s.to_string())
@@ -429,6 +432,29 @@ impl Simulator for SimulatorService {
         Ok(with_reservation(reply, reservation))
     }
 
+    async fn get_world_states(
+        &self,
+        request: Request<pb::GetWorldStatesRequest>,
+    ) -> Result<Response<pb::WorldStates>, Status> {
+        let conn = conn_of(request.extensions()).cloned();
+        let req = request.into_inner();
+        let _e = tracing::debug_span!("GetWorldStates", session_id = %req.session_id).entered();
+        let r = self
+            .registry
+            .get(&req.session_id)
+            .and_then(|s| s.world_states(&req.agent_id))
+            .and_then(|(tick, states)| {
+                let reply = pb::WorldStates {
+                    tick,
+                    names: uavsim::WORLD_STATE_NAMES.map(String::from).to_vec(),
+                    states: encode_f64le(&states),
+                };
+                budgeted(conn.as_ref(), reply)
+            });
+        log_result(&r);
+        Ok(r?)
+    }
+
     type StepStreamStream = ResponseStream;
 
     async fn step_stream(
@@ -447,98 +473,5 @@ impl Simulator for SimulatorService {
             move |request_id, e| refusing.refusal(request_id, e),
         );
         Ok(Response::new(responses))
-    }
-}
-
-/// A session's spec as the protocol sends it (CreateSession, JoinSession,
-/// GetSession, ListSessions).
-fn session_spec(spec: &SessionSpec) -> pb::SessionSpec {
-    let opts = &spec.options;
-    let os = &spec.observation;
-    let observation = pb::ArraySpec {
-        names: os.names.iter().map(|s| s.to_string()).collect(),
-        low: os.low.to_vec(),
-        high: os.high.to_vec(),
-        scale: os.scale.to_vec(),
-        units: os.units.iter().map(|s| s.to_string()).collect(),
-    };
-    let k = spec.action_names.len();
-    let action = pb::ArraySpec {
-        names: spec.action_names.iter().map(|s| s.to_string()).collect(),
-        low: vec![0.0; k],
-        high: vec![1.0; k],
-        scale: vec![1.0; k],
-        units: vec!["1".to_string(); k],
-    };
-    let roles = spec
-        .roles
-        .iter()
-        .map(|&(role, agent_controlled)| pb::RoleSpec {
-            role: role_to_pb(role) as i32,
-            agent_controlled,
-            observation: Some(observation.clone()),
-            action: Some(action.clone()),
-        })
-        .collect();
-    pb::SessionSpec {
-        scenario: scenario_to_pb(opts.scenario) as i32,
-        num_worlds: opts.num_worlds as u32,
-        seed: opts.seed,
-        first_world_index: opts.first_world_index,
-        autoreset: autoreset_to_pb(opts.autoreset) as i32,
-        observation_scaling: scaling_to_pb(opts.scaling) as i32,
-        control_period: spec.control_period,
-        roles,
-        config_json: spec.config_json.clone(),
-        observation_size: os.names.len() as u32,
-        action_size: k as u32,
-        action_repeat: opts.action_repeat,
-        dimensions: opts.dimensions,
-    }
-}
-
-/// A session's description as GetSession and ListSessions send it.
-fn session_info(info: &SessionInfo<'_>) -> pb::SessionInfo {
-    pb::SessionInfo {
-        session_id: info.id.to_string(),
-        spec: Some(session_spec(info.spec)),
-        joined_roles: info
-            .joined_roles
-            .iter()
-            .map(|&r| role_to_pb(r) as i32)
-            .collect(),
-        ticks: info.ticks,
-        label: info.label.to_string(),
-        idle_ms: info.idle.as_millis() as u64,
-    }
-}
-
-fn role_to_pb(r: Role) -> pb::Role {
-    match r {
-        Role::Evader => pb::Role::Evader,
-        Role::Interceptor => pb::Role::Interceptor,
-    }
-}
-
-fn scenario_to_pb(s: Scenario) -> pb::Scenario {
-    match s {
-        Scenario::FlyToPoint => pb::Scenario::FlyToPoint,
-        Scenario::Evade => pb::Scenario::Evade,
-        Scenario::Intercept => pb::Scenario::Intercept,
-    }
-}
-
-fn autoreset_to_pb(m: AutoresetMode) -> pb::AutoresetMode {
-    match m {
-        AutoresetMode::NextStep => pb::AutoresetMode::NextStep,
-        AutoresetMode::SameStep => pb::AutoresetMode::SameStep,
-        AutoresetMode::Disabled => pb::AutoresetMode::Disabled,
-    }
-}
-
-fn scaling_to_pb(s: ObservationScaling) -> pb::ObservationScaling {
-    match s {
-        ObservationScaling::Raw => pb::ObservationScaling::Raw,
-        ObservationScaling::Normalized => pb::ObservationScaling::Normalized,
     }
 }

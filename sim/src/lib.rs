@@ -44,7 +44,9 @@ pub mod validate;
 pub mod world;
 pub mod world3d;
 
-pub use batch::{Batch, BatchOptions, MAX_ACTION_REPEAT, MAX_WORLDS};
+pub use batch::{
+    Batch, BatchOptions, MAX_ACTION_REPEAT, MAX_WORLDS, WORLD_STATE_NAMES, WORLD_STATE_SIZE,
+};
 pub use bezier::{dt_min, DtMinLimits};
 pub use config::SimConfig;
 pub use error::{ConfigError, SimError};

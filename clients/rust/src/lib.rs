@@ -49,7 +49,7 @@ pub use client::{
     parse_join_ticket, AuthInterceptor, Client, ClientOptions, RawClient, SessionPage, TlsOptions,
 };
 pub use error::{is_graceful_go_away, Error, Result, BARRIER_TIMEOUT};
-pub use output::{ResetOutput, StepOutput};
+pub use output::{ResetOutput, StepOutput, WorldStates};
 pub use session::{Agent, Session};
 pub use stream::{AgentStream, Reply, ReplyBody};
 pub use tonic::Code;

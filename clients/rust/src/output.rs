@@ -195,3 +195,38 @@ mod tests {
             .contains("outcome"));
     }
 }
+
+/// Each world's bodies in world coordinates (GetWorldStates), decoded.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WorldStates {
+    /// The tick the states follow.
+    pub tick: u64,
+    /// The names of one world's values, in order (`t`, `evader_x`, ...).
+    pub names: Vec<String>,
+    /// N x `names.len()` values, row-major.
+    pub states: Vec<f64>,
+}
+
+impl WorldStates {
+    pub(crate) fn decode(m: pb::WorldStates, n: usize) -> Result<Self> {
+        let states = codec::decode_f64_le(&m.states)?;
+        check_len("world_states.states", &states, n * m.names.len())?;
+        Ok(Self {
+            tick: m.tick,
+            names: m.names,
+            states,
+        })
+    }
+
+    /// The values of world `i`.
+    pub fn world(&self, i: usize) -> &[f64] {
+        let k = self.names.len();
+        &self.states[i * k..(i + 1) * k]
+    }
+
+    /// World `i`'s value called `name`, if the server sends one.
+    pub fn value(&self, i: usize, name: &str) -> Option<f64> {
+        let j = self.names.iter().position(|n| n == name)?;
+        Some(self.world(i)[j])
+    }
+}

@@ -7,7 +7,7 @@ use uavsim_proto::v1 as pb;
 use crate::client::{make_ticket, Client, Credentials};
 use crate::codec;
 use crate::error::{Error, Result};
-use crate::output::{ResetOutput, StepOutput};
+use crate::output::{ResetOutput, StepOutput, WorldStates};
 use crate::stream::AgentStream;
 use crate::types::{Role, RoleSpec, SessionInfo, SessionSpec};
 
@@ -247,6 +247,21 @@ impl Agent {
             .await?
             .into_inner();
         StepOutput::decode(r, self.num_worlds(), self.observation_size())
+    }
+
+    /// Where each world's bodies are, in world coordinates (positions,
+    /// velocities, the evader's attitude, D), between ticks; changes nothing.
+    pub async fn world_states(&self) -> Result<WorldStates> {
+        let r = self
+            .client
+            .raw()
+            .get_world_states(pb::GetWorldStatesRequest {
+                session_id: self.session_id.to_string(),
+                agent_id: self.agent_id.to_string(),
+            })
+            .await?
+            .into_inner();
+        WorldStates::decode(r, self.num_worlds())
     }
 
     /// Opens a pipelined step stream for this agent (`StepStream`): send

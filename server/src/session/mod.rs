@@ -28,6 +28,7 @@
 mod barrier;
 mod meta;
 mod ownership;
+mod states;
 mod tick;
 
 use std::sync::{Arc, Mutex, MutexGuard, TryLockError};

@@ -20,8 +20,10 @@ mod drive;
 mod kernel;
 pub mod model;
 mod options;
+mod states;
 
 pub use options::{BatchOptions, MAX_ACTION_REPEAT, MAX_WORLDS};
+pub use states::{WORLD_STATE_NAMES, WORLD_STATE_SIZE};
 
 use drive::{reset_worlds, run, Flags, ResetOut, Shared};
 use model::Model;
