@@ -165,7 +165,8 @@ def test_plane_view_of_a_level_uav_with_d_ahead_and_above():
 
 def test_train_evaluate_and_plot_in_3d(uavsim_server, tmp_path):  # noqa: F811 - fixture from conftest
     """``python -m uavsim.train --dimensions 3`` learns on 27 observations and 4 actions,
-    evaluate picks the dimensions up from the run, and the trajectory plot draws the flight."""
+    evaluate picks the dimensions up from the run and records the server's world states, and
+    the trajectory plot draws the flight from them."""
     pytest.importorskip("torchrl")
     pytest.importorskip("matplotlib")
     from _train_helpers import SHORT, train_small
@@ -192,6 +193,15 @@ def test_train_evaluate_and_plot_in_3d(uavsim_server, tmp_path):  # noqa: F811 -
     assert evaluate.main(args) == 0
     rep = json.loads((tmp_path / "r.json").read_text())
     assert rep["dimensions"] == 3 and rep["policy"]["episodes"] == 4 and "pilot" not in rep
+    # The recorded world states are where the observations say: the distance to D is L_D.
+    data = np.load(npz)
+    names = [str(x) for x in data["state_names"]]
+    states, obs = data["policy_states"][0], data["policy_evader_obs"][0]
+    n = int(data["policy_length"][0]) + 1
+    col = {k: states[:n, names.index(k)] for k in names}
+    gap = np.stack([col[f"target_{a}"] - col[f"evader_{a}"] for a in "xyh"], axis=1)
+    assert np.allclose(np.linalg.norm(gap, axis=1), obs[:n, 11], rtol=1e-5)
+    assert np.allclose(col["evader_h"], obs[:n, 0], rtol=1e-5)
     pngs = plot.trajectory_plots(npz, tmp_path / "fig")
     assert len(pngs) == 1 and pngs[0].stat().st_size > 5_000
 

@@ -47,6 +47,7 @@ from .types import (
     SessionInfo,
     SessionSpec,
     StepResult,
+    WorldStates,
 )
 
 __all__ = [
@@ -59,6 +60,7 @@ __all__ = [
     "ShardedAgent",
     "StepResult",
     "ResetResult",
+    "WorldStates",
     "ArraySpec",
     "RoleSpec",
     "SessionSpec",

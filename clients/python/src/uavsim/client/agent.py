@@ -19,7 +19,7 @@ from ..enums import Role
 from ..errors import DeadlineExceeded, UavsimError, error_for_code, status_code_from_int
 from .stream import END, open_pipe
 from .transport import Connection
-from .types import ResetResult, RoleSpec, SessionSpec, StepResult
+from .types import ResetResult, RoleSpec, SessionSpec, StepResult, WorldStates
 
 __all__ = ["Agent", "StepFuture", "StepStream"]
 
@@ -167,6 +167,13 @@ class Agent:
         req = self._step_request(actions, clip, validate)
         t = self.client.barrier_timeout() if timeout is None else timeout
         return self._decode_step(self._retrying(lambda: self.client._call("Step", req, t)))
+
+    def world_states(self, timeout: float | None = None) -> WorldStates:
+        """Where each world's bodies are, in world coordinates (positions,
+        velocities, the evader's attitude, D), after the last tick; changes
+        nothing. See :class:`uavsim.WorldStates`."""
+        req = pb.GetWorldStatesRequest(session_id=self.session_id, agent_id=self.agent_id)
+        return WorldStates.from_proto(self.client._call("GetWorldStates", req, timeout), self.num_worlds)
 
     def _retrying(self, call):
         """Run ``call``, retrying server barrier deadlines for :attr:`partner_wait` seconds."""

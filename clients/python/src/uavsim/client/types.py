@@ -28,6 +28,7 @@ __all__ = [
     "SessionInfo",
     "StepResult",
     "ResetResult",
+    "WorldStates",
 ]
 
 #: What the API accepts as a role: a :class:`uavsim.Role`, its name or its value.
@@ -345,3 +346,40 @@ class ResetResult(tuple):
             np.concatenate([p[1] for p in parts]),
             parts[0].tick,
         )
+
+
+class WorldStates:
+    """Each world's bodies in world coordinates (``GetWorldStates``): the
+    observations are in the body frame, these are where things are.
+
+    Attributes:
+        tick: the session tick the states follow.
+        names: the names of one world's values (``t``, ``evader_x``,
+            ``evader_y``, ``evader_h``, ..., ``target_vh``); the world is
+            (x, y, H), a 2-D world its x-H plane (y = 0).
+        states: float64 [N, len(names)].
+    """
+
+    def __init__(self, tick: int, names: Sequence[str], states: np.ndarray):
+        """Wrap decoded values."""
+        self.tick = int(tick)
+        self.names = tuple(names)
+        self.states = states
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """float64 [N]: the value called ``name`` in every world."""
+        try:
+            return self.states[:, self.names.index(name)]
+        except ValueError:
+            raise KeyError(f"no world state {name!r}; the server sends {', '.join(self.names)}") from None
+
+    def vector(self, body: str, quantity: str = "") -> np.ndarray:
+        """float64 [N, 3]: ``body``'s (``"evader"``, ``"opponent"``, ``"target"``)
+        position, or with ``quantity="v"`` its velocity, as (x, y, H)."""
+        return np.stack([self[f"{body}_{quantity}{axis}"] for axis in "xyh"], axis=1)
+
+    @classmethod
+    def from_proto(cls, msg: pb.WorldStates, num_worlds: int) -> WorldStates:
+        """Decode a protobuf ``WorldStates``."""
+        names = list(msg.names)
+        return cls(msg.tick, names, _codec.decode_f64(msg.states, (num_worlds, len(names)), "states"))

@@ -18,7 +18,9 @@ evaluated role), or by a second checkpoint (``--opponent-checkpoint``, both
 roles then agents).
 
 ``--trajectories FILE.npz`` stores the raw observations and dt_min of the
-first ``--num-trajectories`` episodes for :mod:`uavsim.plot`.
+first ``--num-trajectories`` episodes for :mod:`uavsim.plot`, and the
+server's world states (positions in world coordinates: a 3-D flight's
+bearing is not in the observations).
 """
 
 from __future__ import annotations
@@ -74,7 +76,8 @@ def run_episodes(
 
     Returns per-world arrays (outcome, length in control periods, return, final
     reward per role) and, with ``record`` > 0, the raw observations / dt_min of
-    the first ``record`` worlds, one row per decision. ``action_repeat``: the
+    the first ``record`` worlds, one row per decision, and their world states
+    (:meth:`uavsim.Agent.world_states`). ``action_repeat``: the
     control periods each decision holds (a policy trained with it must be
     evaluated with it).
     """
@@ -107,6 +110,7 @@ def run_episodes(
                 if record
                 else None
             )
+            states = [agents[0].world_states()] if record else None
             steps = 0
             shown = time.monotonic()
             while active.any() and steps < max_steps:
@@ -125,6 +129,8 @@ def run_episodes(
                     if traj is not None:
                         traj[r]["obs"].append(o.observations[:record].copy())
                         traj[r]["dt_min"].append(o.dt_min[:record].copy())
+                if states is not None and active[:record].any():
+                    states.append(agents[0].world_states())
                 length[active] = out[0].episode_steps[active]
                 decisions[active] += 1
                 ended = active & done
@@ -147,6 +153,8 @@ def run_episodes(
                     r: {k: np.stack(v[:keep], axis=1).astype(np.float32) for k, v in d.items()} for r, d in traj.items()
                 }
                 result["traj_length"] = decisions[:record].copy()
+                result["states"] = np.stack([s.states[:record] for s in states[:keep]], axis=1)
+                result["state_names"] = np.array(states[0].names)
             return result
 
 
@@ -262,6 +270,8 @@ def evaluate(
                 trajs[f"{name}_{r.short_name}_obs"] = d["obs"]
                 trajs[f"{name}_{r.short_name}_dt_min"] = d["dt_min"]
             trajs[f"{name}_length"] = res["traj_length"]
+            trajs[f"{name}_states"] = res["states"]
+            trajs["state_names"] = res["state_names"]
             trajs[f"{name}_action_repeat"] = np.int64(res["action_repeat"])
             trajs[f"{name}_outcome"] = res["outcome"][:rec]
     if trajectories and trajs:

@@ -50,6 +50,7 @@ import numpy as np
 
 from ..enums import Outcome, Scenario
 from ..pilot import bezier_curve
+from .plot3d import flight_3d_figure
 
 WINDOW = 200
 FIGURES = {"fly_to_point": "fig3_fly_to_point.png", "evade": "fig4_evade.png", "intercept": "fig5_intercept.png"}
@@ -324,7 +325,9 @@ def reconstruct(obs: np.ndarray, dt_min: np.ndarray) -> dict:
     """Positions from one episode's raw observations [T, 13] (target D at x = 0). A 3-D
     episode's rows [T, 27] are drawn in the vertical plane through the UAV and D
     (:func:`uavsim.render.plane_view`): its observations carry no heading, so the flight's
-    bearing around D is not recoverable, its height and distance to D are."""
+    bearing around D is not recoverable, its height and distance to D are. (Evaluations
+    that recorded the server's world states are drawn from those instead:
+    :mod:`uavsim.rl.plot3d`.)"""
     if obs.shape[1] == 27:
         from ..render import plane_view
 
@@ -365,8 +368,16 @@ def trajectory_plots(npz_path: Path, out: Path, prefix: str | None = None) -> li
         period = float(data["control_period"]) if "control_period" in data.files else 0.05
         if f"{case}_action_repeat" in data.files:
             period *= int(data[f"{case}_action_repeat"])
+        states = data[f"{case}_states"] if f"{case}_states" in data.files else None
         for w in range(obs_all.shape[0]):
             n = int(lengths[w]) + 1
+            title = f"{scen} {case} episode {w}: {Outcome(int(outcomes[w])).short_name}, {(n - 1) * period:.1f} s"
+            if states is not None and obs_all.shape[-1] != 13:
+                # A 3-D flight: its positions come from the server, not the observations.
+                names = [str(x) for x in data["state_names"]]
+                fig = flight_3d_figure(plt, states[w, :n], names, dtm_all[w, :n], period, title)
+                written.append(_save(plt, fig, out / f"{stem}{case}_{w}.png", 100))
+                continue
             r = reconstruct(obs_all[w, :n], dtm_all[w, :n])
             fig, ax = plt.subplots(figsize=(7, 5.5))
             ax.plot(r["A"][:, 0], r["A"][:, 1], color="tab:blue", lw=1.5, label="path flown (A)")
@@ -404,7 +415,7 @@ def trajectory_plots(npz_path: Path, out: Path, prefix: str | None = None) -> li
                 ax.text(
                     *r["A"][i], f" t={i * period:.0f}s, dt_min={r['dt_min'][i]:.0f}s", fontsize=7, color="tab:purple"
                 )
-            ax.set_title(f"{scen} {case} episode {w}: {Outcome(int(outcomes[w])).short_name}, {(n - 1) * period:.1f} s")
+            ax.set_title(title)
             ax.set_xlabel("x relative to target (m)")
             ax.set_ylabel("H (m)")
             ax.set_aspect("equal", adjustable="datalim")

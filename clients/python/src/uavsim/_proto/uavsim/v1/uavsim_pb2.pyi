@@ -340,6 +340,24 @@ class StepResponse(_message.Message):
     episode_steps: bytes
     def __init__(self, observations: _Optional[bytes] = ..., rewards: _Optional[bytes] = ..., terminated: _Optional[bytes] = ..., truncated: _Optional[bytes] = ..., dt_min: _Optional[bytes] = ..., outcome: _Optional[bytes] = ..., final_observations: _Optional[bytes] = ..., final_dt_min: _Optional[bytes] = ..., reset: _Optional[bytes] = ..., tick: _Optional[int] = ..., episode_steps: _Optional[bytes] = ...) -> None: ...
 
+class GetWorldStatesRequest(_message.Message):
+    __slots__ = ("session_id", "agent_id")
+    SESSION_ID_FIELD_NUMBER: _ClassVar[int]
+    AGENT_ID_FIELD_NUMBER: _ClassVar[int]
+    session_id: str
+    agent_id: str
+    def __init__(self, session_id: _Optional[str] = ..., agent_id: _Optional[str] = ...) -> None: ...
+
+class WorldStates(_message.Message):
+    __slots__ = ("tick", "names", "states")
+    TICK_FIELD_NUMBER: _ClassVar[int]
+    NAMES_FIELD_NUMBER: _ClassVar[int]
+    STATES_FIELD_NUMBER: _ClassVar[int]
+    tick: int
+    names: _containers.RepeatedScalarFieldContainer[str]
+    states: bytes
+    def __init__(self, tick: _Optional[int] = ..., names: _Optional[_Iterable[str]] = ..., states: _Optional[bytes] = ...) -> None: ...
+
 class StreamRequest(_message.Message):
     __slots__ = ("request_id", "step", "reset")
     REQUEST_ID_FIELD_NUMBER: _ClassVar[int]

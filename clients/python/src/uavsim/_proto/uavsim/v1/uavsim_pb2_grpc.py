@@ -87,6 +87,11 @@ class SimulatorStub:
                 request_serializer=uavsim_dot_v1_dot_uavsim__pb2.StreamRequest.SerializeToString,
                 response_deserializer=uavsim_dot_v1_dot_uavsim__pb2.StreamResponse.FromString,
                 _registered_method=True)
+        self.GetWorldStates = channel.unary_unary(
+                '/uavsim.v1.Simulator/GetWorldStates',
+                request_serializer=uavsim_dot_v1_dot_uavsim__pb2.GetWorldStatesRequest.SerializeToString,
+                response_deserializer=uavsim_dot_v1_dot_uavsim__pb2.WorldStates.FromString,
+                _registered_method=True)
 
 
 class SimulatorServicer:
@@ -186,6 +191,16 @@ class SimulatorServicer:
         context.set_details('Method not implemented!')
         raise NotImplementedError('Method not implemented!')
 
+    def GetWorldStates(self, request, context):
+        """Where each world's bodies are, in world coordinates (for plots and
+        tools: observations are in the body frame). Needs an agent of the
+        session; reads between ticks, changes nothing. FAILED_PRECONDITION
+        while a tick of this session is running.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
 
 def add_SimulatorServicer_to_server(servicer, server):
     rpc_method_handlers = {
@@ -238,6 +253,11 @@ def add_SimulatorServicer_to_server(servicer, server):
                     servicer.StepStream,
                     request_deserializer=uavsim_dot_v1_dot_uavsim__pb2.StreamRequest.FromString,
                     response_serializer=uavsim_dot_v1_dot_uavsim__pb2.StreamResponse.SerializeToString,
+            ),
+            'GetWorldStates': grpc.unary_unary_rpc_method_handler(
+                    servicer.GetWorldStates,
+                    request_deserializer=uavsim_dot_v1_dot_uavsim__pb2.GetWorldStatesRequest.FromString,
+                    response_serializer=uavsim_dot_v1_dot_uavsim__pb2.WorldStates.SerializeToString,
             ),
     }
     generic_handler = grpc.method_handlers_generic_handler(
@@ -512,6 +532,33 @@ class Simulator:
             '/uavsim.v1.Simulator/StepStream',
             uavsim_dot_v1_dot_uavsim__pb2.StreamRequest.SerializeToString,
             uavsim_dot_v1_dot_uavsim__pb2.StreamResponse.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def GetWorldStates(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/uavsim.v1.Simulator/GetWorldStates',
+            uavsim_dot_v1_dot_uavsim__pb2.GetWorldStatesRequest.SerializeToString,
+            uavsim_dot_v1_dot_uavsim__pb2.WorldStates.FromString,
             options,
             channel_credentials,
             insecure,
