@@ -93,6 +93,63 @@ fn batch_step(c: &mut Criterion) {
     g.finish();
 }
 
+/// The batch's cost per world against the same 1,024 worlds stepped one by
+/// one through `World::step` (the same seeds, actions and autoresets), with
+/// and without writing their observations: what the batch adds over the
+/// world, measured in one run.
+fn batch_overhead(c: &mut Criterion) {
+    const N: usize = 1024;
+    let mut g = c.benchmark_group("batch_overhead");
+    g.throughput(Throughput::Elements(N as u64));
+    let cfg = SimConfig::default();
+    let ctx = WorldContext::new(cfg.clone(), Scenario::FlyToPoint);
+    let actions = hover_actions(N);
+    for observe in [false, true] {
+        let mut worlds: Vec<World> = (0..N)
+            .map(|i| {
+                let mut w = World::default();
+                w.reset(&ctx, 3, i as u64, 0);
+                w
+            })
+            .collect();
+        let mut obs = vec![0.0; N * uavsim::OBS_SIZE];
+        let name = if observe {
+            "worlds_step_and_observe"
+        } else {
+            "worlds_step"
+        };
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                for (i, w) in worlds.iter_mut().enumerate() {
+                    if w.is_done() {
+                        let ep = w.episode() + 1;
+                        w.reset(&ctx, 3, i as u64, ep);
+                        continue;
+                    }
+                    let a = [[actions[2 * i], actions[2 * i + 1]], [0.0, 0.0]];
+                    let rep = w.step(&ctx, a);
+                    if observe {
+                        w.observe_role(&ctx, Role::Evader, &mut obs[i * 13..(i + 1) * 13]);
+                    }
+                    black_box(rep);
+                }
+                black_box(obs[0])
+            })
+        });
+    }
+    let mut opts = BatchOptions::new(Scenario::FlyToPoint, N, 3);
+    opts.parallel = false;
+    let mut batch = Batch::new(cfg, opts).unwrap();
+    batch.reset(None, None).unwrap();
+    g.bench_function("batch_1thread", |b| {
+        b.iter(|| {
+            batch.step(&[&actions]).unwrap();
+            black_box(batch.rewards(Role::Evader)[0])
+        })
+    });
+    g.finish();
+}
+
 fn dt_min_alone(c: &mut Criterion) {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let states: Vec<[SVector<f64, 2>; 4]> = (0..4096)
@@ -126,6 +183,6 @@ fn dt_min_alone(c: &mut Criterion) {
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(20).measurement_time(std::time::Duration::from_secs(2)).warm_up_time(std::time::Duration::from_millis(500));
-    targets = world_step, world3_step, batch_step, dt_min_alone
+    targets = world_step, world3_step, batch_step, batch_overhead, dt_min_alone
 }
 criterion_main!(benches);
