@@ -11,6 +11,10 @@ use uavsim::observation::Mover;
 use uavsim::world3d::{planar, Mover3, Pilot3, Quad3Params, Quad3State, World3, World3Context};
 use uavsim::{Outcome, Pilot, Role, Scenario, World, WorldContext, OBS_SIZE};
 
+#[path = "support/rotate3.rs"]
+mod rotate3;
+use rotate3::rotated;
+
 const OBS3: usize = uavsim::world3d::OBS3_SIZE;
 
 /// Default settings with every time limit at its cap, so that worlds reset
@@ -99,15 +103,6 @@ fn planar_intercept_matches_the_2d_world() {
     // The pursuit ends in an interception, so the penalty's transfer was
     // compared too.
     assert_eq!(w2.outcome(), Outcome::Intercepted, "after {steps} steps");
-}
-
-fn rotated(s: &Quad3State, r: &UnitQuaternion<f64>) -> Quad3State {
-    Quad3State {
-        pos: r * s.pos,
-        vel: r * s.vel,
-        attitude: r * s.attitude,
-        rates: s.rates,
-    }
 }
 
 #[test]

@@ -11,14 +11,9 @@ use uavsim::config::{AccelBound, SimConfig};
 use uavsim::world3d::{Dynamics3, Quad3Params, Quad3State};
 use uavsim::{dt_min, Scenario, WorldContext};
 
-fn rotated(s: &Quad3State, r: &UnitQuaternion<f64>) -> Quad3State {
-    Quad3State {
-        pos: r * s.pos,
-        vel: r * s.vel,
-        attitude: r * s.attitude,
-        rates: s.rates,
-    }
-}
+#[path = "support/rotate3.rs"]
+mod rotate3;
+use rotate3::rotated;
 
 #[test]
 fn flight_rotates_with_the_scene() {
