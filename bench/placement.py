@@ -44,9 +44,13 @@ MESSAGE = b"x" * 150
 
 
 @contextlib.contextmanager
-def pinned(cpu: int):
+def pinned(cpu: int | None):
     """Pin this process's calling thread to ``cpu`` for the block, so that
-    children started inside it inherit that one CPU; restore afterwards."""
+    children started inside it inherit that one CPU; restore afterwards.
+    ``None`` leaves the placement to the scheduler."""
+    if cpu is None:
+        yield
+        return
     old = os.sched_getaffinity(0)
     os.sched_setaffinity(0, {cpu})
     try:
@@ -64,14 +68,16 @@ def percentiles(lat_ns) -> dict:
     return {
         "p50_us": float(np.percentile(us, 50)),
         "p99_us": float(np.percentile(us, 99)),
+        "p99_9_us": float(np.percentile(us, 99.9)),
         "mean_us": float(us.mean()),
         "samples": int(us.size),
     }
 
 
-def pingpong(client_cpu: int, server_cpu: int, rounds: int) -> dict:
+def pingpong(client_cpu: int | None, server_cpu: int | None, rounds: int) -> dict:
     """Round trips of a 150-byte message between two processes over loopback
-    TCP (TCP_NODELAY), back to back, with each process pinned to its CPU."""
+    TCP (TCP_NODELAY), back to back, with each process pinned to its CPU
+    (``None``: wherever the scheduler puts it)."""
     listener = socket.socket()
     listener.bind(("127.0.0.1", 0))
     listener.listen(1)
@@ -79,7 +85,8 @@ def pingpong(client_cpu: int, server_cpu: int, rounds: int) -> dict:
     pid = os.fork()
     if pid == 0:  # the echo side
         try:
-            os.sched_setaffinity(0, {server_cpu})
+            if server_cpu is not None:
+                os.sched_setaffinity(0, {server_cpu})
             conn, _ = listener.accept()
             conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             while True:

@@ -9,6 +9,7 @@ The server's CPU time is read from the pid in ``common.SERVER``.
 
 from __future__ import annotations
 
+import os
 import re
 import resource
 import subprocess
@@ -139,6 +140,53 @@ def py_breakdown(client, secs: float) -> dict:
     }
 
 
+def py_vector_env(address: str, n: int, secs: float, transport: str, shards: int = 1) -> dict:
+    """The gymnasium vector env (``gymnasium.make_vec("uavsim/FlyToPoint-v0")``,
+    the path users take) stepped with fixed actions: world-steps/s; with
+    ``shards`` > 1 its worlds are split over that many sessions of the server,
+    stepped concurrently."""
+    import gymnasium
+
+    old = os.environ.get("UAVSIM_TRANSPORT")
+    os.environ["UAVSIM_TRANSPORT"] = transport
+    try:
+        env = gymnasium.make_vec(
+            "uavsim/FlyToPoint-v0", num_envs=n, address=[address] * shards if shards > 1 else address, seed=1
+        )
+    finally:
+        if old is None:
+            del os.environ["UAVSIM_TRANSPORT"]
+        else:
+            os.environ["UAVSIM_TRANSPORT"] = old
+    try:
+        env.reset(seed=1)
+        acts = np.full((n, 2), HOVER)
+        for _ in range(10):
+            env.step(acts)
+        lat = []
+        pc = time.perf_counter_ns
+        t_end = time.perf_counter() + secs
+        with CpuMeter() as cm:
+            t0 = pc()
+            while time.perf_counter() < t_end:
+                a = pc()
+                env.step(acts)
+                lat.append(pc() - a)
+            wall = (pc() - t0) / 1e9
+    finally:
+        env.close()
+    calls = len(lat)
+    return {
+        "num_worlds": n,
+        "transport": transport,
+        "shards": shards,
+        "calls": calls,
+        "world_steps_per_s": calls * n / wall,
+        **_pct(lat),
+        **cm.per(calls, n),
+    }
+
+
 def python_remote(address: str, quick: bool) -> dict:
     secs = 1.5 if quick else 4.0
     out: dict = {}
@@ -167,11 +215,23 @@ def python_remote(address: str, quick: bool) -> dict:
         log("python stream over the native transport")
         out["native_stream_1_d1"] = py_stream(native, 1, 1, secs * 0.75)
         out["native_stream_1024_d2"] = py_stream(native, 1024, 2, secs * 0.75)
+    for transport in ("grpcio", "native"):
+        log(f"python gymnasium vector env, 1024 worlds, {transport}")
+        out[f"vector_env_1024_{transport}"] = py_vector_env(address, 1024, secs * 0.75, transport)
+    log("python gymnasium vector env, 1024 worlds in 2 sessions, native")
+    out["vector_env_1024_native_2_sessions"] = py_vector_env(address, 1024, secs * 0.75, "native", shards=2)
     return out
 
 
 def loadgen(
-    address: str, worlds: int, mode: str, secs: float, depth: int = 4, sessions: int = 1, binary=LOADGEN
+    address: str,
+    worlds: int,
+    mode: str,
+    secs: float,
+    depth: int = 4,
+    sessions: int = 1,
+    binary=LOADGEN,
+    runtime: str = "multi",
 ) -> dict:
     cmd = [
         str(binary),
@@ -187,6 +247,8 @@ def loadgen(
         mode,
         "--depth",
         str(depth),
+        "--runtime",
+        runtime,
     ]
     s0 = proc_cpu(common.SERVER["pid"])
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -195,7 +257,7 @@ def loadgen(
     server_cpu = proc_cpu(common.SERVER["pid"]) - s0
     client_cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
     txt = p.stdout
-    r: dict = {"num_worlds": worlds, "mode": mode, "sessions": sessions}
+    r: dict = {"num_worlds": worlds, "mode": mode, "sessions": sessions, "runtime": runtime}
     if mode == "stream":
         r["depth"] = depth
     m = re.search(r"= ([\d.]+) steps/s \(([\d.]+) world-steps/s\), errors: (\d+)", txt)
@@ -203,7 +265,12 @@ def loadgen(
         r.update(calls_per_s=float(m.group(1)), world_steps_per_s=float(m.group(2)), errors=int(m.group(3)))
     m = re.search(r"p50 ([\d.]+)\s+p99 ([\d.]+)\s+p99.9 ([\d.]+).*mean ([\d.]+)", txt)
     if m:
-        r.update(p50_us=float(m.group(1)) * 1e3, p99_us=float(m.group(2)) * 1e3, mean_us=float(m.group(4)) * 1e3)
+        r.update(
+            p50_us=float(m.group(1)) * 1e3,
+            p99_us=float(m.group(2)) * 1e3,
+            p99_9_us=float(m.group(3)) * 1e3,
+            mean_us=float(m.group(4)) * 1e3,
+        )
     if "calls_per_s" in r and r["calls_per_s"] > 0:
         calls = r["calls_per_s"] * secs  # setup/teardown CPU is included: an upper bound
         r.update(

@@ -6,17 +6,22 @@ bench/placement.py and bench/update_bench.py in their sections).
 
 from __future__ import annotations
 
+import latency
 import placement
 import scaling
 import update_bench
 import viewer_cost
 
 GOALS = {
-    "inprocess_steps_per_core": 2_000_000,
-    "python_batched_1024_fraction": 0.5,
-    "python_unary_p50_us": 150.0,
-    "rust_unary_p50_us": 60.0,
-    "server_allocs_per_step": 0,
+    # Issue 24's goals, each a ratio to a limit measured in the same run.
+    "rust_unary_p50_over_floor": 2.0,
+    "native_unary_p50_over_floor": 3.0,
+    "grpcio_unary_p50_over_floor": 6.0,
+    "vector_env_1024_fraction": 0.8,
+    "batch_over_world_step": 1.0,
+    "inprocess_steps_per_core": 3_000_000,
+    "two_core_scaling_4096": 1.8,
+    "server_code_allocs_per_step": 0,
 }
 
 
@@ -30,110 +35,117 @@ def fmt(x, unit=""):
     return f"{x}{unit}"
 
 
-def evaluate(res: dict) -> list:
-    goals = []
-    crit = res.get("rust_inprocess", {}).get("criterion", {})
-    single = {
-        int(k.rsplit("/", 1)[1]): v["per_s"]
-        for k, v in crit.items()
-        if k.startswith("batch_step/fly_to_point_1thread/")
-    }
-    ws = crit.get("world_step/fly_to_point", {}).get("per_s")
-    ref = single.get(1024) or ws or res.get("rust_inprocess", {}).get("step_loop", {}).get("fly_to_point")
-    best = max([*single.values(), ws or 0]) if (single or ws) else ref
-    cpu = res.get("rust_inprocess", {}).get("step_loop_per_cpu_s", {}).get("fly_to_point")
-    val = cpu or best
-    goals.append(
-        {
-            "goal": "in-process world-steps/s per core >= 2,000,000",
-            "value": val,
-            "detail": (
-                f"step_loop fly_to_point steps per CPU-second of the process (load-independent); "
-                f"best wall-clock criterion single-thread figure {fmt(best)}"
-            ),
-            "met": bool(val and val >= GOALS["inprocess_steps_per_core"]),
-        }
-    )
-    py = res.get("python_remote", {})
-    b = py.get("unary_1024", {}).get("world_steps_per_s")
-    bs = py.get("stream_1024_d2", {}).get("world_steps_per_s")
-    bn = py.get("native_unary_1024", {}).get("world_steps_per_s")
-    bns = py.get("native_stream_1024_d2", {}).get("world_steps_per_s")
-    frac = b / ref if (b and ref) else None
-    frac_s = bs / ref if (bs and ref) else None
-    goals.append(
-        {
-            "goal": "Python batched N=1024 >= 50% of in-process single-core rate",
-            "value": frac,
-            "detail": (
-                f"unary Step: {fmt(b)} / {fmt(ref)} world-steps/s (in-process: batch_step 1thread N=1024); "
-                f"StepStream with two 1024-world requests in flight: {fmt(bs)}, i.e. {fmt(frac_s)} "
-                f"({'meets' if frac_s and frac_s >= GOALS['python_batched_1024_fraction'] else 'misses'} it); "
-                f"over the native transport: unary {fmt(bn)}, i.e. {fmt(bn / ref if (bn and ref) else None)}, "
-                f"StepStream depth 2 {fmt(bns)}, i.e. {fmt(bns / ref if (bns and ref) else None)}"
-            ),
-            "met": bool(frac and frac >= GOALS["python_batched_1024_fraction"]),
-        }
-    )
-    p50 = py.get("unary_1", {}).get("p50_us")
-    np50 = py.get("native_unary_1", {}).get("p50_us")
-    goals.append(
-        {
-            "goal": "Python unary step p50 <= 150 us",
-            "value": p50,
-            "detail": f"1 world, unary Step over grpcio; over the native transport: {fmt(np50)} us",
-            "met": bool(p50 and p50 <= GOALS["python_unary_p50_us"]),
-        }
-    )
-    rp50 = res.get("rust_remote", {}).get("unary_1", {}).get("p50_us")
-    goals.append(
-        {
-            "goal": "Rust unary step p50 <= 60 us",
-            "value": rp50,
-            "detail": "loadgen, 1 session x 1 world, unary",
-            "met": bool(rp50 is not None and rp50 <= GOALS["rust_unary_p50_us"]),
-        }
-    )
-    pl = res.get("placement", {})
-    floor = pl.get("two_cores", {}).get("tcp_pingpong", {}).get("p50_us")
-    for lang, key, col in (
-        ("Python", "python_unary_p50_us", "python"),
-        ("Python (native transport)", "python_unary_p50_us", "python_native"),
-        ("Rust", "rust_unary_p50_us", "rust"),
+def _ratio(a, b):
+    return a / b if (a and b) else None
+
+
+def _goal(goal: str, value, met, detail: str) -> dict:
+    return {"goal": goal, "value": value, "met": None if value is None else bool(met), "detail": detail}
+
+
+def _latency_goals(res: dict) -> list:
+    lat = res.get("latency", {})
+    floor = lat.get("floor_p50_us")
+    out = []
+    for key, label, goal in (
+        ("rust_current", "Rust (loadgen, current-thread runtime)", "rust_unary_p50_over_floor"),
+        ("python_native", "Python over the native transport", "native_unary_p50_over_floor"),
+        ("python_grpcio", "Python over grpcio", "grpcio_unary_p50_over_floor"),
     ):
-        one = pl.get("same_core", {}).get(col, {}).get("p50_us")
-        two = pl.get("two_cores", {}).get(col, {}).get("p50_us")
-        goals.append(
-            {
-                "goal": f"{lang} unary step p50 <= {GOALS[key]:.0f} us, client and server pinned to one core",
-                "value": one,
-                "detail": (
-                    f"server --worker-threads 1; pinned to two cores instead: {fmt(two)} us; a bare "
-                    f"150-byte TCP ping-pong between two cores already takes {fmt(floor)} us p50, on one "
-                    f"core {fmt(pl.get('same_core', {}).get('tcp_pingpong', {}).get('p50_us'))} us"
-                    if one is not None
-                    else pl.get("error", "not measured")
-                ),
-                "met": bool(one is not None and one <= GOALS[key]) if one is not None else None,
-            }
+        r = lat.get(key, {})
+        ratio = r.get("ratio_to_floor")
+        detail = (
+            f"p50 / p99 / p99.9 {fmt(r.get('p50_us'))} / {fmt(r.get('p99_us'))} / {fmt(r.get('p99_9_us'))} us "
+            f"against a TCP ping-pong p50 of {fmt(floor)} us (default placement); server + client CPU per call "
+            f"{fmt(r.get('cpu_us_per_call'))} us, i.e. {fmt(r.get('cpu_ratio_to_floor'))}x the floor, a bound "
+            "no placement beats (the call's work is a chain)"
+            if ratio is not None
+            else lat.get("error", r.get("error", "not measured"))
         )
-    al = res.get("allocations", {})
-    srv = al.get("server_unary1", {}).get("allocs_per_step")
-    sim = al.get("server_unary1", {}).get("allocs_per_step_in_sim")
+        if key == "rust_current" and lat.get("rust_multi", {}).get("ratio_to_floor"):
+            detail += f"; multi-thread runtime: {fmt(lat['rust_multi']['ratio_to_floor'])}x"
+        out.append(
+            _goal(
+                f"1-world unary Step p50 from {label} <= {GOALS[goal]:.0f}x the TCP ping-pong p50",
+                ratio,
+                ratio is not None and ratio <= GOALS[goal],
+                detail,
+            )
+        )
+    return out
+
+
+def evaluate(res: dict) -> list:
+    goals = _latency_goals(res)
+    crit = res.get("rust_inprocess", {}).get("criterion", {})
+
+    def per_s(name):
+        return crit.get(name, {}).get("per_s")
+
+    ref = per_s("batch_step/fly_to_point_1thread/1024")
+    py = res.get("python_remote", {})
+    vec = {k: v.get("world_steps_per_s") for k, v in py.items() if k.startswith("vector_env_1024")}
+    best = max(vec, key=lambda k: vec[k] or 0) if vec else None
+    frac = _ratio(vec.get(best), ref) if best else None
     goals.append(
-        {
-            "goal": "no heap allocation per step on the server's hot path",
-            "value": srv,
-            "detail": (
-                f"server allocs/Step RPC (1 world): {fmt(srv)} in all, {fmt(sim)} inside sim code, "
-                f"{fmt(al.get('server_unary1', {}).get('allocs_per_step_in_server_code'))} in server/src code "
-                f"(the future box of tonic's async_trait service method), the rest in tonic/hyper/h2; "
-                f"in-process World::step: {fmt(al.get('world_step_in_process', {}).get('allocs_per_step'))}"
-                if srv is not None
-                else al.get("error", "not measured")
-            ),
-            "met": (srv == 0) if srv is not None else None,
-        }
+        _goal(
+            "Python gymnasium vector env, 1,024 worlds: >= 0.8 of in-process single-thread Batch::step",
+            frac,
+            frac is not None and frac >= GOALS["vector_env_1024_fraction"],
+            f"in-process {fmt(ref)} world-steps/s; "
+            + "; ".join(
+                f"{k.removeprefix('vector_env_1024_')}: {fmt(v)} ({fmt(_ratio(v, ref))})" for k, v in vec.items()
+            )
+            + (f"; best: {best.removeprefix('vector_env_1024_')}" if best else ""),
+        )
+    )
+    ws = per_s("world_step/fly_to_point")
+    b1 = per_s("batch_step/fly_to_point_1thread/1024")
+    ratio = _ratio(b1, ws)
+    goals.append(
+        _goal(
+            "Batch::step per world at least as fast as World::step (single thread, 1,024 worlds)",
+            ratio,
+            ratio is not None and ratio >= GOALS["batch_over_world_step"],
+            f"batch {fmt(b1)} vs World::step {fmt(ws)} world-steps/s (criterion); the batch also writes "
+            "each world's observation and reward, which World::step does not",
+        )
+    )
+    cpu = res.get("rust_inprocess", {}).get("step_loop_per_cpu_s", {}).get("fly_to_point")
+    top = max(filter(None, [cpu, ws, b1]), default=None)
+    goals.append(
+        _goal(
+            "in-process world-steps/s per core >= 3,000,000 (dt_min and reward included)",
+            top,
+            top is not None and top >= GOALS["inprocess_steps_per_core"],
+            f"best of step_loop per CPU-second {fmt(cpu)}, criterion World::step {fmt(ws)}, batch {fmt(b1)}",
+        )
+    )
+    sc = _ratio(per_s("batch_step/fly_to_point_rayon/4096"), per_s("batch_step/fly_to_point_1thread/4096"))
+    sc1 = _ratio(per_s("batch_step/fly_to_point_rayon/1024"), per_s("batch_step/fly_to_point_1thread/1024"))
+    goals.append(
+        _goal(
+            "Batch::step on both cores >= 1.8x one core at 4,096 worlds (near-linear)",
+            sc,
+            sc is not None and sc >= GOALS["two_core_scaling_4096"],
+            f"rayon over 1 thread: {fmt(sc)} at 4,096 worlds, {fmt(sc1)} at 1,024",
+        )
+    )
+    al = res.get("allocations", {})
+    srv = al.get("server_unary1", {})
+    mine = srv.get("allocs_per_step_in_server_code")
+    goals.append(
+        _goal(
+            "no heap allocation per Step RPC in the server's own code (1 world)",
+            mine,
+            mine == 0,
+            f"{fmt(srv.get('allocs_per_step'))} allocations per call in the whole process, "
+            f"{fmt(srv.get('allocs_per_step_in_sim'))} with sim code on the stack, {fmt(mine)} in server/src code, "
+            f"the rest in tonic/hyper/h2; 1,024 worlds: {fmt(al.get('server_unary1024', {}).get('allocs_per_step'))} "
+            f"in all, {fmt(al.get('server_unary1024', {}).get('allocs_per_step_in_server_code'))} in server code"
+            if srv
+            else al.get("error", "not measured"),
+        )
     )
     return goals
 
@@ -245,6 +257,10 @@ def markdown(res: dict) -> str:
                 f"- {label}: p50 {fmt(v.get('p50_us'))} us, p99 {fmt(v.get('p99_us'))} us, "
                 f"{fmt(v.get('calls_per_s'))} calls/s"
             )
+    lt = res.get("latency")
+    if lt:
+        L.append("\n## Single-call latency against its floor (`bench/latency.py`, default placement)\n")
+        L.append(lt["error"] if "error" in lt else latency.markdown(lt))
     pl = res.get("placement")
     if pl:
         L.append("\n## Placement: client and server on one core or on two (`bench/placement.py`)\n")

@@ -23,7 +23,9 @@ Measures, on this machine, in this order:
   9. frames/s of the envs' renderer at 640x480 (bench/render_bench.py);
  10. what the web viewer costs stepping: off, unwatched, a stuck browser, a
      reading browser (bench/viewer_cost.py);
- 11. 1 to 1,024 concurrent 1-world sessions from 4 loadgen processes (bench/scaling.py).
+ 11. 1 to 1,024 concurrent 1-world sessions from 4 loadgen processes (bench/scaling.py);
+ 12. the 1-world unary Step from Rust and Python against a TCP ping-pong, at
+     default placement, with the CPU per call (bench/latency.py).
 Writes bench/results/latest.json and bench/results/latest.md and prints the table.
 
 This file is the entry point (the sections' ``--skip`` names and ``main``); the
@@ -42,6 +44,7 @@ import time
 from pathlib import Path
 
 import common
+import latency
 import placement
 from allocations import allocations
 from common import HERE, SERVER_BIN, loadavg, log, machine
@@ -66,6 +69,7 @@ SECTION_KEYS = {
     "render": "render",
     "viewer": "viewer",
     "scaling": "scaling",
+    "latency": "latency",
 }
 
 
@@ -75,7 +79,7 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--skip",
         default="",
-        help="comma list of sections to skip: rust,python,loadgen,numpy,sac,worker1,alloc,placement,updates,render,viewer,scaling",
+        help="comma list of sections to skip: rust,python,loadgen,numpy,sac,worker1,alloc,placement,updates,render,viewer,scaling,latency",
     )
     ap.add_argument("--out", default=str(HERE / "results"))
     ap.add_argument(
@@ -131,6 +135,8 @@ def main(argv=None) -> int:
         res["viewer"] = viewer_cost(args.quick)
     if "scaling" not in skip:
         res["scaling"] = scaling(args.quick)
+    if "latency" not in skip:
+        res["latency"] = latency.run(args.quick, log=log)
     res["loadavg_end"] = loadavg()
     res["wall_s"] = time.time() - t0
     out = Path(args.out)

@@ -1,7 +1,8 @@
 """The benchmark commands still run and print their JSON line: the
 gradient-update timer on the trainer's own Learner and on SB3's, the
 renderer's frame rate, SB3's SAC against a server it starts, and the web
-viewer's cost to stepping (debug binaries) (a few
+viewer's cost to stepping, the concurrent sessions and the single-call
+latency against its floor (debug binaries) (a few
 iterations or seconds each; the figures themselves come from runs made
 alone)."""
 
@@ -57,3 +58,15 @@ def test_scaling_steps_every_session_count():
     for r in out["rows"]:
         assert "error" not in r and r["errors"] == 0 and r["steps_per_s"] > 0, r
         assert r["processes"] == min(4, r["sessions"])
+
+
+def test_latency_times_every_client_against_the_floor():
+    out = run("latency.py", "--debug", "--secs", "0.3")
+    floor = out["floor_p50_us"]
+    assert floor > 0 and out["floor_before"]["samples"] > 0 and out["floor_after"]["samples"] > 0
+    for key in ("rust_current", "rust_multi", "python_native", "python_grpcio"):
+        r = out[key]
+        assert "error" not in r, r
+        assert r["p50_us"] <= r["p99_us"] <= r["p99_9_us"], r
+        assert r["ratio_to_floor"] == r["p50_us"] / floor
+        assert r["server_cpu_us_per_call"] > 0 and r["client_cpu_us_per_call"] > 0

@@ -50,6 +50,20 @@ struct Args {
     /// One connection per session instead of one shared HTTP/2 connection.
     #[arg(long)]
     connection_per_session: bool,
+    /// The client's tokio runtime: `multi` (one worker per core, what
+    /// `#[tokio::main]` gives) or `current` (everything on the main thread).
+    #[arg(long, value_enum, default_value = "multi")]
+    runtime: RuntimeKind,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum RuntimeKind {
+    /// tokio's multi-thread scheduler.
+    Multi,
+    /// tokio's current-thread scheduler: a single stepping loop then pays no
+    /// hand-off between the calling task, tonic's buffer worker and the
+    /// connection task, which share the one thread.
+    Current,
 }
 
 struct Stats {
@@ -159,9 +173,16 @@ async fn drive(
     Ok(stats)
 }
 
-#[tokio::main]
-async fn main() -> Result<(), Box<dyn std::error::Error>> {
+fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args = std::sync::Arc::new(Args::parse());
+    let mut builder = match args.runtime {
+        RuntimeKind::Multi => tokio::runtime::Builder::new_multi_thread(),
+        RuntimeKind::Current => tokio::runtime::Builder::new_current_thread(),
+    };
+    builder.enable_all().build()?.block_on(run(args))
+}
+
+async fn run(args: std::sync::Arc<Args>) -> Result<(), Box<dyn std::error::Error>> {
     let opts = ClientOptions {
         bearer_token: args.token.clone(),
         ..ClientOptions::default()
