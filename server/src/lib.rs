@@ -128,6 +128,11 @@ pub struct ServerConfig {
     pub handshake_timeout: Duration,
     /// A connection whose ready replies go unread this long is closed.
     pub reader_timeout: Duration,
+    /// HTTP/2 PINGs go out this often; one unanswered within
+    /// `keepalive_timeout` closes the connection (its agents leave).
+    pub keepalive_interval: Duration,
+    /// See `keepalive_interval`.
+    pub keepalive_timeout: Duration,
     /// Unread reply bytes held at most per connection.
     pub reply_budget_per_connection: usize,
     /// Unread reply bytes held at most over all connections.
@@ -185,6 +190,8 @@ impl Default for ServerConfig {
             max_connections: ConnLimits::default().max_connections,
             handshake_timeout: ConnLimits::default().handshake_timeout,
             reader_timeout: ConnLimits::default().reader_timeout,
+            keepalive_interval: Duration::from_secs(10),
+            keepalive_timeout: Duration::from_secs(20),
             reply_budget_per_connection: ConnLimits::default().reply_budget_per_connection,
             reply_budget_total: ConnLimits::default().reply_budget_total,
             tls: None,
@@ -355,8 +362,8 @@ impl Server {
         // the admission layer, which answers it with a reason.
         let router = builder
             .max_concurrent_streams(Some(config.max_streams_per_connection.max(1)))
-            .http2_keepalive_interval(Some(Duration::from_secs(10)))
-            .http2_keepalive_timeout(Some(Duration::from_secs(20)))
+            .http2_keepalive_interval(Some(config.keepalive_interval))
+            .http2_keepalive_timeout(Some(config.keepalive_timeout))
             .layer(layers)
             .add_service(health_svc)
             .add_service(InterceptedService::new(reflection_v1, auth.clone()))

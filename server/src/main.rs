@@ -156,6 +156,12 @@ struct Args {
     /// Seconds a connection's ready replies may go unread before it is closed.
     #[arg(long, env = "UAVSIM_READER_TIMEOUT", default_value_t = 30.0)]
     reader_timeout: f64,
+    /// Seconds between HTTP/2 keepalive PINGs to each client.
+    #[arg(long, env = "UAVSIM_KEEPALIVE_INTERVAL", default_value_t = 10.0)]
+    keepalive_interval: f64,
+    /// Seconds a PING may go unanswered before the connection is closed.
+    #[arg(long, env = "UAVSIM_KEEPALIVE_TIMEOUT", default_value_t = 20.0)]
+    keepalive_timeout: f64,
     /// Unread reply bytes held at most per connection (beyond: RESOURCE_EXHAUSTED).
     #[arg(long, env = "UAVSIM_REPLY_BUDGET_PER_CONNECTION", default_value_t = 256 << 20)]
     reply_budget_per_connection: usize,
@@ -189,6 +195,13 @@ struct Args {
 
 fn seconds(name: &str, s: f64) -> Result<Duration, String> {
     Duration::try_from_secs_f64(s).map_err(|e| format!("--{name}: {e}"))
+}
+
+fn positive_seconds(name: &str, s: f64) -> Result<Duration, String> {
+    match seconds(name, s)? {
+        d if d.is_zero() => Err(format!("--{name}: must be more than 0 s")),
+        d => Ok(d),
+    }
 }
 
 fn init_tracing(args: &Args) {
@@ -422,6 +435,8 @@ async fn run(cli: Cli) -> std::process::ExitCode {
             max_connections: args.max_connections.max(1),
             handshake_timeout: seconds("handshake-timeout", args.handshake_timeout)?,
             reader_timeout: seconds("reader-timeout", args.reader_timeout)?,
+            keepalive_interval: positive_seconds("keepalive-interval", args.keepalive_interval)?,
+            keepalive_timeout: positive_seconds("keepalive-timeout", args.keepalive_timeout)?,
             reply_budget_per_connection: args.reply_budget_per_connection,
             reply_budget_total: args.reply_budget_total,
             tls: tls(&args)?,

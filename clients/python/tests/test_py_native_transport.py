@@ -368,19 +368,23 @@ def test_extension_rejects_bad_arguments():
     assert code == grpc.StatusCode.UNAVAILABLE.value[0] and message and reason is None
 
 
-def test_an_idle_client_keeps_its_connection_and_role(address):
-    """The server pings every 10 s and drops a connection that leaves a ping
-    unanswered for 20 s, and with it the roles joined on it. A native client
-    that makes no call for longer than that still steps its session: the
-    extension's runtime answers pings between calls."""
-    with uavsim.Client(address, transport="native") as c, c.create_session("fly_to_point", num_worlds=1, seed=4) as s:
-        a = s.join("evader")
-        a.reset()
-        a.step(np.array([HOVER]))
-        time.sleep(33)
-        r = a.step(np.array([HOVER]))
-        assert r.episode_steps.tolist() == [2]
-        assert s.info().joined_roles == (uavsim.Role.EVADER,)
+def test_an_idle_client_keeps_its_connection_and_role(uavsim_server):
+    """A server that pings every 0.5 s drops a connection that leaves a ping
+    unanswered for 1 s, and with it the roles joined on it. A native client
+    that makes no call for far longer still steps its session: unary calls
+    drive their runtime on the calling thread, and between calls the
+    extension's keeper thread drives it so that pings are answered."""
+    args = ["--keepalive-interval", "0.5", "--keepalive-timeout", "1"]
+    with ServerProcess(uavsim_server.binary, args=args) as srv:
+        with uavsim.Client(srv.address, transport="native") as c:
+            with c.create_session("fly_to_point", num_worlds=1, seed=4) as s:
+                a = s.join("evader")
+                a.reset()
+                a.step(np.array([HOVER]))
+                time.sleep(4)
+                r = a.step(np.array([HOVER]))
+                assert r.episode_steps.tolist() == [2]
+                assert s.info().joined_roles == (uavsim.Role.EVADER,)
 
 
 class _Interrupted(Exception):

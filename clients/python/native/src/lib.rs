@@ -6,7 +6,15 @@
 //! far above what the server needs. This module makes the same calls with
 //! tonic: unary calls block the calling Python thread (GIL released) on the
 //! call's future, and `StepStream` gets a send/receive pair with no Python
-//! thread in between. A one-worker tokio runtime serves the connection.
+//! thread in between.
+//!
+//! Unary calls run on a current-thread tokio runtime that the calling thread
+//! drives itself: the call, tonic's buffer worker and the connection task all
+//! run on the caller, so a call costs no hand-off between threads (each one
+//! wakes a sleeping CPU on a VM). A keeper thread drives that runtime only
+//! while no call is in flight, twice a second, so that an idle client still
+//! answers the server's keepalive PINGs. Streams, which must write while
+//! Python computes, get a second connection served by a one-worker runtime.
 //!
 //! It moves bytes only: Python serializes the requests with the generated
 //! protobuf classes and parses the replies the same way, so both transports
@@ -19,7 +27,8 @@
 //! reports it.
 
 use std::str::FromStr;
-use std::sync::{Arc, Mutex};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
 use bytes::{Buf, BufMut, Bytes};
@@ -87,13 +96,20 @@ impl Codec for PassThrough {
     }
 }
 
-/// A connection to one server, with its own one-worker runtime.
+/// A connection to one server (two once a stream is opened), with its own
+/// runtimes.
 ///
 /// Calls from several Python threads are safe and run concurrently (each
 /// blocks its own thread, with the GIL released).
 #[pyclass(frozen, module = "uavsim_native")]
 struct Channel {
-    runtime: Arc<tokio::runtime::Runtime>,
+    /// Unary calls: driven by the calling thread (and the keeper when idle).
+    unary: Arc<UnaryRuntime>,
+    /// Streams: a one-worker runtime and its own connection, made at the
+    /// first `stream` call.
+    streams: OnceLock<(Arc<tokio::runtime::Runtime>, TonicChannel)>,
+    /// Where the streams' connection goes.
+    endpoint: Endpoint,
     /// `None` once closed.
     channel: Mutex<Option<TonicChannel>>,
     /// `host:port` or the URI as given, for messages.
@@ -149,13 +165,7 @@ impl Channel {
             .map_err(|e| PyValueError::new_err(format!("bad server address {address:?}: {e}")))?
             .connect_timeout(seconds(connect_timeout, "connect_timeout")?)
             .tcp_nodelay(true);
-        // One worker keeps the connection served between calls (HTTP/2
-        // PINGs answered, GOAWAYs seen, stream replies read), so an idle
-        // client is never dropped by the server's keepalive; each call's
-        // future is still polled on the calling thread by block_on.
-        let runtime = tokio::runtime::Builder::new_multi_thread()
-            .worker_threads(1)
-            .thread_name("uavsim-native")
+        let runtime = tokio::runtime::Builder::new_current_thread()
             .enable_all()
             .build()
             .map_err(|e| PyException::new_err(format!("cannot start a tokio runtime: {e}")))?;
@@ -164,8 +174,20 @@ impl Channel {
             let _entered = runtime.enter();
             endpoint.connect_lazy()
         };
+        let unary = Arc::new(UnaryRuntime {
+            runtime,
+            in_flight: AtomicUsize::new(0),
+            closed: AtomicBool::new(false),
+        });
+        let kept = Arc::clone(&unary);
+        std::thread::Builder::new()
+            .name("uavsim-native-keeper".into())
+            .spawn(move || kept.keep())
+            .map_err(|e| PyException::new_err(format!("cannot start a thread: {e}")))?;
         Ok(Self {
-            runtime: Arc::new(runtime),
+            unary,
+            streams: OnceLock::new(),
+            endpoint,
             channel: Mutex::new(Some(channel)),
             address: address.to_owned(),
         })
@@ -198,9 +220,10 @@ impl Channel {
         }
         add_metadata(&mut req, metadata)?;
         let channel = self.live_channel()?;
-        let runtime = &self.runtime;
+        let unary = &self.unary;
         let reply = py.detach(move || {
-            block_interruptibly(runtime, async move {
+            let _busy = unary.busy();
+            block_interruptibly(&unary.runtime, async move {
                 let mut grpc = ready(channel).await?;
                 grpc.unary(req, path, PassThrough)
                     .await
@@ -232,8 +255,9 @@ impl Channel {
         let (sender, receiver) = mpsc::unbounded_channel::<Bytes>();
         let mut req = tonic::Request::new(UnboundedReceiverStream::new(receiver));
         add_metadata(&mut req, metadata)?;
-        let channel = self.live_channel()?;
-        let runtime = &self.runtime;
+        self.live_channel()?;
+        let (runtime, channel) = self.stream_runtime()?;
+        let runtime = &runtime;
         let opened = py.detach(move || {
             block_interruptibly(runtime, async move {
                 let mut grpc = ready(channel).await?;
@@ -252,7 +276,7 @@ impl Channel {
         })?;
         match opened {
             Ok(responses) => Ok(Stream {
-                runtime: Arc::clone(&self.runtime),
+                runtime: Arc::clone(runtime),
                 sender: Mutex::new(Some(sender)),
                 responses: Mutex::new(Some(responses)),
             }),
@@ -270,6 +294,7 @@ impl Channel {
                 .unwrap_or_else(|e| e.into_inner())
                 .take(),
         );
+        self.unary.closed.store(true, Ordering::Relaxed);
     }
 
     fn __repr__(&self) -> String {
@@ -277,7 +302,35 @@ impl Channel {
     }
 }
 
+impl Drop for Channel {
+    fn drop(&mut self) {
+        self.unary.closed.store(true, Ordering::Relaxed);
+    }
+}
+
 impl Channel {
+    /// The streams' runtime and connection, made at the first call.
+    fn stream_runtime(&self) -> PyResult<(Arc<tokio::runtime::Runtime>, TonicChannel)> {
+        if let Some((rt, ch)) = self.streams.get() {
+            return Ok((Arc::clone(rt), ch.clone()));
+        }
+        // One worker keeps this connection served between calls: requests
+        // queued by `send` are written while Python computes.
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(1)
+            .thread_name("uavsim-native")
+            .enable_all()
+            .build()
+            .map_err(|e| PyException::new_err(format!("cannot start a tokio runtime: {e}")))?;
+        let channel = {
+            let _entered = runtime.enter();
+            self.endpoint.connect_lazy()
+        };
+        // Two threads opening the first stream at once: one pair is kept.
+        let (rt, ch) = self.streams.get_or_init(|| (Arc::new(runtime), channel));
+        Ok((Arc::clone(rt), ch.clone()))
+    }
+
     /// A handle on the open channel, or ValueError once closed. (The lock is
     /// held only to clone, never across a GIL release.)
     fn live_channel(&self) -> PyResult<TonicChannel> {
@@ -286,6 +339,52 @@ impl Channel {
             .unwrap_or_else(|e| e.into_inner())
             .clone()
             .ok_or_else(|| PyValueError::new_err("this uavsim_native.Channel is closed"))
+    }
+}
+
+/// The unary calls' current-thread runtime, and what its keeper needs.
+struct UnaryRuntime {
+    runtime: tokio::runtime::Runtime,
+    /// Unary calls now driving the runtime.
+    in_flight: AtomicUsize,
+    /// Set when the channel is closed or dropped: the keeper stops.
+    closed: AtomicBool,
+}
+
+/// How often the keeper drives an idle unary runtime, and for how long: well
+/// within any keepalive timeout (the server's is 20 s), and too short to
+/// delay a call that starts meanwhile by more than a millisecond.
+const KEEP_EVERY: Duration = Duration::from_millis(500);
+/// See [`KEEP_EVERY`].
+const KEEP_FOR: Duration = Duration::from_millis(1);
+
+impl UnaryRuntime {
+    /// Counts a call as in flight until the guard drops.
+    fn busy(&self) -> Busy<'_> {
+        self.in_flight.fetch_add(1, Ordering::AcqRel);
+        Busy(&self.in_flight)
+    }
+
+    /// The keeper thread's loop: while nobody calls, drive the runtime now
+    /// and then so that the connection task answers PINGs and sees GOAWAYs.
+    fn keep(self: Arc<Self>) {
+        while !self.closed.load(Ordering::Relaxed) {
+            std::thread::sleep(KEEP_EVERY);
+            if self.in_flight.load(Ordering::Acquire) == 0 {
+                // The timer is made inside block_on: it needs the runtime.
+                self.runtime
+                    .block_on(async { tokio::time::sleep(KEEP_FOR).await });
+            }
+        }
+    }
+}
+
+/// Decrements the in-flight count of a [`UnaryRuntime`] when dropped.
+struct Busy<'a>(&'a AtomicUsize);
+
+impl Drop for Busy<'_> {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::AcqRel);
     }
 }
 
