@@ -367,13 +367,19 @@ impl UnaryRuntime {
 
     /// The keeper thread's loop: while nobody calls, drive the runtime now
     /// and then so that the connection task answers PINGs and sees GOAWAYs.
+    /// Once closed, one more drive lets the connection see that its last
+    /// handle is gone and shut down.
     fn keep(self: Arc<Self>) {
-        while !self.closed.load(Ordering::Relaxed) {
+        loop {
             std::thread::sleep(KEEP_EVERY);
+            let closing = self.closed.load(Ordering::Relaxed);
             if self.in_flight.load(Ordering::Acquire) == 0 {
                 // The timer is made inside block_on: it needs the runtime.
                 self.runtime
                     .block_on(async { tokio::time::sleep(KEEP_FOR).await });
+            }
+            if closing {
+                return;
             }
         }
     }
