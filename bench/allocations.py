@@ -1,10 +1,17 @@
 """The ``alloc`` section of the benchmark (``bench/run.py``): heap allocations
 per step, counted by heaptrack, of the in-process ``World::step``
-(``step_loop``) and of the release server's Step RPC (1 and 1024 worlds).
+(``step_loop``) and of the release server's Step RPC (1 and 1024 worlds), and
+the server's allocations per Step RPC by owner, from perf.
 
-Per step = the difference of two runs of k1 and k2 steps over k2 - k1; each
-allocation's stack is classified by the modules it passes through (sim code,
-the server's request path, the rest). Without heaptrack it says "not measured".
+heaptrack: per step = the difference of two runs of k1 and k2 steps over
+k2 - k1; each allocation's stack is classified by the modules it passes
+through (sim code, the server's request path, the rest). Without heaptrack it
+says "not measured". Its frames are mostly DWARF names without crate paths,
+so the owners come from perf instead: uprobes on libc's allocation functions,
+recorded with DWARF call graphs while a warm session takes a known number of
+steps, and each allocation charged to the crate of the nearest physical frame
+that is not the allocator, ``std``, ``alloc``, ``core`` or a container crate
+(``Vec::with_capacity`` called from h2 is h2's).
 """
 
 from __future__ import annotations
@@ -134,6 +141,95 @@ def _server_run(tmp: Path, tag: str, n: int, steps: int) -> dict:
     return _heaptrack_count(files[-1], tmp / f"stacks-{tag}-{steps}.txt")
 
 
+#: Crates an allocation is not charged to: the allocator's own, the standard
+#: library's and generic containers (the caller owns what they allocate).
+NOT_OWNERS = {"alloc", "core", "std", "hashbrown", "bytes", "__rustc", "smallvec", "indexmap", "slab"}
+ALLOC_FUNCTIONS = ("malloc", "calloc", "realloc", "posix_memalign")
+
+
+def _libc_path() -> str | None:
+    for line in Path("/proc/self/maps").read_text().splitlines():
+        path = line.split()[-1]
+        if re.search(r"/libc\.so\.6$", path) or re.search(r"/libc-[\d.]+\.so$", path):
+            return path
+    return None
+
+
+def _owner(frames: list) -> str:
+    """The crate an allocation's call chain (leaf first) is charged to."""
+    text = "\n".join(frames)
+    if "chores::every" in text:
+        return "uavsim_server (periodic chores)"
+    for f in frames:
+        m = re.match(r"\s*[0-9a-f]+ (.*) \((.*)\)$", f)
+        if not m or f.endswith("(inlined)") or "libc" in m.group(2):
+            continue
+        sym = m.group(1).lstrip("<&*").removeprefix("dyn ").removeprefix("mut ")
+        c = re.match(r"([A-Za-z_][A-Za-z0-9_]*)::", sym)
+        if c and c.group(1) not in NOT_OWNERS:
+            return c.group(1)
+    return "unknown"
+
+
+def perf_owners(n: int, steps: int, tmp: Path) -> dict:
+    """Allocation calls of the release server per Step RPC of n worlds, by owner
+    (see the module docstring)."""
+    libc = _libc_path()
+    if not shutil.which("perf") or not libc:
+        return {"error": "perf (or libc) not found: not measured"}
+    for fn in ALLOC_FUNCTIONS:  # an existing probe is fine
+        subprocess.run(["perf", "probe", "-q", "-x", libc, "--add", fn], capture_output=True, timeout=60)
+    events = ",".join(f"probe_libc:{fn}" for fn in ALLOC_FUNCTIONS)
+    data = tmp / f"perf-alloc-{n}.data"
+    from uavsim.testing import ServerProcess
+
+    server = ServerProcess(SERVER_BIN, args=["--log", "warn"]).start()
+    try:
+        with uavsim.Client(server.address) as c, c.create_session("fly_to_point", num_worlds=n, seed=3) as s:
+            a = s.join("evader")
+            a.reset()
+            acts = np.full((n, 2), HOVER)
+            for _ in range(200):
+                a.step(acts)
+            rec = subprocess.Popen(
+                ["perf", "record", "-q", "-e", events, "--call-graph", "dwarf,32768"]
+                + ["-p", str(server.process.pid), "-o", str(data)],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.PIPE,
+            )
+            time.sleep(1.5)  # perf attaches
+            for _ in range(steps):
+                a.step(acts)
+            time.sleep(0.3)
+            rec.send_signal(2)
+            _, err = rec.communicate(timeout=120)
+    finally:
+        server.stop()
+    p = subprocess.run(
+        ["perf", "script", "-i", str(data), "-F", "event,ip,sym,dso"], capture_output=True, text=True, timeout=600
+    )
+    if p.returncode != 0 or "probe_libc" not in p.stdout:
+        return {"error": f"perf record/script failed: {(err or b'').decode()[-300:]} {p.stderr[-300:]}"}
+    owners: dict = {}
+    for block in p.stdout.split("\n\n"):
+        lines = [ln for ln in block.splitlines() if ln.strip()]
+        if not lines or "probe_libc" not in lines[0]:
+            continue
+        o = _owner(lines[1:])
+        owners[o] = owners.get(o, 0) + 1
+    periodic = owners.pop("uavsim_server (periodic chores)", 0)
+    total = sum(owners.values())
+    return {
+        "method": "perf uprobes on " + ", ".join(ALLOC_FUNCTIONS) + " with DWARF call graphs; owner = crate of the "
+        "nearest physical frame outside " + ", ".join(sorted(NOT_OWNERS)),
+        "num_worlds": n,
+        "steps": steps,
+        "allocs_per_step": total / steps,
+        "by_owner_per_step": {k: v / steps for k, v in sorted(owners.items(), key=lambda kv: -kv[1])},
+        "periodic_chores_in_window": periodic,
+    }
+
+
 def allocations(quick: bool) -> dict:
     if not shutil.which("heaptrack") or not shutil.which("heaptrack_print"):
         return {"error": "heaptrack not installed (apt-get install heaptrack): not measured"}
@@ -168,4 +264,7 @@ def allocations(quick: bool) -> dict:
                 entry["allocs_per_step_in_sim"] = (r2["in_sim"] - r1["in_sim"]) / d
                 entry["allocs_per_step_in_server_code"] = (r2["in_server_code"] - r1["in_server_code"]) / d
             out[f"server_{tag}"] = entry
+        for n, steps in ((1, 100 if quick else 500), (1024, 20 if quick else 100)):
+            log(f"perf: the server's allocations by owner, Step RPC of {n} worlds")
+            out[f"owners_{n}"] = perf_owners(n, steps, tmp)
     return out

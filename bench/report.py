@@ -132,19 +132,24 @@ def evaluate(res: dict) -> list:
         )
     )
     al = res.get("allocations", {})
-    srv = al.get("server_unary1", {})
-    mine = srv.get("allocs_per_step_in_server_code")
+    ow = al.get("owners_1", {})
+    mine = ow.get("by_owner_per_step", {}).get("uavsim_server", 0.0) if "allocs_per_step" in ow else None
+
+    def owners(o):
+        return ", ".join(f"{k} {v:.2g}" for k, v in o.get("by_owner_per_step", {}).items())
+
     goals.append(
         _goal(
             "no heap allocation per Step RPC in the server's own code (1 world)",
             mine,
             mine == 0,
-            f"{fmt(srv.get('allocs_per_step'))} allocations per call in the whole process, "
-            f"{fmt(srv.get('allocs_per_step_in_sim'))} with sim code on the stack, {fmt(mine)} in server/src code, "
-            f"the rest in tonic/hyper/h2; 1,024 worlds: {fmt(al.get('server_unary1024', {}).get('allocs_per_step'))} "
-            f"in all, {fmt(al.get('server_unary1024', {}).get('allocs_per_step_in_server_code'))} in server code"
-            if srv
-            else al.get("error", "not measured"),
+            f"perf: {fmt(ow.get('allocs_per_step'))} allocations per call in the whole server, by owner: "
+            f"{owners(ow)}; 1,024 worlds: {fmt(al.get('owners_1024', {}).get('allocs_per_step'))} "
+            f"({owners(al.get('owners_1024', {}))}); uavsim_proto is tonic's generated service glue "
+            "(its boxed futures); heaptrack, whole process: "
+            f"{fmt(al.get('server_unary1', {}).get('allocs_per_step'))} per call"
+            if mine is not None
+            else ow.get("error", al.get("error", "not measured")),
         )
     )
     return goals
@@ -271,6 +276,14 @@ def markdown(res: dict) -> str:
         L.append(al["error"])
     else:
         L.append(f"- in-process World::step: {fmt(al.get('world_step_in_process', {}).get('allocs_per_step'))}")
+        for k in ("owners_1", "owners_1024"):
+            v = al.get(k, {})
+            if "allocs_per_step" in v:
+                by = ", ".join(f"{o} {c:.2g}" for o, c in v["by_owner_per_step"].items())
+                L.append(
+                    f"- release server, Step RPC of {v['num_worlds']} worlds, perf: {v['allocs_per_step']:.3g} "
+                    f"allocation calls per call, by owner: {by}"
+                )
         for k in ("server_unary1", "server_unary1024"):
             v = al.get(k, {})
             L.append(
