@@ -191,9 +191,18 @@ def perf_owners(n: int, steps: int, tmp: Path) -> dict:
             acts = np.full((n, 2), HOVER)
             for _ in range(200):
                 a.step(acts)
+            pid = str(server.process.pid)
+            # perf stat counts every call exactly; perf record's call graphs
+            # (which can lose samples when its buffer fills) give the shares.
+            stat = subprocess.Popen(
+                ["perf", "stat", "-x", ",", "-e", events, "-p", pid],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
             rec = subprocess.Popen(
-                ["perf", "record", "-q", "-e", events, "--call-graph", "dwarf,32768"]
-                + ["-p", str(server.process.pid), "-o", str(data)],
+                ["perf", "record", "-q", "-m", "4096", "-e", events, "--call-graph", "dwarf,16384"]
+                + ["-p", pid, "-o", str(data)],
                 stdout=subprocess.DEVNULL,
                 stderr=subprocess.PIPE,
             )
@@ -202,9 +211,16 @@ def perf_owners(n: int, steps: int, tmp: Path) -> dict:
                 a.step(acts)
             time.sleep(0.3)
             rec.send_signal(2)
+            stat.send_signal(2)
             _, err = rec.communicate(timeout=120)
+            _, stat_err = stat.communicate(timeout=60)
     finally:
         server.stop()
+    counted = 0
+    for line in stat_err.splitlines():  # "<count>,,probe_libc:malloc,..."
+        f = line.split(",")
+        if len(f) > 2 and f[2].startswith("probe_libc:") and f[0].isdigit():
+            counted += int(f[0])
     p = subprocess.run(
         ["perf", "script", "-i", str(data), "-F", "event,ip,sym,dso"], capture_output=True, text=True, timeout=600
     )
@@ -218,15 +234,21 @@ def perf_owners(n: int, steps: int, tmp: Path) -> dict:
         o = _owner(lines[1:])
         owners[o] = owners.get(o, 0) + 1
     periodic = owners.pop("uavsim_server (periodic chores)", 0)
-    total = sum(owners.values())
+    sampled = sum(owners.values())
+    if not sampled or not counted:
+        return {"error": f"no allocation counted ({counted}) or sampled ({sampled})"}
+    # The chores' share comes off the exact count too.
+    per_step = counted * sampled / (sampled + periodic) / steps
     return {
-        "method": "perf uprobes on " + ", ".join(ALLOC_FUNCTIONS) + " with DWARF call graphs; owner = crate of the "
-        "nearest physical frame outside " + ", ".join(sorted(NOT_OWNERS)),
+        "method": "perf stat counts of uprobes on " + ", ".join(ALLOC_FUNCTIONS) + "; shares from perf record's "
+        "DWARF call graphs, owner = crate of the nearest physical frame outside " + ", ".join(sorted(NOT_OWNERS)),
         "num_worlds": n,
         "steps": steps,
-        "allocs_per_step": total / steps,
-        "by_owner_per_step": {k: v / steps for k, v in sorted(owners.items(), key=lambda kv: -kv[1])},
-        "periodic_chores_in_window": periodic,
+        "allocs_per_step": per_step,
+        "by_owner_per_step": {k: per_step * v / sampled for k, v in sorted(owners.items(), key=lambda kv: -kv[1])},
+        "sampled_chains": sampled,
+        "counted": counted,
+        "periodic_chores_sampled": periodic,
     }
 
 
