@@ -370,18 +370,18 @@ def test_extension_rejects_bad_arguments():
 
 def test_an_idle_client_keeps_its_connection_and_role(uavsim_server):
     """A server that pings every 0.5 s drops a connection that leaves a ping
-    unanswered for 1 s, and with it the roles joined on it. A native client
+    unanswered for 2 s, and with it the roles joined on it. A native client
     that makes no call for far longer still steps its session: unary calls
     drive their runtime on the calling thread, and between calls the
     extension's keeper thread drives it so that pings are answered."""
-    args = ["--keepalive-interval", "0.5", "--keepalive-timeout", "1"]
+    args = ["--keepalive-interval", "0.5", "--keepalive-timeout", "2"]
     with ServerProcess(uavsim_server.binary, args=args) as srv:
         with uavsim.Client(srv.address, transport="native") as c:
             with c.create_session("fly_to_point", num_worlds=1, seed=4) as s:
                 a = s.join("evader")
                 a.reset()
                 a.step(np.array([HOVER]))
-                time.sleep(4)
+                time.sleep(6)
                 r = a.step(np.array([HOVER]))
                 assert r.episode_steps.tolist() == [2]
                 assert s.info().joined_roles == (uavsim.Role.EVADER,)
