@@ -26,24 +26,21 @@ from uavsim.testing import ServerProcess
 _pct = placement.percentiles
 
 
-def py_unary(client, n: int, secs: float) -> dict:
-    with client.create_session("fly_to_point", num_worlds=n, seed=1, label=f"bench-py-{n}") as sess:
-        agent = sess.join("evader")
-        agent.reset()
-        acts = np.full((n, 2), HOVER)
-        for _ in range(20):
-            agent.step(acts)
-        lat = []
-        pc = time.perf_counter_ns
-        t_end = time.perf_counter() + secs
-        with CpuMeter() as cm:
-            t0 = pc()
-            while time.perf_counter() < t_end:
-                a = pc()
-                agent.step(acts)
-                lat.append(pc() - a)
-            wall = (pc() - t0) / 1e9
-        agent.leave()
+def _timed(step, n: int, secs: float, warmup: int) -> dict:
+    """Calls ``step()`` back to back for ``secs`` after ``warmup`` calls: the
+    rates, the call latency percentiles and the CPU per call."""
+    for _ in range(warmup):
+        step()
+    lat = []
+    pc = time.perf_counter_ns
+    t_end = time.perf_counter() + secs
+    with CpuMeter() as cm:
+        t0 = pc()
+        while time.perf_counter() < t_end:
+            a = pc()
+            step()
+            lat.append(pc() - a)
+        wall = (pc() - t0) / 1e9
     calls = len(lat)
     return {
         "num_worlds": n,
@@ -53,6 +50,16 @@ def py_unary(client, n: int, secs: float) -> dict:
         **_pct(lat),
         **cm.per(calls, n),
     }
+
+
+def py_unary(client, n: int, secs: float) -> dict:
+    with client.create_session("fly_to_point", num_worlds=n, seed=1, label=f"bench-py-{n}") as sess:
+        agent = sess.join("evader")
+        agent.reset()
+        acts = np.full((n, 2), HOVER)
+        out = _timed(lambda: agent.step(acts), n, secs, warmup=20)
+        agent.leave()
+    return out
 
 
 def py_stream(client, n: int, depth: int, secs: float) -> dict:
@@ -161,30 +168,10 @@ def py_vector_env(address: str, n: int, secs: float, transport: str, shards: int
     try:
         env.reset(seed=1)
         acts = np.full((n, 2), HOVER)
-        for _ in range(10):
-            env.step(acts)
-        lat = []
-        pc = time.perf_counter_ns
-        t_end = time.perf_counter() + secs
-        with CpuMeter() as cm:
-            t0 = pc()
-            while time.perf_counter() < t_end:
-                a = pc()
-                env.step(acts)
-                lat.append(pc() - a)
-            wall = (pc() - t0) / 1e9
+        out = _timed(lambda: env.step(acts), n, secs, warmup=10)
     finally:
         env.close()
-    calls = len(lat)
-    return {
-        "num_worlds": n,
-        "transport": transport,
-        "shards": shards,
-        "calls": calls,
-        "world_steps_per_s": calls * n / wall,
-        **_pct(lat),
-        **cm.per(calls, n),
-    }
+    return {"transport": transport, "shards": shards, **out}
 
 
 def python_remote(address: str, quick: bool) -> dict:
