@@ -4,10 +4,8 @@ per step, counted by heaptrack, of the in-process ``World::step``
 the server's allocations per Step RPC by owner, from perf.
 
 heaptrack: per step = the difference of two runs of k1 and k2 steps over
-k2 - k1; each allocation's stack is classified by the modules it passes
-through (sim code, the server's request path, the rest). Without heaptrack it
-says "not measured". Its frames are mostly DWARF names without crate paths,
-so the owners come from perf instead: uprobes on libc's allocation functions,
+k2 - k1 (without heaptrack it says "not measured"). Its frames are mostly
+DWARF names without crate paths, so the owners come from perf instead: uprobes on libc's allocation functions,
 recorded with DWARF call graphs while a warm session takes a known number of
 steps, and each allocation charged to the crate of the nearest physical frame
 that is not the allocator, ``std``, ``alloc``, ``core`` or a container crate
@@ -31,50 +29,17 @@ import uavsim
 from common import HOVER, SERVER_BIN, STEP_LOOP, log
 
 
-def _heaptrack_count(path: Path, stack_file: Path) -> dict:
-    """Total allocation calls, and those whose backtrace passes through uavsim (sim) code."""
+def _heaptrack_count(path: Path) -> dict:
+    """Total allocation calls of a heaptrack recording (its frames carry no crate
+    paths, so the owners come from perf: see ``perf_owners``)."""
     p = subprocess.run(
-        [
-            "heaptrack_print",
-            "-f",
-            str(path),
-            "--print-flamegraph",
-            str(stack_file),
-            "--flamegraph-cost-type",
-            "allocations",
-            "-p",
-            "0",
-            "-a",
-            "0",
-            "-T",
-            "0",
-        ],
+        ["heaptrack_print", "-f", str(path), "-p", "0", "-a", "0", "-T", "0"],
         capture_output=True,
         text=True,
         timeout=300,
     )
     m = re.search(r"calls to allocation functions: (\d+)", p.stdout)
-    total = int(m.group(1)) if m else None
-    sim = server = 0
-    # heaptrack names frames "function (file.rs)": classify a stack by the files it passes through.
-    # Match the sim crate by module path: a bare file name would also match
-    # tonic's own interceptor.rs.
-    sim_re = re.compile(
-        r"(?<![\w])uavsim::(batch|world|bezier|dynamics|observation|poly|atmosphere|pilot|interceptor)::"
-    )
-    # The server crate likewise, by module path (the request path's modules).
-    srv_re = re.compile(r"(?<![\w])uavsim_server::(edge|reply|session|registry|service|stream)::")
-    try:
-        for line in stack_file.read_text(errors="replace").splitlines():
-            stack, _, cnt = line.rpartition(" ")
-            c = int(cnt)
-            if sim_re.search(stack):
-                sim += c
-            elif srv_re.search(stack):
-                server += c
-    except (OSError, ValueError):
-        pass
-    return {"total": total, "in_sim": sim, "in_server_code": server}
+    return {"total": int(m.group(1)) if m else None}
 
 
 def _children(pid: int) -> list:
@@ -138,7 +103,7 @@ def _server_run(tmp: Path, tag: str, n: int, steps: int) -> dict:
     files = [f for f in sorted(tmp.glob(f"srv-{tag}-{steps}*")) if f.suffix in (".zst", ".gz")]
     if not files:
         return {"error": "no heaptrack file"}
-    return _heaptrack_count(files[-1], tmp / f"stacks-{tag}-{steps}.txt")
+    return _heaptrack_count(files[-1])
 
 
 #: Crates an allocation is not charged to: the allocator's own, the standard
@@ -267,7 +232,7 @@ def allocations(quick: bool) -> dict:
                 base = tmp / f"sl-{k}"
                 subprocess.run(["heaptrack", "-o", str(base), str(STEP_LOOP), str(k)], capture_output=True, timeout=300)
                 f = [x for x in tmp.glob(f"sl-{k}*") if x.suffix in (".zst", ".gz")]
-                counts[k] = _heaptrack_count(f[0], tmp / f"sl-stacks-{k}.txt") if f else {"total": None}
+                counts[k] = _heaptrack_count(f[0]) if f else {"total": None}
             t1, t2 = counts[20_000]["total"], counts[120_000]["total"]
             out["world_step_in_process"] = {
                 "allocs_per_step": (t2 - t1) / 100_000 if None not in (t1, t2) else None,
@@ -283,8 +248,6 @@ def allocations(quick: bool) -> dict:
             if r1.get("total") is not None and r2.get("total") is not None:
                 d = k2 - k1
                 entry["allocs_per_step"] = (r2["total"] - r1["total"]) / d
-                entry["allocs_per_step_in_sim"] = (r2["in_sim"] - r1["in_sim"]) / d
-                entry["allocs_per_step_in_server_code"] = (r2["in_server_code"] - r1["in_server_code"]) / d
             out[f"server_{tag}"] = entry
         for n, steps in ((1, 100 if quick else 500), (1024, 20 if quick else 100)):
             log(f"perf: the server's allocations by owner, Step RPC of {n} worlds")

@@ -287,9 +287,8 @@ def markdown(res: dict) -> str:
         for k in ("server_unary1", "server_unary1024"):
             v = al.get(k, {})
             L.append(
-                f"- release server, Step RPC of {v.get('num_worlds')} worlds: {fmt(v.get('allocs_per_step'))} "
-                f"allocations per call ({fmt(v.get('allocs_per_step_in_sim'))} with sim code on the stack, "
-                f"{fmt(v.get('allocs_per_step_in_server_code'))} in server/src code (edge, reply, session, registry, service, stream), the rest in tonic/hyper/h2)"
+                f"- release server, Step RPC of {v.get('num_worlds')} worlds, heaptrack: "
+                f"{fmt(v.get('allocs_per_step'))} allocations per call"
             )
     L.append("\n## Goals\n")
     L.append("| goal | value | met | detail |")
