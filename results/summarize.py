@@ -15,10 +15,15 @@ from __future__ import annotations
 
 import json
 import sys
+from dataclasses import asdict
 from pathlib import Path
+
+from uavsim.rl.options import AlgoConfig
 
 HERE = Path(__file__).resolve().parent
 RUNS = HERE / "runs_honest"
+#: The trainer's default hyper-parameters: a run that changed one is its own setting.
+DEFAULTS = asdict(AlgoConfig())
 RATES = ("success_rate", "success_se", "reached_rate", "interception_rate", "crash_rate", "timeout_rate")
 
 
@@ -48,6 +53,7 @@ def entries(folder: Path) -> list[dict]:
                 "max_wall_minutes": config.get("max_wall_minutes"),
                 "num_worlds": config["num_worlds"],
                 "experiments": config.get("experiments", []),
+                "changed_hyperparameters": {k: config[k] for k, v in DEFAULTS.items() if config.get(k, v) != v},
                 "settings": config.get("settings", []),
                 "loadavg_start": config.get("loadavg_start"),
                 "loadavg_end": run.get("loadavg_end"),
@@ -62,8 +68,8 @@ def entries(folder: Path) -> list[dict]:
 
 
 def _span(values, fmt="{:,.0f}") -> str:
-    lo, hi = min(values), max(values)
-    return fmt.format(lo) if lo == hi else f"{fmt.format(lo)}-{fmt.format(hi)}"
+    lo, hi = fmt.format(min(values)), fmt.format(max(values))
+    return lo if lo == hi else f"{lo}-{hi}"
 
 
 def _budget(r: dict) -> str:
@@ -91,6 +97,7 @@ def table(runs: list[dict]) -> str:
             r["action_repeat"],
             _budget(r),
             tuple(r["experiments"]),
+            tuple(f"{k}={v:g}" for k, v in sorted(r["changed_hyperparameters"].items())),
         )
         groups.setdefault(key, []).append(r)
     lines = [
@@ -99,7 +106,7 @@ def table(runs: list[dict]) -> str:
         "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
     ]
     for key, rs in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1], kv[0][2], -kv[0][3], kv[0][5])):
-        scenario, algo, role, ratio, _repeat, budget, exps = key
+        scenario, algo, role, ratio, _repeat, budget, exps, changed = key
         ev = [r["evaluation"] for r in rs]
         mean = sum(e["success_rate"] for e in ev) / len(ev)
         spread = (
@@ -110,7 +117,9 @@ def table(runs: list[dict]) -> str:
         fails = " / ".join(
             _span([100 * e[k] for e in ev], "{:.1f}") + "%" for k in ("crash_rate", "timeout_rate", "interception_rate")
         )
-        name = algo.upper() + (f" + {', '.join(exps)}" if exps else "")
+        name = (
+            algo.upper() + (f" ({', '.join(changed)})" if changed else "") + (f" + {', '.join(exps)}" if exps else "")
+        )
         lines.append(
             f"| {scenario} | {name} | {role} | 1/{round(1 / ratio)} | {budget} | {len(rs)} "
             f"| {_span([r['episodes'] for r in rs])} | {_span([r['wall_minutes'] for r in rs], '{:.0f}')} "
