@@ -22,28 +22,37 @@
 //!
 //! It also exposes the sim's baseline pilot and Bezier curve (`world`).
 //!
+//! A channel or stream belongs to the process that opened it: in a forked
+//! child (multiprocessing's default start method) its threads do not exist
+//! and its sockets are the parent's, so every call there raises
+//! RuntimeError at once instead of hanging, and dropping it there leaks it
+//! rather than touching the parent's connection.
+//!
 //! Failures raise [`RpcFailure`] with the gRPC status code, message and reason; a
 //! call cut off by a broken connection is UNAVAILABLE, as the Rust client
 //! reports it.
 
 use std::str::FromStr;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::{Arc, Mutex, OnceLock};
-use std::time::{Duration, Instant};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
 use bytes::{Buf, BufMut, Bytes};
 use pyo3::create_exception;
-use pyo3::exceptions::{PyException, PyRuntimeError, PyTimeoutError, PyValueError};
+use pyo3::exceptions::{PyException, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 use tokio::sync::mpsc;
 use tokio_stream::wrappers::UnboundedReceiverStream;
-use tonic::codec::{Codec, DecodeBuf, Decoder, EncodeBuf, Encoder, Streaming};
+use tonic::codec::{Codec, DecodeBuf, Decoder, EncodeBuf, Encoder};
 use tonic::metadata::{AsciiMetadataValue, MetadataKey};
 use tonic::transport::{Channel as TonicChannel, Endpoint};
 use tonic::Status;
 
+mod stream;
 mod world;
+
+use stream::Stream;
 
 create_exception!(
     uavsim_native,
@@ -51,6 +60,41 @@ create_exception!(
     PyException,
     "A failed call: args are (code, message), code a gRPC status code number."
 );
+
+/// The process that made a [`Channel`] or [`Stream`].
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Owner(u32);
+
+impl Owner {
+    /// This process.
+    fn here() -> Self {
+        Self(std::process::id())
+    }
+
+    /// True in the process that made it (false in a forked child).
+    pub(crate) fn is_here(self) -> bool {
+        std::process::id() == self.0
+    }
+
+    /// RuntimeError in a forked child, which must open its own connection.
+    pub(crate) fn check(self, what: &str) -> PyResult<()> {
+        if self.is_here() {
+            return Ok(());
+        }
+        Err(PyRuntimeError::new_err(format!(
+            "this uavsim_native {what} was opened in process {}, and this process ({}) is a fork of it: \
+             its connection and threads belong to the parent; open a new uavsim.Client in this process",
+            self.0,
+            std::process::id()
+        )))
+    }
+}
+
+/// Leaks what `slot` holds, for a forked child, where dropping it would
+/// wake or wait for the parent's threads.
+pub(crate) fn leak<T>(slot: &mut Mutex<Option<T>>) {
+    std::mem::forget(slot.get_mut().unwrap_or_else(|e| e.into_inner()).take());
+}
 
 /// A codec that passes the already-serialized message through untouched.
 #[derive(Clone, Copy, Default)]
@@ -106,8 +150,8 @@ struct Channel {
     /// Unary calls: driven by the calling thread (and the keeper when idle).
     unary: Arc<UnaryRuntime>,
     /// Streams: a one-worker runtime and its own connection, made at the
-    /// first `stream` call.
-    streams: OnceLock<(Arc<tokio::runtime::Runtime>, TonicChannel)>,
+    /// first `stream` call, released by `close`.
+    streams: Mutex<Option<StreamsConnection>>,
     /// Where the streams' connection goes.
     endpoint: Endpoint,
     /// `None` once closed.
@@ -115,12 +159,17 @@ struct Channel {
     /// `host:port` or the URI as given, for messages.
     #[pyo3(get)]
     address: String,
+    /// The process that opened it.
+    owner: Owner,
 }
+
+/// The streams' runtime and connection.
+type StreamsConnection = (Arc<tokio::runtime::Runtime>, TonicChannel);
 
 /// A status as a Python [`RpcFailure`], classified as the Rust client does,
 /// except that this call's own deadline expiring is DEADLINE_EXCEEDED (tonic
 /// says CANCELLED "Timeout expired"), as grpcio and the gRPC spec have it.
-fn failure(status: Status, timeout: Option<f64>) -> PyErr {
+pub(crate) fn failure(status: Status, timeout: Option<f64>) -> PyErr {
     if is_client_timeout(&status) {
         let msg = match timeout {
             Some(t) => format!("Deadline Exceeded: no reply within the call's {t} s deadline"),
@@ -186,10 +235,11 @@ impl Channel {
             .map_err(|e| PyException::new_err(format!("cannot start a thread: {e}")))?;
         Ok(Self {
             unary,
-            streams: OnceLock::new(),
+            streams: Mutex::new(None),
             endpoint,
             channel: Mutex::new(Some(channel)),
             address: address.to_owned(),
+            owner: Owner::here(),
         })
     }
 
@@ -203,7 +253,8 @@ impl Channel {
     ///
     /// Raises:
     ///     RpcFailure: ``(code, message, reason)`` when the call fails.
-    ///     ValueError: a bad path, timeout or metadata entry.
+    ///     ValueError: a bad path, timeout or metadata entry, or a closed channel.
+    ///     RuntimeError: this process is a fork of the one that opened it.
     #[pyo3(signature = (path, request, timeout = None, metadata = None))]
     fn unary<'py>(
         &self,
@@ -213,6 +264,7 @@ impl Channel {
         timeout: Option<f64>,
         metadata: Option<Vec<(String, String)>>,
     ) -> PyResult<Bound<'py, PyBytes>> {
+        self.owner.check("channel")?;
         let path = method_path(path)?;
         let mut req = tonic::Request::new(Bytes::copy_from_slice(request));
         if let Some(t) = timeout {
@@ -242,6 +294,7 @@ impl Channel {
     ///
     /// Raises:
     ///     RpcFailure: the server refused the stream or cannot be reached.
+    ///     RuntimeError: this process is a fork of the one that opened it.
     #[pyo3(signature = (path, metadata = None, timeout = None))]
     fn stream(
         &self,
@@ -250,12 +303,12 @@ impl Channel {
         metadata: Option<Vec<(String, String)>>,
         timeout: Option<f64>,
     ) -> PyResult<Stream> {
+        self.owner.check("channel")?;
         let path = method_path(path)?;
         let wait = timeout.map(|t| seconds(t, "timeout")).transpose()?;
         let (sender, receiver) = mpsc::unbounded_channel::<Bytes>();
         let mut req = tonic::Request::new(UnboundedReceiverStream::new(receiver));
         add_metadata(&mut req, metadata)?;
-        self.live_channel()?;
         let (runtime, channel) = self.stream_runtime()?;
         let runtime = &runtime;
         let opened = py.detach(move || {
@@ -279,22 +332,41 @@ impl Channel {
                 runtime: Arc::clone(runtime),
                 sender: Mutex::new(Some(sender)),
                 responses: Mutex::new(Some(responses)),
+                owner: self.owner,
             }),
             Err(status) => Err(failure(status, None)),
         }
     }
 
-    /// Drop this channel's connection (idempotent): calls after it raise
+    /// Drop this channel's connections (idempotent): calls after it raise
     /// ValueError. Calls and streams already open keep their connection
-    /// until they end.
-    fn close(&self) {
-        drop(
-            self.channel
-                .lock()
-                .unwrap_or_else(|e| e.into_inner())
-                .take(),
-        );
+    /// until they end. In a forked child it only forgets the parent's.
+    fn close(&self, py: Python<'_>) {
+        if !self.owner.is_here() {
+            // A parent's thread may have held a lock at the fork: no waiting.
+            if let Ok(mut channel) = self.channel.try_lock() {
+                std::mem::forget(channel.take());
+            }
+            if let Ok(mut streams) = self.streams.try_lock() {
+                std::mem::forget(streams.take());
+            }
+            return;
+        }
+        let channel = self
+            .channel
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .take();
+        let streams = self
+            .streams
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .take();
         self.unary.closed.store(true, Ordering::Relaxed);
+        drop(channel);
+        // The last handle on the streams' runtime shuts its worker down:
+        // with the GIL released, as that thread may be waiting for it.
+        py.detach(move || drop(streams));
     }
 
     fn __repr__(&self) -> String {
@@ -304,14 +376,27 @@ impl Channel {
 
 impl Drop for Channel {
     fn drop(&mut self) {
+        if !self.owner.is_here() {
+            // A forked child: the keeper and the streams' worker are the
+            // parent's threads, absent here, and dropping a runtime or a
+            // connection would wait for or wake them. Leaked instead.
+            std::mem::forget(Arc::clone(&self.unary));
+            leak(&mut self.streams);
+            leak(&mut self.channel);
+            return;
+        }
         self.unary.closed.store(true, Ordering::Relaxed);
     }
 }
 
 impl Channel {
-    /// The streams' runtime and connection, made at the first call.
-    fn stream_runtime(&self) -> PyResult<(Arc<tokio::runtime::Runtime>, TonicChannel)> {
-        if let Some((rt, ch)) = self.streams.get() {
+    /// The streams' runtime and connection, made at the first call;
+    /// ValueError once the channel is closed.
+    fn stream_runtime(&self) -> PyResult<StreamsConnection> {
+        let mut streams = self.streams.lock().unwrap_or_else(|e| e.into_inner());
+        // Checked under the streams' lock: `close` clears the channel first.
+        self.live_channel()?;
+        if let Some((rt, ch)) = streams.as_ref() {
             return Ok((Arc::clone(rt), ch.clone()));
         }
         // One worker keeps this connection served between calls: requests
@@ -326,9 +411,9 @@ impl Channel {
             let _entered = runtime.enter();
             self.endpoint.connect_lazy()
         };
-        // Two threads opening the first stream at once: one pair is kept.
-        let (rt, ch) = self.streams.get_or_init(|| (Arc::new(runtime), channel));
-        Ok((Arc::clone(rt), ch.clone()))
+        let runtime = Arc::new(runtime);
+        *streams = Some((Arc::clone(&runtime), channel.clone()));
+        Ok((runtime, channel))
     }
 
     /// A handle on the open channel, or ValueError once closed. (The lock is
@@ -397,7 +482,7 @@ impl Drop for Busy<'_> {
 /// How long a blocking wait runs with the GIL released before it looks for
 /// a pending signal (Ctrl-C): short enough to feel immediate, long enough
 /// that a fast call never sees the check.
-const SIGNAL_CHECK: Duration = Duration::from_millis(100);
+pub(crate) const SIGNAL_CHECK: Duration = Duration::from_millis(100);
 
 /// Drive `fut` to completion on `runtime`, with the GIL released, stopping
 /// every [`SIGNAL_CHECK`] to run Python's signal handlers. A handler that
@@ -420,7 +505,7 @@ fn block_interruptibly<F: std::future::Future>(
 
 /// `secs` as a Duration, or ValueError for a negative, non-finite or huge
 /// value (`Duration::from_secs_f64` would panic on those).
-fn seconds(secs: f64, what: &str) -> PyResult<Duration> {
+pub(crate) fn seconds(secs: f64, what: &str) -> PyResult<Duration> {
     if !(secs.is_finite() && secs > 0.0) {
         return Err(PyValueError::new_err(format!(
             "{what} must be a positive number of seconds, got {secs}"
@@ -428,152 +513,6 @@ fn seconds(secs: f64, what: &str) -> PyResult<Duration> {
     }
     Duration::try_from_secs_f64(secs)
         .map_err(|e| PyValueError::new_err(format!("{what} of {secs} s: {e}")))
-}
-
-/// Why [`Stream::recv`] returned without a message.
-enum RecvStop {
-    /// Another thread holds the receiving half.
-    Busy,
-    /// The stream was closed here.
-    Closed,
-    /// A signal handler raised (KeyboardInterrupt) during the wait.
-    Signal(PyErr),
-}
-
-/// One open bidirectional stream of serialized messages.
-///
-/// `send` queues a message and returns at once (the runtime's worker writes
-/// it); `recv` waits for the next message from the server. One thread
-/// should receive; sending from another is fine.
-#[pyclass(frozen, module = "uavsim_native")]
-struct Stream {
-    runtime: Arc<tokio::runtime::Runtime>,
-    /// `None` once half-closed.
-    sender: Mutex<Option<mpsc::UnboundedSender<Bytes>>>,
-    /// `None` once closed.
-    responses: Mutex<Option<Streaming<Bytes>>>,
-}
-
-#[pymethods]
-impl Stream {
-    /// Queue one serialized request.
-    ///
-    /// Raises:
-    ///     ValueError: the stream was closed here.
-    ///     RpcFailure: UNAVAILABLE, the stream has already ended.
-    fn send(&self, request: &[u8]) -> PyResult<()> {
-        let guard = self.sender.lock().unwrap_or_else(|e| e.into_inner());
-        let Some(sender) = guard.as_ref() else {
-            return Err(PyValueError::new_err("this stream is closed"));
-        };
-        sender.send(Bytes::copy_from_slice(request)).map_err(|_| {
-            RpcFailure::new_err((
-                tonic::Code::Unavailable as i32,
-                "the step stream has ended".to_owned(),
-                None::<String>,
-            ))
-        })
-    }
-
-    /// The next serialized reply, or `None` when the server ended the
-    /// stream. `timeout` (seconds, 0 to poll) bounds the wait; when it
-    /// passes, TimeoutError is raised and the stream stays usable. Ctrl-C
-    /// interrupts the wait within 0.1 s (the stream stays usable then too).
-    ///
-    /// Raises:
-    ///     RpcFailure: the stream failed, with its status.
-    ///     TimeoutError: nothing arrived within `timeout`.
-    ///     ValueError: the stream was closed here, or a bad timeout.
-    ///     RuntimeError: another thread is receiving on this stream.
-    #[pyo3(signature = (timeout = None))]
-    fn recv<'py>(
-        &self,
-        py: Python<'py>,
-        timeout: Option<f64>,
-    ) -> PyResult<Option<Bound<'py, PyBytes>>> {
-        let wait = match timeout {
-            Some(0.0) => Some(Duration::ZERO),
-            Some(t) => Some(seconds(t, "timeout")?),
-            None => None,
-        };
-        let runtime = &self.runtime;
-        let responses = &self.responses;
-        // Everything that waits (the lock included) runs with the GIL
-        // released, so a receiver never holds the lock while it waits for
-        // the GIL. One receiver at a time: a second one is an error, not a
-        // wait, since replies must be read in order by one reader.
-        let got = py.detach(
-            move || -> Result<Option<Result<Option<Bytes>, Status>>, RecvStop> {
-                let deadline = wait.map(|d| Instant::now() + d);
-                loop {
-                    let slice = deadline.map_or(SIGNAL_CHECK, |end| {
-                        end.saturating_duration_since(Instant::now())
-                            .min(SIGNAL_CHECK)
-                    });
-                    {
-                        let mut guard = match responses.try_lock() {
-                            Ok(g) => g,
-                            Err(std::sync::TryLockError::Poisoned(p)) => p.into_inner(),
-                            Err(std::sync::TryLockError::WouldBlock) => return Err(RecvStop::Busy),
-                        };
-                        let Some(stream) = guard.as_mut() else {
-                            return Err(RecvStop::Closed);
-                        };
-                        // Streaming::message is cancel-safe: a wait cut at the
-                        // end of a slice loses nothing. (A zero slice still
-                        // polls once: timeout polls the message first.)
-                        let waited = runtime.block_on(async {
-                            tokio::time::timeout(slice, stream.message()).await
-                        });
-                        if let Ok(message) = waited {
-                            return Ok(Some(message));
-                        }
-                    }
-                    // The lock is free while signal handlers run, so a
-                    // handler may close this stream without deadlocking.
-                    if deadline.is_some_and(|end| Instant::now() >= end) {
-                        return Ok(None);
-                    }
-                    Python::attach(|py| py.check_signals()).map_err(RecvStop::Signal)?;
-                }
-            },
-        );
-        match got {
-            Err(RecvStop::Busy) => Err(PyRuntimeError::new_err(
-                "another thread is receiving on this stream",
-            )),
-            Err(RecvStop::Closed) => Err(PyValueError::new_err("this stream is closed")),
-            Err(RecvStop::Signal(err)) => Err(err),
-            Ok(None) => Err(PyTimeoutError::new_err(format!(
-                "no stream response within {} s",
-                timeout.unwrap_or_default()
-            ))),
-            Ok(Some(Ok(Some(bytes)))) => Ok(Some(PyBytes::new(py, &bytes))),
-            Ok(Some(Ok(None))) => Ok(None),
-            Ok(Some(Err(status))) => Err(failure(status, None)),
-        }
-    }
-
-    /// Half-close (no more requests), read what the server still sends for
-    /// up to `drain` seconds, then drop the stream (idempotent).
-    #[pyo3(signature = (drain = 2.0))]
-    fn close(&self, py: Python<'_>, drain: f64) {
-        drop(self.sender.lock().unwrap_or_else(|e| e.into_inner()).take());
-        let limit = seconds(drain, "drain").unwrap_or(Duration::ZERO);
-        let runtime = &self.runtime;
-        let responses = &self.responses;
-        // As in recv: the lock is taken with the GIL released (a receiver in
-        // another thread finishes first).
-        py.detach(move || {
-            let taken = responses.lock().unwrap_or_else(|e| e.into_inner()).take();
-            if let Some(mut stream) = taken {
-                runtime.block_on(async move {
-                    let drained = async { while let Ok(Some(_)) = stream.message().await {} };
-                    let _ = tokio::time::timeout(limit, drained).await;
-                })
-            }
-        });
-    }
 }
 
 /// A gRPC client on `channel` with no message size limit (the server sets
