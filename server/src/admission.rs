@@ -47,8 +47,9 @@ pub fn conn_of(ext: &http::Extensions) -> Option<&ConnInfo> {
     })
 }
 
-/// Reply bytes set aside on a connection; released when dropped. Cloned
-/// into a response's extensions, from which the admission layer takes it.
+/// Reply bytes set aside on a connection; released when dropped. Moved
+/// (not boxed: no allocation) into a response's extensions, from which the
+/// admission layer takes it.
 #[derive(Debug)]
 pub struct Reservation {
     conn: Arc<ConnState>,
@@ -63,6 +64,18 @@ impl Reservation {
         if !self.ready.swap(true, Ordering::AcqRel) {
             self.conn.unread.fetch_add(self.bytes, Ordering::AcqRel);
             self.conn.progress();
+        }
+    }
+}
+
+/// A clone sets nothing aside: http's extensions require `Clone`, and the
+/// bytes must be released once, by the original.
+impl Clone for Reservation {
+    fn clone(&self) -> Self {
+        Self {
+            conn: Arc::clone(&self.conn),
+            bytes: 0,
+            ready: AtomicBool::new(false),
         }
     }
 }
@@ -83,16 +96,16 @@ impl Drop for Reservation {
 
 /// Sets `bytes` aside on `conn`, or RESOURCE_EXHAUSTED when that would
 /// exceed the connection's or the server's reply budget.
-pub fn reserve(conn: &ConnInfo, bytes: usize) -> Result<Arc<Reservation>, Error> {
+pub fn reserve(conn: &ConnInfo, bytes: usize) -> Result<Reservation, Error> {
     let state = &conn.state;
     let limits = &state.conns.limits;
     let mine = state.reserved.fetch_add(bytes, Ordering::AcqRel) + bytes;
     let all = state.conns.held_total.fetch_add(bytes, Ordering::AcqRel) + bytes;
-    let reservation = Arc::new(Reservation {
+    let reservation = Reservation {
         conn: Arc::clone(state),
         bytes,
         ready: AtomicBool::new(false),
-    });
+    };
     let buffered = state.buffered.load(Ordering::Acquire);
     if mine + buffered > limits.reply_budget_per_connection {
         return Err(Error::refused(Reason::ReplyBudget, format!(
@@ -295,7 +308,7 @@ where
                     }
                 };
                 let (mut parts, body) = resp.into_parts();
-                let reservation = parts.extensions.remove::<Arc<Reservation>>();
+                let reservation = parts.extensions.remove::<Reservation>();
                 if let Some(r) = &reservation {
                     r.mark_ready();
                 }
@@ -323,7 +336,7 @@ struct MeteredBody {
     rest: Bytes,
     /// A unary reply's reservation, released once it is encoded (its bytes
     /// are then counted as `rest`).
-    reservation: Option<Arc<Reservation>>,
+    reservation: Option<Reservation>,
     conn: Option<Arc<ConnState>>,
     _slots: Option<Slots>,
 }
@@ -400,5 +413,55 @@ impl Body for MeteredBody {
             hint.set_upper(u + self.rest.len() as u64);
         }
         hint
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::atomic::{AtomicU64, AtomicUsize};
+
+    use tokio_util::sync::CancellationToken;
+
+    use super::*;
+    use crate::conn::{ConnLimits, Connections};
+
+    fn conn() -> ConnInfo {
+        let conns = Connections::new(ConnLimits::default());
+        let state = Arc::new(ConnState {
+            id: 1,
+            conns,
+            rpcs: Arc::new(Semaphore::new(4)),
+            reserved: AtomicUsize::new(0),
+            buffered: AtomicUsize::new(0),
+            unread: AtomicUsize::new(0),
+            last_progress_ms: AtomicU64::new(0),
+            kill: CancellationToken::new(),
+        });
+        ConnInfo {
+            id: 1,
+            remote_addr: None,
+            closed: CancellationToken::new(),
+            state,
+        }
+    }
+
+    /// A reservation's bytes are released once, by the original: its clones
+    /// (made only if someone clones a response's extensions) hold nothing.
+    #[test]
+    fn a_clone_holds_and_releases_nothing() {
+        let c = conn();
+        let r = reserve(&c, 1000).unwrap();
+        let twin = r.clone();
+        twin.mark_ready();
+        assert_eq!(c.state.unread.load(Ordering::Acquire), 0);
+        drop(twin);
+        assert_eq!(c.state.held_bytes(), 1000);
+        assert_eq!(c.state.conns.held_bytes(), 1000);
+        r.mark_ready();
+        assert_eq!(c.state.unread.load(Ordering::Acquire), 1000);
+        drop(r);
+        assert_eq!(c.state.held_bytes(), 0);
+        assert_eq!(c.state.conns.held_bytes(), 0);
+        assert_eq!(c.state.unread.load(Ordering::Acquire), 0);
     }
 }

@@ -37,7 +37,7 @@ fn tick_reply_bytes(session: &Session) -> usize {
 
 /// Reserves `bytes` on the request's connection (nothing without one, as
 /// when the fuzzing harness calls the service directly).
-fn reserve_on(conn: Option<&ConnInfo>, bytes: usize) -> Result<Option<Arc<Reservation>>> {
+fn reserve_on(conn: Option<&ConnInfo>, bytes: usize) -> Result<Option<Reservation>> {
     conn.map(|c| reserve(c, bytes)).transpose()
 }
 
@@ -48,7 +48,7 @@ fn budgeted<T: prost::Message>(conn: Option<&ConnInfo>, reply: T) -> Result<Resp
     Ok(with_reservation(reply, reservation))
 }
 
-fn with_reservation<T>(reply: T, reservation: Option<Arc<Reservation>>) -> Response<T> {
+fn with_reservation<T>(reply: T, reservation: Option<Reservation>) -> Response<T> {
     let mut resp = Response::new(reply);
     if let Some(r) = reservation {
         resp.extensions_mut().insert(r);
@@ -90,7 +90,7 @@ impl SimulatorService {
         &self,
         req: pb::ResetRequest,
         conn: Option<&ConnInfo>,
-    ) -> Result<(pb::ResetResponse, Option<Arc<Reservation>>)> {
+    ) -> Result<(pb::ResetResponse, Option<Reservation>)> {
         let session = self.registry.get(&req.session_id)?;
         let reservation = reserve_on(conn, tick_reply_bytes(&session))?;
         let mask = edge::reset_mask(&req.mask, session.num_worlds())?;
@@ -106,7 +106,7 @@ impl SimulatorService {
         &self,
         req: pb::StepRequest,
         conn: Option<&ConnInfo>,
-    ) -> Result<(pb::StepResponse, Option<Arc<Reservation>>)> {
+    ) -> Result<(pb::StepResponse, Option<Reservation>)> {
         let t0 = std::time::Instant::now();
         let r = self.step_once(req, conn).await;
         if let Some(m) = &self.metrics {
@@ -121,7 +121,7 @@ impl SimulatorService {
         &self,
         req: pb::StepRequest,
         conn: Option<&ConnInfo>,
-    ) -> Result<(pb::StepResponse, Option<Arc<Reservation>>)> {
+    ) -> Result<(pb::StepResponse, Option<Reservation>)> {
         let session = self.registry.get(&req.session_id)?;
         let reservation = reserve_on(conn, tick_reply_bytes(&session))?;
         let actions = Actions::checked(&req.actions, session.num_worlds(), session.action_size())?;

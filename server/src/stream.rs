@@ -9,7 +9,6 @@
 
 use std::future::Future;
 use std::pin::Pin;
-use std::sync::Arc;
 
 use tokio::sync::mpsc;
 use tokio_stream::wrappers::ReceiverStream;
@@ -29,7 +28,7 @@ const STREAM_QUEUE: usize = 16;
 const SHUTTING_DOWN: &str = "the server is shutting down";
 
 /// A stream reply and the reservation of its bytes on the connection.
-pub type StreamOut = (pb::StreamResponse, Option<Arc<Reservation>>);
+pub type StreamOut = (pb::StreamResponse, Option<Reservation>);
 
 /// The responses of one StepStream, as tonic sends them.
 pub type ResponseStream =
