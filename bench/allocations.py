@@ -120,6 +120,12 @@ def _libc_path() -> str | None:
     return None
 
 
+#: A service method of tonic's generated ``#[async_trait]`` trait itself, not
+#: its body (``{{closure}}``): all it does is box the body's future, as the
+#: trait's ``Pin<Box<dyn Future>>`` return type demands.
+ASYNC_TRAIT_BOX = re.compile(r" as uavsim_proto::[\w:]+::(Simulator|Health)>::\w+$")
+
+
 def _owner(frames: list) -> str:
     """The crate an allocation's call chain (leaf first) is charged to."""
     text = "\n".join(frames)
@@ -130,6 +136,8 @@ def _owner(frames: list) -> str:
         if not m or f.endswith("(inlined)") or "libc" in m.group(2):
             continue
         sym = m.group(1).lstrip("<&*").removeprefix("dyn ").removeprefix("mut ")
+        if ASYNC_TRAIT_BOX.search(sym):
+            return "async_trait (tonic's service trait)"
         c = re.match(r"([A-Za-z_][A-Za-z0-9_]*)::", sym)
         if c and c.group(1) not in NOT_OWNERS:
             return c.group(1)

@@ -146,7 +146,8 @@ def evaluate(res: dict) -> list:
             f"perf: {fmt(ow.get('allocs_per_step'))} allocations per call in the whole server, by owner: "
             f"{owners(ow)}; 1,024 worlds: {fmt(al.get('owners_1024', {}).get('allocs_per_step'))} "
             f"({owners(al.get('owners_1024', {}))}); uavsim_proto is tonic's generated service glue "
-            "(its boxed futures); heaptrack, whole process: "
+            "(its boxed futures), async_trait the future box its service trait's signature demands; "
+            "heaptrack, whole process: "
             f"{fmt(al.get('server_unary1', {}).get('allocs_per_step'))} per call"
             if mine is not None
             else ow.get("error", al.get("error", "not measured")),

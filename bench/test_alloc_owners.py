@@ -46,3 +46,25 @@ def test_a_chain_of_only_std_and_libc_is_unknown():
         "[unknown] ([unknown])",
     )
     assert allocations._owner(frames) == "unknown"
+
+
+def test_the_future_box_of_the_async_trait_method_is_async_traits():
+    frames = chain(
+        "__GI___libc_malloc (/usr/lib/x86_64-linux-gnu/libc.so.6)",
+        "alloc::alloc::exchange_malloc (inlined)",
+        "<uavsim_server::service::SimulatorService as uavsim_proto::v1::simulator_server::Simulator>::step "
+        "(/srv/uavsim-server)",
+        "<uavsim_proto::v1::simulator_server::SimulatorServer<T> as tower_service::Service<http::request::Request<B>>>"
+        "::call::StepSvc<T> as tonic::server::service::UnaryService<uavsim_proto::v1::StepRequest>>::call::{{closure}} "
+        "(/srv/uavsim-server)",
+    )
+    assert allocations._owner(frames) == "async_trait (tonic's service trait)"
+
+
+def test_an_allocation_in_the_method_body_is_the_servers():
+    frames = chain(
+        "__GI___libc_malloc (/usr/lib/x86_64-linux-gnu/libc.so.6)",
+        "<uavsim_server::service::SimulatorService as uavsim_proto::v1::simulator_server::Simulator>::step::{{closure}} "
+        "(/srv/uavsim-server)",
+    )
+    assert allocations._owner(frames) == "uavsim_server"
