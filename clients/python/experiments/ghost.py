@@ -1,7 +1,7 @@
 """Experiment: self-play against a pool of past opponents (ML-Agents' ghost trainer).
 
     python clients/python/experiments/ghost.py --algo td3 --scenario intercept --self-play single \\
-        --ghost-team-change 1000000 --ghost-save 100000 --ghost-swap 50000 --ghost-window 10 ...
+        --ghost-team-change 200000 --ghost-save 40000 --ghost-swap 20000 --ghost-window 10 ...
 
 Two learners that always meet each other's latest policy can chase each other
 round a cycle. ML-Agents' ghost trainer breaks the chase: one role learns at a
@@ -95,10 +95,13 @@ class Ghost(Hook):
     @classmethod
     def add_arguments(cls, parser: argparse.ArgumentParser) -> None:
         """``--ghost-team-change``, ``--ghost-save``, ``--ghost-swap``, ``--ghost-window``, ``--ghost-play-latest``."""
+        # ML-Agents' proportions (team change = 5 saves, swap = half a save), scaled so that an
+        # intercept run of 2,000 episodes (about 1.4 M frames at 128 worlds and action repeat 4)
+        # changes teams about 7 times.
         g = parser.add_argument_group("ghost trainer (opponent pool)")
-        g.add_argument("--ghost-team-change", type=int, default=1_000_000, metavar="FRAMES")
-        g.add_argument("--ghost-save", type=int, default=100_000, metavar="FRAMES")
-        g.add_argument("--ghost-swap", type=int, default=50_000, metavar="FRAMES")
+        g.add_argument("--ghost-team-change", type=int, default=200_000, metavar="FRAMES")
+        g.add_argument("--ghost-save", type=int, default=40_000, metavar="FRAMES")
+        g.add_argument("--ghost-swap", type=int, default=20_000, metavar="FRAMES")
         g.add_argument("--ghost-window", type=int, default=10, metavar="SNAPSHOTS")
         g.add_argument("--ghost-play-latest", type=float, default=0.5, metavar="P")
 
