@@ -85,7 +85,13 @@ async fn page_list_frames_and_close() {
     tokio::time::sleep(Duration::from_millis(60)).await;
     let r = step(&mut c, &s, &a, spin(3)).await.expect("step");
     ended += r.terminated.iter().filter(|&&t| t != 0).count() as u64;
-    let last = feed.next().await.expect("a frame");
+    // Older frames may still sit in the socket: read on to the last tick's.
+    let last = loop {
+        let f = feed.next().await.expect("a frame");
+        if f["tick"] == 122 {
+            break f;
+        }
+    };
     let spun = last["outcomes"]["evader_spin"].as_u64().unwrap_or(0);
     assert!(
         spun >= 1 && spun <= ended,
