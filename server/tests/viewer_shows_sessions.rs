@@ -11,6 +11,9 @@ use common::http::{get, request, Events};
 use common::*;
 use uavsim_proto::v1 as pb;
 
+/// Ticks the test runs: one reset and 121 steps.
+const TICKS: u64 = 122;
+
 /// Actions that spin the UAV up: each episode ends (EVADER_SPIN) within a second.
 fn spin(n: usize) -> bytes::Bytes {
     pack(&[0.0, 1.0].repeat(n))
@@ -88,7 +91,7 @@ async fn page_list_frames_and_close() {
     // Older frames may still sit in the socket: read on to the last tick's.
     let last = loop {
         let f = feed.next().await.expect("a frame");
-        if f["tick"] == 122 {
+        if f["tick"] == TICKS {
             break f;
         }
     };
@@ -111,7 +114,7 @@ async fn page_list_frames_and_close() {
         .expect("the session is listed");
     assert_eq!(row["scenario"], "fly_to_point");
     assert_eq!(row["num_worlds"], 3);
-    assert_eq!(row["ticks"], 122, "one reset and 121 steps");
+    assert_eq!(row["ticks"], TICKS);
     assert_eq!(row["episodes"].as_u64().unwrap(), ended);
     assert_eq!(
         row["roles"],
