@@ -17,9 +17,11 @@ time, and the other, the ghost, flies snapshots of its own past policies.
 * Every ``--ghost-team-change`` frames the roles change places; the
   interceptor learns first.
 
-Frames are the run's collected frames (decisions of all worlds). A resume
-starts the schedule afresh with empty pools. Every other flag is
-``python -m uavsim.train``'s.
+Frames are the run's collected frames (decisions of all worlds). Bound a run
+by ``--max-frames`` or ``--max-wall-minutes``, not by episodes: while the
+evader is a ghost that has not learned, it crashes within seconds (3,000
+episodes in the first 315k frames of the TD3 run). A resume starts the
+schedule afresh with empty pools. Every other flag is ``python -m uavsim.train``'s.
 """
 
 from __future__ import annotations
@@ -95,9 +97,9 @@ class Ghost(Hook):
     @classmethod
     def add_arguments(cls, parser: argparse.ArgumentParser) -> None:
         """``--ghost-team-change``, ``--ghost-save``, ``--ghost-swap``, ``--ghost-window``, ``--ghost-play-latest``."""
-        # ML-Agents' proportions (team change = 5 saves, swap = half a save), scaled so that an
-        # intercept run of 2,000 episodes (about 1.4 M frames at 128 worlds and action repeat 4)
-        # changes teams about 7 times.
+        # ML-Agents' proportions (team change = 5 saves, swap = half a save), scaled so that the
+        # frames of a plain intercept run of 2,000 episodes (about 1.4 M at 128 worlds and
+        # action repeat 4) change teams about 7 times.
         g = parser.add_argument_group("ghost trainer (opponent pool)")
         g.add_argument("--ghost-team-change", type=int, default=200_000, metavar="FRAMES")
         g.add_argument("--ghost-save", type=int, default=40_000, metavar="FRAMES")
