@@ -1,6 +1,12 @@
 //! A session stuck in a long tick blocks nobody else: health stays SERVING,
 //! List/GetSession answer, the reaper closes other idle sessions, and other
 //! sessions create, step and close, all while that tick holds its session.
+//!
+//! The stalled session is one world larger than the inline limit, so its tick
+//! runs on the blocking pool, as every tick that can take long does. A tick
+//! stalled inline would block a runtime worker, and that can hold up tokio's
+//! timer and I/O driver for every connection: why only small batches (bounded,
+//! microseconds) step inline.
 
 mod common;
 
@@ -43,6 +49,7 @@ async fn quick<T>(what: &str, f: impl std::future::Future<Output = T>) -> T {
 async fn a_stalled_tick_blocks_nobody_else() {
     let mut cfg = config();
     cfg.session_idle_ttl = Duration::from_millis(300);
+    let stalled_worlds = cfg.inline_step_max_worlds as u32 + 1;
     let server = start_with(cfg).await;
     server
         .registry()
@@ -52,7 +59,7 @@ async fn a_stalled_tick_blocks_nobody_else() {
             }
         })));
     let mut c = client(&server).await;
-    let mut stalled_req = create_req(pb::Scenario::FlyToPoint, 1, 1);
+    let mut stalled_req = create_req(pb::Scenario::FlyToPoint, stalled_worlds, 1);
     stalled_req.label = "stall".into();
     let stalled = create(&mut c, stalled_req).await;
     let agent = join(&mut c, &stalled, pb::Role::Evader).await;
@@ -102,6 +109,8 @@ async fn a_stalled_tick_blocks_nobody_else() {
     // The stalled tick completes in the end, and its session was not reaped under it.
     let r = stuck.await.unwrap();
     assert!(r.is_ok(), "{r:?}");
-    step(&mut c, &stalled, &agent, actions(1)).await.unwrap();
+    step(&mut c, &stalled, &agent, actions(stalled_worlds as usize))
+        .await
+        .unwrap();
     server.shutdown().await;
 }
