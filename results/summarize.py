@@ -7,8 +7,9 @@ Each run folder holds what `python -m uavsim.train` wrote (config.json,
 summary.json, the episode log gzipped, the final policy) and the 500-episode
 evaluation of that final policy (`eval-500.json`, from `python -m
 uavsim.evaluate --episodes 500 --seed 1000 --json ...`). One entry per
-trained role: scenario, algorithm, seed, role, episodes, wall minutes,
-gradient steps, the checkpoint's path and the evaluation's rates.
+trained role: scenario, algorithm, seed, role, episodes, wall minutes (all
+segments of a resumed run together), gradient steps, the checkpoint's path
+and the evaluation's rates.
 """
 
 from __future__ import annotations
@@ -58,6 +59,8 @@ def entries(folder: Path) -> list[dict]:
                 "loadavg_start": config.get("loadavg_start"),
                 "loadavg_end": run.get("loadavg_end"),
                 "stop_reason": run["stop_reason"],
+                # A run resumed from its checkpoint has config-resume-<k>.json per later segment.
+                "segments": run.get("segment", 0) + 1,
                 "checkpoint": str(policy.relative_to(HERE.parent)) if policy.exists() else None,
                 "evaluation": None
                 if ev is None
