@@ -15,7 +15,11 @@ time, and the other, the ghost, flies snapshots of its own past policies.
 * Every ``--ghost-swap`` frames the ghost flies another of its snapshots,
   drawn uniformly, or its latest policy with probability ``--ghost-play-latest``.
 * Every ``--ghost-team-change`` frames the roles change places; the
-  interceptor learns first.
+  interceptor learns first. Both roles' policies at that moment are kept in
+  ``OUT/phases/KK-ROLE/policy_<role>.pt`` (KK: the phase, ROLE: the role that
+  learned in it), so each phase's end can be evaluated with
+  ``python -m uavsim.evaluate --checkpoint``: which role learned last decides
+  a head-to-head.
 
 Frames are the run's collected frames (decisions of all worlds). Bound a run
 by ``--max-frames`` or ``--max-wall-minutes``, not by episodes: while the
@@ -38,6 +42,7 @@ from tensordict.nn import TensorDictModuleBase
 from torch import nn
 
 from uavsim.enums import Role
+from uavsim.rl.checkpoint import save_policy
 from uavsim.rl.hooks import Hook, Run
 
 
@@ -162,6 +167,7 @@ class Ghost(Hook):
             self.pools[self.learning].append(snapshot(run.learners[self.learning].explore))
         if f - self.marks["change"] >= self.team_change:
             self.marks["change"] = self.marks["swap"] = f
+            self._keep_phase_end(run)
             # The role that stops learning keeps what it learned last as a snapshot.
             self.pools[self.learning].append(snapshot(run.learners[self.learning].explore))
             self.learning = self.ghosted
@@ -171,6 +177,18 @@ class Ghost(Hook):
         elif f - self.marks["swap"] >= self.swap:
             self.marks["swap"] = f
             self._swap(run)
+
+    def _keep_phase_end(self, run: Run) -> None:
+        phase = run.out / "phases" / f"{self.changes + 1:02d}-{self.learning.short_name}"
+        for r in run.roles:
+            meta = {
+                **run.meta,
+                "role": r.short_name,
+                "frames": run.frames,
+                "episodes": run.logs[r].episodes,
+                "updates": run.learners[r].num_updates,
+            }
+            save_policy(phase / f"policy_{r.short_name}.pt", run.learners[r], meta)
 
     def summary(self, run: Run) -> dict:
         """The schedule's counts and the role learning at the end."""

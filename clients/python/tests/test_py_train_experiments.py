@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("torchrl")
+import torch  # noqa: E402
 
 from _train_helpers import EXPERIMENTS, SHORT, SMALL, experiment, parse, resume, run, train_small  # noqa: E402
 
@@ -599,6 +600,14 @@ def test_ghost_pauses_one_role_and_swaps_snapshots(tmp_path, uavsim_server):  # 
     # 128 frames that reaches the warm-up of 512 is the first to learn).
     assert sum(changing["updates"].values()) <= 0.03 * (changing["frames"] - 384) + 2
     assert g["swaps_to_a_snapshot"] >= 1
+    # Each phase's end is kept, both roles, named by the role that learned in it, and loads.
+    phases = sorted(p.name for p in (out / "phases").iterdir())
+    assert len(phases) == g["team_changes"]
+    assert phases[:2] == ["01-interceptor", "02-evader"]
+    for name in phases:
+        for role in ("evader", "interceptor"):
+            ck = torch.load(out / "phases" / name / f"policy_{role}.pt", weights_only=False)
+            assert ck["role"] == role and ck["algo"] == "td3" and "actor" in ck
 
 
 def test_ghost_needs_single_process_self_play():
