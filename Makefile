@@ -23,7 +23,7 @@ test-rust: venv
 
 # Debug binaries the Python tests start (the server, the Rust example agents).
 build-debug:
-	$(CARGO) build -p uavsim-server -p uavsim-client --bins --examples
+	$(CARGO) build -p uavsim -p uavsim-server -p uavsim-client --bins --examples
 
 venv: $(VENV)/.installed $(VENV)/.native-installed
 
@@ -69,7 +69,7 @@ lint: $(VENV)/.installed
 	$(VENV)/bin/ruff format --check .
 
 bench: venv
-	$(CARGO) build --release -p uavsim-server -p uavsim-client --bins --examples
+	$(CARGO) build --release -p uavsim -p uavsim-server -p uavsim-client --bins --examples
 	$(PY) bench/run.py
 
 clean:

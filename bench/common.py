@@ -25,6 +25,7 @@ REL = ROOT / "target" / "release"
 SERVER_BIN = REL / "uavsim-server"
 LOADGEN = REL / "examples" / "loadgen"
 STEP_LOOP = REL / "examples" / "step_loop"
+SCALING_PAIRS = REL / "examples" / "scaling_pairs"
 BATCHES = [64, 256, 1024, 4096]
 HOVER = 0.59
 

@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from common import HERE, HOVER, ROOT, STEP_LOOP, log
+from common import HERE, HOVER, ROOT, SCALING_PAIRS, STEP_LOOP, log
 
 BENCHER = re.compile(r"^test (\S+)\s+\.\.\. bench:\s+([\d,]+) ns/iter \(\+/- ([\d,]+)\)")
 
@@ -61,7 +61,24 @@ def rust_inprocess(quick: bool) -> dict:
                 out["step_loop"][scen] = float(m.group(1))
                 # per CPU-second of the process: what one core does when it is not shared
                 out.setdefault("step_loop_per_cpu_s", {})[scen] = n / cpu if cpu > 0 else None
+    if SCALING_PAIRS.exists():
+        out["scaling_pairs"] = scaling_pairs(SCALING_PAIRS, rounds=4 if quick else 12, window_s=0.1 if quick else 0.25)
     return out
+
+
+def scaling_pairs(binary, rounds: int, window_s: float) -> dict:
+    """``scaling_pairs``: rayon's pool over one thread in alternating windows, by "scenario/n".
+
+    The criterion pair (``batch_step/*_rayon`` and ``*_1thread``) runs one side after the
+    other, seconds apart; on a shared VM one core's speed drifts within that time, so the
+    two-core goal is judged on these paired windows instead.
+    """
+    log(f"scaling_pairs: {rounds} rounds of {window_s} s windows per scenario and batch")
+    p = subprocess.run([str(binary), str(rounds), str(window_s)], capture_output=True, text=True, timeout=600)
+    if p.returncode != 0:
+        return {"error": p.stderr[-2000:]}
+    rows = [json.loads(ln) for ln in p.stdout.splitlines() if ln.startswith("{")]
+    return {f"{r['scenario']}/{r['n']}": r for r in rows}
 
 
 def _numpy_rate(env, n: int, secs: float, vector: bool) -> float:

@@ -28,7 +28,7 @@ GOALS = {
 def fmt(x, unit=""):
     if x is None:
         return "-"
-    if isinstance(x, float) and x >= 1000:
+    if isinstance(x, (int, float)) and not isinstance(x, bool) and x >= 1000:
         return f"{x:,.0f}{unit}"
     if isinstance(x, float):
         return f"{x:.3g}{unit}"
@@ -121,14 +121,24 @@ def evaluate(res: dict) -> list:
             f"best of step_loop per CPU-second {fmt(cpu)}, criterion World::step {fmt(ws)}, batch {fmt(b1)}",
         )
     )
-    sc = _ratio(per_s("batch_step/fly_to_point_rayon/4096"), per_s("batch_step/fly_to_point_1thread/4096"))
-    sc1 = _ratio(per_s("batch_step/fly_to_point_rayon/1024"), per_s("batch_step/fly_to_point_1thread/1024"))
+    pairs = res.get("rust_inprocess", {}).get("scaling_pairs", {})
+    p4 = pairs.get("fly_to_point/4096", {})
+    sc = p4.get("ratio_median")
+    seq = _ratio(per_s("batch_step/fly_to_point_rayon/4096"), per_s("batch_step/fly_to_point_1thread/4096"))
+    others = ", ".join(
+        f"{k} {fmt(v.get('ratio_median'))}" for k, v in pairs.items() if k not in ("fly_to_point/4096", "error")
+    )
     goals.append(
         _goal(
             "Batch::step on both cores >= 1.8x one core at 4,096 worlds (near-linear)",
             sc,
             sc is not None and sc >= GOALS["two_core_scaling_4096"],
-            f"rayon over 1 thread: {fmt(sc)} at 4,096 worlds, {fmt(sc1)} at 1,024",
+            f"median of {p4.get('rounds')} paired windows (scaling_pairs), fly_to_point: {fmt(sc)} "
+            f"(rounds {fmt(p4.get('ratio_min'))} to {fmt(p4.get('ratio_max'))}; pool "
+            f"{fmt(p4.get('pool_median'))}, one thread {fmt(p4.get('one_thread_median'))} world-steps/s); "
+            f"{others}; criterion, one side after the other: {fmt(seq)}"
+            if sc is not None
+            else pairs.get("error", "not measured") + f"; criterion, one side after the other: {fmt(seq)}",
         )
     )
     al = res.get("allocations", {})

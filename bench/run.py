@@ -92,7 +92,7 @@ def main(argv=None) -> int:
     skip = set(filter(None, args.skip.split(",")))
     if not SERVER_BIN.exists():
         print(
-            f"{SERVER_BIN} missing: cargo build --release -p uavsim-server -p uavsim-client --bins --examples",
+            f"{SERVER_BIN} missing: cargo build --release -p uavsim -p uavsim-server -p uavsim-client --bins --examples",
             file=sys.stderr,
         )
         return 2
