@@ -80,6 +80,8 @@ def _budget(r: dict) -> str:
     reach) or its wall cap."""
     if r["stop_reason"] == "max_episodes":
         return "2,000 episodes" if r["episodes"] >= 2000 else f"{r['episodes']:,} episodes"
+    if r["stop_reason"] == "max_frames":
+        return f"{r['frames'] / 1e6:.2f} M frames"
     return f"{r['max_wall_minutes']:g} min"
 
 
