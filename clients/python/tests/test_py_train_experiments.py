@@ -17,7 +17,6 @@ import pytest
 
 pytest.importorskip("torchrl")
 import torch  # noqa: E402
-
 from _train_helpers import EXPERIMENTS, SHORT, SMALL, experiment, parse, resume, run, train_small  # noqa: E402
 
 from uavsim import evaluate  # noqa: E402
