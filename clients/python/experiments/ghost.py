@@ -181,14 +181,7 @@ class Ghost(Hook):
     def _keep_phase_end(self, run: Run) -> None:
         phase = run.out / "phases" / f"{self.changes + 1:02d}-{self.learning.short_name}"
         for r in run.roles:
-            meta = {
-                **run.meta,
-                "role": r.short_name,
-                "frames": run.frames,
-                "episodes": run.logs[r].episodes,
-                "updates": run.learners[r].num_updates,
-            }
-            save_policy(phase / f"policy_{r.short_name}.pt", run.learners[r], meta)
+            save_policy(phase / f"policy_{r.short_name}.pt", run.learners[r], run.role_meta(r))
 
     def summary(self, run: Run) -> dict:
         """The schedule's counts and the role learning at the end."""

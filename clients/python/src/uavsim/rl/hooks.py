@@ -11,6 +11,7 @@ the actor's loss) and adds its own outputs. The periodic evaluations are one
 from __future__ import annotations
 
 import argparse
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -52,6 +53,17 @@ class Run:
     def lead(self):
         """The role whose episodes count towards ``--max-episodes`` (the evader, or the only role)."""
         return self.roles[0]
+
+    def role_meta(self, role) -> dict:
+        """What a policy checkpoint of ``role`` records of the run at this moment."""
+        return {
+            **self.meta,
+            "role": role.short_name,
+            "frames": self.frames,
+            "episodes": self.logs[role].episodes,
+            "updates": self.learners[role].num_updates,
+            "wall_time_s": time.monotonic() - self.t0,
+        }
 
 
 class Hook:

@@ -157,14 +157,7 @@ def save_checkpoints(run: Run, hooks: Sequence[Hook], passed_on: dict[str, dict 
     resumed checkpoint had, carried through a segment whose hooks do not set them."""
     args = run.args
     for r in run.roles:
-        m = {
-            **run.meta,
-            "role": r.short_name,
-            "frames": run.frames,
-            "episodes": run.logs[r].episodes,
-            "updates": run.learners[r].num_updates,
-            "wall_time_s": time.monotonic() - run.t0,
-        }
+        m = run.role_meta(r)
         for h in hooks:
             m.update(h.checkpoint_meta(run, r))
         save_policy(run.out / f"policy_{r.short_name}.pt", run.learners[r], m)
