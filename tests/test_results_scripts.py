@@ -1,6 +1,6 @@
 """The commands behind results/README.md's tables: ``results/summarize.py``'s
-entries match the committed ``results/summary.json`` and every checkpoint it
-names loads, and ``results/by_episodes.py`` counts reached and intercepted
+entries match the committed ``results/summary.json``, every checkpoint it
+names exists and every evaluation's outcomes add up, and ``results/by_episodes.py`` counts reached and intercepted
 episodes per window of a log, by episodes or by frames."""
 
 from __future__ import annotations

@@ -18,8 +18,7 @@ time, and the other, the ghost, flies snapshots of its own past policies.
   interceptor learns first. Both roles' policies at that moment are kept in
   ``OUT/phases/KK-ROLE/policy_<role>.pt`` (KK: the phase, ROLE: the role that
   learned in it), so each phase's end can be evaluated with
-  ``python -m uavsim.evaluate --checkpoint``: which role learned last decides
-  a head-to-head.
+  ``python -m uavsim.evaluate --checkpoint``, after either role's phase.
 
 Frames are the run's collected frames (decisions of all worlds). Bound a run
 by ``--max-frames`` or ``--max-wall-minutes``, not by episodes: while the
