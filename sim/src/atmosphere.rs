@@ -35,15 +35,15 @@ fn base(p: &AtmosphereParams, h: f64) -> f64 {
 /// inner loop.
 #[derive(Clone, Copy, Debug)]
 pub struct LocalAtmosphere {
-    h0: f64,
-    rho0: f64,
-    thrust0: f64,
-    du_dh: f64,
-    k: f64,
-    k3: f64,
+    pub(crate) h0: f64,
+    pub(crate) rho0: f64,
+    pub(crate) thrust0: f64,
+    pub(crate) du_dh: f64,
+    pub(crate) k: f64,
+    pub(crate) k3: f64,
     /// Binomial coefficients of (1 + u)^k and (1 + u)^(k/3), u^1 to u^5.
-    ck: [f64; 5],
-    ck3: [f64; 5],
+    pub(crate) ck: [f64; 5],
+    pub(crate) ck3: [f64; 5],
 }
 
 impl LocalAtmosphere {
@@ -93,7 +93,7 @@ fn binomial_coefficients(p: f64) -> [f64; 5] {
 
 /// (1 + u)^p from its series coefficients; for |u| < 1e-3 the omitted terms
 /// are below 1e-19.
-#[inline]
-fn series(c: &[f64; 5], u: f64) -> f64 {
+#[inline(always)]
+pub(crate) fn series(c: &[f64; 5], u: f64) -> f64 {
     1.0 + u * (c[0] + u * (c[1] + u * (c[2] + u * (c[3] + u * c[4]))))
 }

@@ -141,12 +141,36 @@ pub fn wrap_angle(x: f64) -> f64 {
         return x;
     }
     let two_pi = 2.0 * PI;
-    let r = x.rem_euclid(two_pi);
+    // rem_euclid(x, 2 pi), with its fmod done by `rem_two_pi`.
+    let r = rem_two_pi(x);
+    let r = if r < 0.0 { r + two_pi } else { r };
     if r > PI {
         r - two_pi
     } else {
         r
     }
+}
+
+/// `x % (2 pi)` (C's fmod), to the bit, without the generic fmod loop for
+/// |x| < 512 pi: subtracting 2^k 2 pi from an r in [2^k 2 pi, 2^(k+1) 2 pi)
+/// is exact (Sterbenz), so the reduction from the top power down is exact,
+/// as fmod is.
+#[inline]
+fn rem_two_pi(x: f64) -> f64 {
+    let two_pi = 2.0 * PI;
+    let a = x.abs();
+    // NaN and infinities take fmod's own path too.
+    if a.is_nan() || a >= 256.0 * two_pi {
+        return x % two_pi;
+    }
+    let mut r = a;
+    // Branch-free: which powers come off depends on the angle, unpredictably.
+    for k in (0..8).rev() {
+        let m = two_pi * (1u32 << k) as f64;
+        let less = r - m;
+        r = if r >= m { less } else { r };
+    }
+    r.copysign(x)
 }
 
 /// Direction of a vector, 0 for the zero vector.
@@ -168,6 +192,28 @@ pub struct Mover {
     pub vel: [f64; 2],
 }
 
+/// A velocity's speed and direction (0 for the zero vector): constant for a
+/// target that keeps its velocity, so a world computes it once per episode
+/// instead of an `atan2` and a square root per observation.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Motion {
+    /// |v|, m/s.
+    pub speed: f64,
+    /// Direction of v, rad.
+    pub direction: f64,
+}
+
+impl Motion {
+    /// The speed and direction of `vel`.
+    #[inline]
+    pub fn of(vel: [f64; 2]) -> Self {
+        Self {
+            speed: (vel[0] * vel[0] + vel[1] * vel[1]).sqrt(),
+            direction: direction(vel[0], vel[1]),
+        }
+    }
+}
+
 /// Writes the 13 raw observations of UAV `uav` flying to `target` (with its
 /// required velocity) with an optional opposing aircraft.
 ///
@@ -177,13 +223,26 @@ pub struct Mover {
 /// opponent.
 #[inline]
 pub fn observe(uav: &UavState, target: &Mover, opponent: Option<&Mover>, out: &mut [f64]) {
+    observe_moving(uav, target, Motion::of(target.vel), opponent, out);
+}
+
+/// [`observe`] with the target's [`Motion`] supplied (it must be
+/// `Motion::of(target.vel)`); the values are the same to the bit.
+#[inline]
+pub fn observe_moving(
+    uav: &UavState,
+    target: &Mover,
+    target_motion: Motion,
+    opponent: Option<&Mover>,
+    out: &mut [f64],
+) {
     let speed = uav.speed();
     let alpha = if speed == 0.0 {
         0.0
     } else {
         wrap_angle(uav.vy.atan2(uav.vx) - uav.beta)
     };
-    let (l_d, phi_d, gamma_d, v_d) = relative(uav, target);
+    let (l_d, phi_d, gamma_d, v_d) = relative(uav, target.pos, target_motion);
     out[0] = uav.h;
     out[1] = uav.omega;
     out[2] = alpha;
@@ -194,7 +253,7 @@ pub fn observe(uav: &UavState, target: &Mover, opponent: Option<&Mover>, out: &m
     out[7] = phi_d;
     out[8] = gamma_d;
     if let Some(m) = opponent {
-        let (l_m, phi_m, gamma_m, v_m) = relative(uav, m);
+        let (l_m, phi_m, gamma_m, v_m) = relative(uav, m.pos, Motion::of(m.vel));
         out[9] = l_m;
         out[10] = v_m;
         out[11] = phi_m;
@@ -206,18 +265,16 @@ pub fn observe(uav: &UavState, target: &Mover, opponent: Option<&Mover>, out: &m
 
 /// (distance, phi, gamma, other's speed).
 #[inline]
-fn relative(uav: &UavState, other: &Mover) -> (f64, f64, f64, f64) {
-    let dx = other.pos[0] - uav.x;
-    let dy = other.pos[1] - uav.h;
+fn relative(uav: &UavState, pos: [f64; 2], motion: Motion) -> (f64, f64, f64, f64) {
+    let dx = pos[0] - uav.x;
+    let dy = pos[1] - uav.h;
     let dist = (dx * dx + dy * dy).sqrt();
     let los = direction(dx, dy);
-    let v_other = (other.vel[0] * other.vel[0] + other.vel[1] * other.vel[1]).sqrt();
-    let theta_other = direction(other.vel[0], other.vel[1]);
     (
         dist,
         wrap_angle(los - uav.beta),
-        wrap_angle(los - theta_other),
-        v_other,
+        wrap_angle(los - motion.direction),
+        motion.speed,
     )
 }
 
@@ -226,5 +283,77 @@ fn relative(uav: &UavState, other: &Mover) -> (f64, f64, f64, f64) {
 pub fn apply_scaling(obs: &mut [f64], scale: &[f64]) {
     for (o, s) in obs.iter_mut().zip(scale.iter()) {
         *o /= s;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The reference: `rem_euclid` for every angle outside (-pi, pi].
+    fn wrap_reference(x: f64) -> f64 {
+        if x > -PI && x <= PI {
+            return x;
+        }
+        let r = x.rem_euclid(2.0 * PI);
+        if r > PI {
+            r - 2.0 * PI
+        } else {
+            r
+        }
+    }
+
+    #[test]
+    fn wrap_angle_keeps_rem_euclids_bits() {
+        let two_pi = 2.0 * PI;
+        let mut xs = vec![
+            PI,
+            -PI,
+            two_pi,
+            -two_pi,
+            3.0 * PI,
+            -3.0 * PI,
+            1e6,
+            -1e6,
+            f64::MIN_POSITIVE - two_pi,
+        ];
+        for k in [-2.0, -1.0, 1.0, 2.0] {
+            let edge: f64 = k * PI;
+            xs.extend([edge.next_up(), edge.next_down()]);
+            let edge2 = k * two_pi;
+            xs.extend([edge2.next_up(), edge2.next_down()]);
+        }
+        // A dense sweep of (-3 pi, 3 pi): the differences of wrapped angles.
+        xs.extend((0..200_000).map(|i| -3.0 * PI + 6.0 * PI * i as f64 / 200_000.0));
+        // Spun-up attitudes out to and past the fast reduction's range.
+        xs.extend((0..200_000).map(|i| -2000.0 + 4000.0 * i as f64 / 200_000.0 + 1e-7 * i as f64));
+        for k in 1..=512 {
+            let m = k as f64 * two_pi;
+            xs.extend([
+                m,
+                -m,
+                m.next_up(),
+                m.next_down(),
+                -m.next_up(),
+                -m.next_down(),
+            ]);
+        }
+        for &x in &xs {
+            let (got, want) = (rem_two_pi(x), x % two_pi);
+            assert_eq!(
+                got.to_bits(),
+                want.to_bits(),
+                "x = {x:e}: {got:e} vs fmod {want:e}"
+            );
+        }
+        for x in xs {
+            let (got, want) = (wrap_angle(x), wrap_reference(x));
+            assert_eq!(
+                got.to_bits(),
+                want.to_bits(),
+                "x = {x:e}: {got:e} vs {want:e}"
+            );
+            assert!(got > -PI && got <= PI, "x = {x:e} wraps to {got:e}");
+        }
     }
 }

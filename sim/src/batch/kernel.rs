@@ -7,6 +7,7 @@ use super::model::{Model, MAX_ACTIONS, MAX_OBS};
 use crate::observation::apply_scaling;
 use crate::types::{AutoresetMode, Outcome, Role};
 use crate::world::StepReport;
+use crate::world::LANES;
 
 /// Worlds per parallel work item; below two of these a batch steps on the calling thread.
 #[cfg(feature = "parallel")]
@@ -136,7 +137,9 @@ pub(super) fn step_parallel<M: Model>(
     );
 }
 
-/// Steps a contiguous run of worlds whose first global index is `first`.
+/// Steps a contiguous run of worlds whose first global index is `first`,
+/// [`LANES`] worlds at a time so that the model can integrate them side by
+/// side ([`Model::step_lanes`]).
 pub(super) fn step_run<M: Model>(
     sc: &StepCtx<'_, M>,
     worlds: &mut [M],
@@ -145,103 +148,148 @@ pub(super) fn step_run<M: Model>(
 ) {
     let ctx = sc.ctx;
     const { assert!(M::OBS_SIZE <= MAX_OBS && M::ACTION_SIZE <= MAX_ACTIONS) };
-    let obs_size = M::OBS_SIZE;
-    let mut raw = [0.0; MAX_OBS];
-    for (j, w) in worlds.iter_mut().enumerate() {
-        let index = first + j as u64;
-        if w.is_done() && sc.autoreset == AutoresetMode::NextStep {
-            // The step after an ended episode starts the next one instead.
-            let ep = w.episode() + 1;
-            let seed = w.seed();
-            w.reset(ctx, seed, index, ep);
-            write_reset(sc, w, j, &mut out);
-            out.reset[j] = true;
-            continue;
-        }
-        let rep = step_held(sc, w, j, &out.actions, &mut raw[..obs_size]);
-        out.terminated[j] = rep.outcome.is_terminal();
-        out.truncated[j] = rep.outcome == Outcome::TimeLimit;
-        out.outcome[j] = rep.outcome;
-        out.steps[j] = w.steps();
-        out.reset[j] = false;
-        for &role in sc.roles {
-            let r = role.index();
-            out.reward[r][j] = rep.reward[r];
-            out.dt_min[r][j] = rep.dt_min[r];
-            let row = &mut out.obs[r][j * obs_size..(j + 1) * obs_size];
-            w.observe_role(ctx, role, row);
-            if let Some(s) = sc.scale {
-                apply_scaling(row, s);
+    for (c, chunk) in worlds.chunks_mut(LANES).enumerate() {
+        let j0 = c * LANES;
+        let mut stepping = [false; LANES];
+        for (l, w) in chunk.iter_mut().enumerate() {
+            let j = j0 + l;
+            if w.is_done() && sc.autoreset == AutoresetMode::NextStep {
+                // The step after an ended episode starts the next one instead.
+                let ep = w.episode() + 1;
+                let seed = w.seed();
+                w.reset(ctx, seed, first + j as u64, ep);
+                write_reset(sc, w, j, &mut out);
+                out.reset[j] = true;
+            } else {
+                stepping[l] = true;
             }
         }
-        if rep.outcome.is_done() && sc.autoreset == AutoresetMode::SameStep {
-            for &role in sc.roles {
-                let r = role.index();
-                let (src, dst) = (&out.obs[r][j * obs_size..(j + 1) * obs_size], j * obs_size);
-                let mut tmp = [0.0; MAX_OBS];
-                tmp[..obs_size].copy_from_slice(src);
-                out.final_obs[r][dst..dst + obs_size].copy_from_slice(&tmp[..obs_size]);
-                out.final_dt_min[r][j] = rep.dt_min[r];
-            }
-            let ep = w.episode() + 1;
-            let seed = w.seed();
-            w.reset(ctx, seed, index, ep);
-            // Keep the finished episode's reward and flags; report the fresh start.
-            for &role in sc.roles {
-                let r = role.index();
-                let row = &mut out.obs[r][j * obs_size..(j + 1) * obs_size];
-                w.observe_role(ctx, role, row);
-                if let Some(s) = sc.scale {
-                    apply_scaling(row, s);
-                }
-                out.dt_min[r][j] = w.current_dt_min(ctx)[r];
-            }
-            out.steps[j] = 0;
-            out.reset[j] = true;
-        } else if sc.autoreset == AutoresetMode::SameStep {
-            for &role in sc.roles {
-                let r = role.index();
-                out.final_obs[r][j * obs_size..(j + 1) * obs_size].fill(0.0);
-                out.final_dt_min[r][j] = 0.0;
+        let reports = step_held(sc, chunk, j0, &out.actions, stepping);
+        for (l, w) in chunk.iter_mut().enumerate() {
+            if stepping[l] {
+                let j = j0 + l;
+                write_step(sc, w, first + j as u64, j, &reports[l], &mut out);
             }
         }
     }
 }
 
-/// Flies world `w` (row `j`) for up to `sc.repeat` control periods with its
-/// agents' actions held, stopping where the episode ends; the pilot-flown
-/// roles decide every period. Rewards add up over the periods flown.
-fn step_held<M: Model>(
+/// Writes world `w`'s (row `j`, global index `index`) outputs after its step
+/// `rep`, and starts its next episode at once under same-step autoreset.
+fn write_step<M: Model>(
     sc: &StepCtx<'_, M>,
     w: &mut M,
+    index: u64,
     j: usize,
-    actions: &[&[f64]; 2],
-    raw: &mut [f64],
-) -> StepReport {
-    let mut total = [0.0; 2];
-    let mut period = 0;
-    let k = M::ACTION_SIZE;
-    loop {
-        let mut acts = [[0.0; MAX_ACTIONS]; 2];
+    rep: &StepReport,
+    out: &mut Out<'_>,
+) {
+    let ctx = sc.ctx;
+    let obs_size = M::OBS_SIZE;
+    out.terminated[j] = rep.outcome.is_terminal();
+    out.truncated[j] = rep.outcome == Outcome::TimeLimit;
+    out.outcome[j] = rep.outcome;
+    out.steps[j] = w.steps();
+    out.reset[j] = false;
+    for &role in sc.roles {
+        let r = role.index();
+        out.reward[r][j] = rep.reward[r];
+        out.dt_min[r][j] = rep.dt_min[r];
+        let row = &mut out.obs[r][j * obs_size..(j + 1) * obs_size];
+        w.observe_role(ctx, role, row);
+        if let Some(s) = sc.scale {
+            apply_scaling(row, s);
+        }
+    }
+    if rep.outcome.is_done() && sc.autoreset == AutoresetMode::SameStep {
         for &role in sc.roles {
             let r = role.index();
-            if sc.agent[r] {
-                acts[r][..k].copy_from_slice(&actions[r][j * k..(j + 1) * k]);
-            } else {
-                w.observe_role(sc.ctx, role, raw);
-                acts[r] = M::pilot_act(sc.pilot, role, raw);
+            let (src, dst) = (&out.obs[r][j * obs_size..(j + 1) * obs_size], j * obs_size);
+            let mut tmp = [0.0; MAX_OBS];
+            tmp[..obs_size].copy_from_slice(src);
+            out.final_obs[r][dst..dst + obs_size].copy_from_slice(&tmp[..obs_size]);
+            out.final_dt_min[r][j] = rep.dt_min[r];
+        }
+        let ep = w.episode() + 1;
+        let seed = w.seed();
+        w.reset(ctx, seed, index, ep);
+        // Keep the finished episode's reward and flags; report the fresh start.
+        for &role in sc.roles {
+            let r = role.index();
+            let row = &mut out.obs[r][j * obs_size..(j + 1) * obs_size];
+            w.observe_role(ctx, role, row);
+            if let Some(s) = sc.scale {
+                apply_scaling(row, s);
+            }
+            out.dt_min[r][j] = w.current_dt_min(ctx)[r];
+        }
+        out.steps[j] = 0;
+        out.reset[j] = true;
+    } else if sc.autoreset == AutoresetMode::SameStep {
+        for &role in sc.roles {
+            let r = role.index();
+            out.final_obs[r][j * obs_size..(j + 1) * obs_size].fill(0.0);
+            out.final_dt_min[r][j] = 0.0;
+        }
+    }
+}
+
+/// Flies the `stepping` worlds of `chunk` (rows from `j0`) for up to
+/// `sc.repeat` control periods with their agents' actions held, each
+/// stopping where its episode ends; the pilot-flown roles decide every
+/// period. Rewards add up over the periods flown.
+fn step_held<M: Model>(
+    sc: &StepCtx<'_, M>,
+    chunk: &mut [M],
+    j0: usize,
+    actions: &[&[f64]; 2],
+    stepping: [bool; LANES],
+) -> [StepReport; LANES] {
+    let k = M::ACTION_SIZE;
+    let mut raw = [0.0; MAX_OBS];
+    let mut total = [[0.0; 2]; LANES];
+    let mut reports = [StepReport::default(); LANES];
+    let mut going = stepping;
+    let mut period = 0;
+    loop {
+        let mut acts = [[[0.0; MAX_ACTIONS]; 2]; LANES];
+        for (l, w) in chunk.iter().enumerate() {
+            if !going[l] {
+                continue;
+            }
+            let j = j0 + l;
+            for &role in sc.roles {
+                let r = role.index();
+                if sc.agent[r] {
+                    acts[l][r][..k].copy_from_slice(&actions[r][j * k..(j + 1) * k]);
+                } else {
+                    w.observe_role(sc.ctx, role, &mut raw[..M::OBS_SIZE]);
+                    acts[l][r] = M::pilot_act(sc.pilot, role, &raw[..M::OBS_SIZE]);
+                }
             }
         }
-        let mut rep = w.step(sc.ctx, &acts);
+        let reps = M::step_lanes(sc.ctx, chunk, &acts, going);
         period += 1;
-        if sc.repeat == 1 {
-            return rep;
+        for l in 0..LANES {
+            if !going[l] {
+                continue;
+            }
+            let mut rep = reps[l];
+            if sc.repeat == 1 {
+                reports[l] = rep;
+                going[l] = false;
+                continue;
+            }
+            total[l][0] += rep.reward[0];
+            total[l][1] += rep.reward[1];
+            if rep.outcome.is_done() || period >= sc.repeat {
+                rep.reward = total[l];
+                reports[l] = rep;
+                going[l] = false;
+            }
         }
-        total[0] += rep.reward[0];
-        total[1] += rep.reward[1];
-        if rep.outcome.is_done() || period >= sc.repeat {
-            rep.reward = total;
-            return rep;
+        if !going.iter().any(|&g| g) {
+            return reports;
         }
     }
 }

@@ -3,7 +3,7 @@
 
 use crate::pilot::Pilot;
 use crate::types::Role;
-use crate::world::{StepReport, World, WorldContext};
+use crate::world::{StepReport, World, WorldContext, LANES};
 use crate::world3d::{Pilot3, World3, World3Context};
 
 /// Largest observation row of any model (the kernel's scratch size).
@@ -43,6 +43,24 @@ pub trait Model: Clone + Default + Send + Sync {
     fn step(&mut self, ctx: &Self::Context, actions: &[[f64; MAX_ACTIONS]; 2]) -> StepReport;
     /// The pilot's action row for `role` from its raw observation row.
     fn pilot_act(pilot: &Self::Pilot, role: Role, obs: &[f64]) -> [f64; MAX_ACTIONS];
+    /// [`Model::step`] for each world of `worlds` (at most [`LANES`]) whose
+    /// `stepping` flag is set, with its own actions; a default report for
+    /// the others. A model may step them together (the 2-D world integrates
+    /// them in lanes); each world's result must be its own `step`'s.
+    fn step_lanes(
+        ctx: &Self::Context,
+        worlds: &mut [Self],
+        actions: &[[[f64; MAX_ACTIONS]; 2]; LANES],
+        stepping: [bool; LANES],
+    ) -> [StepReport; LANES] {
+        let mut reports = [StepReport::default(); LANES];
+        for (l, w) in worlds.iter_mut().enumerate().take(LANES) {
+            if stepping[l] {
+                reports[l] = w.step(ctx, &actions[l]);
+            }
+        }
+        reports
+    }
 }
 
 impl Model for World {
@@ -83,6 +101,16 @@ impl Model for World {
     fn pilot_act(pilot: &Pilot, role: Role, obs: &[f64]) -> [f64; MAX_ACTIONS] {
         let [a1, a2] = pilot.act_as(role, obs);
         [a1, a2, 0.0, 0.0]
+    }
+    #[inline]
+    fn step_lanes(
+        ctx: &WorldContext,
+        worlds: &mut [World],
+        a: &[[[f64; MAX_ACTIONS]; 2]; LANES],
+        stepping: [bool; LANES],
+    ) -> [StepReport; LANES] {
+        let actions = a.map(|a| [[a[0][0], a[0][1]], [a[1][0], a[1][1]]]);
+        World::step_lanes(ctx, worlds, &actions, stepping)
     }
 }
 

@@ -8,12 +8,13 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::atmosphere;
+use crate::bezier::lanes::dt_min_lanes;
 use crate::bezier::{dt_min, DtMinLimits};
-use crate::config::{AccelBound, SimConfig, TerminalBonusKind};
+use crate::config::{AccelBound, SimConfig};
 use crate::dynamics::{Dynamics, UavState};
 use crate::intercept::Aim;
 use crate::interceptor::ScriptedInterceptor;
-use crate::observation::{observe, Mover, OBS_SIZE};
+use crate::observation::{observe_moving, Motion, Mover, OBS_SIZE};
 use crate::spawn::{draw, draw_start_and_target, spawn_near, spawn_uav, MAX_SPAWN_DRAWS};
 use crate::types::{Outcome, Role, Scenario};
 
@@ -87,6 +88,8 @@ pub struct World {
     time_limit: f64,
     uav: [UavState; 2],
     target: Mover,
+    /// `Motion::of(target.vel)`, kept with the target (it does not move in an episode).
+    target_motion: Motion,
     scripted: Option<ScriptedInterceptor>,
     prev_dt_min: [f64; 2],
     outcome: Outcome,
@@ -104,6 +107,7 @@ impl Default for World {
             time_limit: 0.0,
             uav: [UavState::default(); 2],
             target: Mover::default(),
+            target_motion: Motion::default(),
             scripted: None,
             prev_dt_min: [0.0; 2],
             outcome: Outcome::Running,
@@ -122,6 +126,16 @@ pub fn episode_rng(seed: u64, world: u64, episode: u64) -> ChaCha8Rng {
     key[16..24].copy_from_slice(&episode.to_le_bytes());
     key[24..32].copy_from_slice(b"uavsimv1");
     ChaCha8Rng::from_seed(key)
+}
+
+/// A dt_min as reported: at most [`DT_MIN_CAP`], which also stands for infinity.
+#[inline]
+fn cap_dt_min(v: f64) -> f64 {
+    if v.is_finite() {
+        v.min(DT_MIN_CAP)
+    } else {
+        DT_MIN_CAP
+    }
 }
 
 fn vec2(x: f64, y: f64) -> Vector2<f64> {
@@ -184,6 +198,7 @@ impl World {
     pub fn set_state(&mut self, ctx: &WorldContext, uav: [UavState; 2], target: Mover) {
         self.uav = uav;
         self.target = target;
+        self.target_motion = Motion::of(target.vel);
         self.ever_reset = true;
         self.done = false;
         self.outcome = Outcome::Running;
@@ -210,6 +225,7 @@ impl World {
             pos: [d.x, d.y],
             vel: [vd * vd_angle.cos(), vd * vd_angle.sin()],
         };
+        self.target_motion = Motion::of(self.target.vel);
         self.uav[1] = UavState::default();
         self.scripted = None;
         let dt0 = self.dt_min_role(ctx, Role::Evader);
@@ -301,6 +317,13 @@ impl World {
             role
         };
         let target = self.role_target(ctx, seen);
+        // The evader's target keeps its velocity, one at rest has none: only
+        // a pursuing interceptor's target moves.
+        let motion = match (seen, ctx.cfg.intercept.objective.aim()) {
+            (Role::Evader, _) => self.target_motion,
+            (Role::Interceptor, Aim::TargetAtRest) => Motion::default(),
+            (Role::Interceptor, _) => Motion::of(target.vel),
+        };
         let opponent = match ctx.scenario {
             Scenario::FlyToPoint => None,
             Scenario::Evade => self.scripted.as_ref().map(|m| Mover {
@@ -315,9 +338,10 @@ impl World {
                 })
             }
         };
-        observe(
+        observe_moving(
             &self.uav[role.index()],
             &target,
+            motion,
             opponent.as_ref(),
             &mut out[..OBS_SIZE],
         );
@@ -334,11 +358,29 @@ impl World {
             &vec2(t.vel[0], t.vel[1]),
             &ctx.limits(u.h),
         );
-        if v.is_finite() {
-            v.min(DT_MIN_CAP)
-        } else {
-            DT_MIN_CAP
-        }
+        cap_dt_min(v)
+    }
+
+    /// [`World::dt_min_role`] of `role` for each world of `w` whose
+    /// `active` flag is set (0 for the others), the searches run side by side.
+    fn dt_min_lanes(
+        ctx: &WorldContext,
+        w: &[World; LANES],
+        role: Role,
+        active: [bool; LANES],
+    ) -> [f64; LANES] {
+        let states = std::array::from_fn(|l| {
+            let u = &w[l].uav[role.index()];
+            let t = w[l].role_target(ctx, role);
+            [
+                vec2(u.x, u.h),
+                vec2(u.vx, u.vy),
+                vec2(t.pos[0], t.pos[1]),
+                vec2(t.vel[0], t.vel[1]),
+            ]
+        });
+        let limits = std::array::from_fn(|l| ctx.limits(w[l].uav[role.index()].h));
+        dt_min_lanes(&states, &limits, active).map(cap_dt_min)
     }
 
     fn dt_min_all(&self, ctx: &WorldContext) -> [f64; 2] {
@@ -350,181 +392,7 @@ impl World {
         };
         [e, i]
     }
-
-    /// Advances one control period with each role's (a1, a2) (the
-    /// interceptor's are ignored outside scenario 3). The caller guarantees
-    /// actions in [0, 1] and a running episode.
-    ///
-    /// Defence in depth: should integration leave any UAV or the scripted
-    /// interceptor with a component that is not finite or exceeds
-    /// [`STATE_LIMIT`] in magnitude (validated settings prevent it), the
-    /// world is put back to its state before the step, so observations,
-    /// dt_min and rewards stay finite, and the episode ends as if that UAV
-    /// had left the arena: terminated with `penalty` taken from its role
-    /// ([`Outcome::EvaderOutOfBounds`] for the evader,
-    /// [`Outcome::InterceptorOutOfBounds`] for the interceptor UAV or the
-    /// scripted interceptor). That outcome wins over every other.
-    pub fn step(&mut self, ctx: &WorldContext, actions: [[f64; 2]; 2]) -> StepReport {
-        let cfg = &ctx.cfg;
-        // Two small Copy values: the state to restore if integration blows up.
-        let before = (self.uav, self.scripted);
-        let dynm = &ctx.dynamics;
-        let n = cfg.substeps;
-        let h = cfg.control_period / n as f64;
-        let two_uavs = ctx.scenario == Scenario::Intercept;
-        let local0 = dynm.local_atmosphere(self.uav[0].h);
-        // The second expansion costs a log and two exps: only when flown.
-        let local1 = if two_uavs {
-            dynm.local_atmosphere(self.uav[1].h)
-        } else {
-            local0
-        };
-        let r2 = cfg.intercept_radius * cfg.intercept_radius;
-        let mut intercepted = false;
-        for _ in 0..n {
-            let rate = self.scripted.as_ref().map(|m| m.turn_rate(&self.uav[0]));
-            dynm.rk4_substep(&mut self.uav[0], actions[0][0], actions[0][1], h, &local0);
-            if two_uavs {
-                dynm.rk4_substep(&mut self.uav[1], actions[1][0], actions[1][1], h, &local1);
-            }
-            if let (Some(m), Some(rate)) = (self.scripted.as_mut(), rate) {
-                m.advance(rate, h);
-            }
-            // Interception is checked every sub-step (relative motion per
-            // sub-step is about 1 m, far below the 10 m radius).
-            let other = match (&self.scripted, two_uavs) {
-                (Some(m), _) => Some((m.x, m.h)),
-                (None, true) => Some((self.uav[1].x, self.uav[1].h)),
-                _ => None,
-            };
-            if let Some((mx, mh)) = other {
-                let (dx, dy) = (self.uav[0].x - mx, self.uav[0].h - mh);
-                if dx * dx + dy * dy < r2 {
-                    intercepted = true;
-                    break;
-                }
-            }
-        }
-        self.time += cfg.control_period;
-        self.steps += 1;
-
-        let blown = if blown_up(&self.uav[0]) {
-            Some(Outcome::EvaderOutOfBounds)
-        } else if (two_uavs && blown_up(&self.uav[1]))
-            || self.scripted.as_ref().is_some_and(scripted_blown_up)
-        {
-            Some(Outcome::InterceptorOutOfBounds)
-        } else {
-            None
-        };
-        if blown.is_some() {
-            (self.uav, self.scripted) = before;
-        }
-
-        // Finite states only from here on (`blown` restored the others).
-        let outside = |u: &UavState| {
-            !(u.x >= cfg.arena.x.min
-                && u.x <= cfg.arena.x.max
-                && u.h >= cfg.arena.h.min
-                && u.h <= cfg.arena.h.max)
-        };
-        let spinning = |u: &UavState| u.omega.abs() > cfg.omega_limit;
-        let e = &self.uav[0];
-        let reached = {
-            let (dx, dy) = (e.x - self.target.pos[0], e.h - self.target.pos[1]);
-            dx * dx + dy * dy < cfg.l_stop * cfg.l_stop
-        };
-        // Order: a blown-up state voids the step; the interception happened
-        // first in time (integration stopped there); then crashes, evader
-        // before interceptor; then arrival; then the time limit.
-        let outcome = if let Some(blown) = blown {
-            blown
-        } else if intercepted {
-            Outcome::Intercepted
-        } else if outside(e) {
-            Outcome::EvaderOutOfBounds
-        } else if spinning(e) {
-            Outcome::EvaderSpin
-        } else if two_uavs && outside(&self.uav[1]) {
-            Outcome::InterceptorOutOfBounds
-        } else if two_uavs && spinning(&self.uav[1]) {
-            Outcome::InterceptorSpin
-        } else if reached {
-            Outcome::Reached
-        } else if self.time >= self.time_limit - 1e-9 {
-            Outcome::TimeLimit
-        } else {
-            Outcome::Running
-        };
-
-        let now = self.dt_min_all(ctx);
-        let mut reward = [self.prev_dt_min[0] - now[0], 0.0];
-        if two_uavs {
-            reward[1] = self.prev_dt_min[1] - now[1];
-        }
-        let penalty = cfg.penalty;
-        match outcome {
-            Outcome::Reached => {
-                reward[0] += self.terminal_bonus(ctx, now[0]);
-                if two_uavs {
-                    reward[1] -= cfg.intercept.arrival_penalty();
-                }
-            }
-            Outcome::Intercepted => {
-                reward[0] -= penalty;
-                reward[1] += penalty;
-            }
-            Outcome::EvaderOutOfBounds | Outcome::EvaderSpin => reward[0] -= penalty,
-            Outcome::InterceptorOutOfBounds | Outcome::InterceptorSpin => reward[1] -= penalty,
-            Outcome::Running | Outcome::TimeLimit => {}
-        }
-        self.prev_dt_min = now;
-        self.outcome = outcome;
-        self.done = outcome.is_done();
-        StepReport {
-            reward,
-            dt_min: now,
-            outcome,
-        }
-    }
-
-    /// The bonus paid on reaching the target with dt_min `dt_n` left.
-    pub fn terminal_bonus(&self, ctx: &WorldContext, dt_n: f64) -> f64 {
-        let b = &ctx.cfg.terminal_bonus;
-        let e = &self.uav[0];
-        let vd = self.target.vel;
-        match b.kind {
-            TerminalBonusKind::Paper => {
-                let mean = (vd[0] + e.vx).hypot(vd[1] + e.vy).max(b.speed_floor);
-                let ratio = (2.0 * ctx.cfg.l_stop / mean) / dt_n.max(b.dt_min_floor);
-                b.scale * ratio.min(b.ratio_cap)
-            }
-            TerminalBonusKind::VelocityMatch => {
-                let err = (vd[0] - e.vx).hypot(vd[1] - e.vy);
-                b.scale * (-err / b.speed_scale).exp()
-            }
-            TerminalBonusKind::None => 0.0,
-        }
-    }
 }
 
-/// Largest magnitude of a state component a step accepts: beyond it the
-/// squares in observations and dt_min would overflow. Validated settings
-/// stay many orders of magnitude below it.
-pub const STATE_LIMIT: f64 = 1e100;
-
-/// A component not finite or beyond [`STATE_LIMIT`].
-#[inline]
-fn wild(v: f64) -> bool {
-    v.is_nan() || v.abs() > STATE_LIMIT
-}
-
-#[inline]
-fn blown_up(u: &UavState) -> bool {
-    wild(u.x) | wild(u.h) | wild(u.vx) | wild(u.vy) | wild(u.beta) | wild(u.omega)
-}
-
-#[inline]
-fn scripted_blown_up(m: &ScriptedInterceptor) -> bool {
-    wild(m.x) | wild(m.h) | wild(m.heading)
-}
+mod step;
+pub use step::{LANES, STATE_LIMIT};

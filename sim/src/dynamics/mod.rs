@@ -1,6 +1,8 @@
 //! Rigid-body dynamics of one UAV in the (x, H) plane and its integrator.
 
 use crate::atmosphere::LocalAtmosphere;
+
+pub mod lanes;
 use crate::config::{AtmosphereParams, UavParams};
 
 /// The state of one UAV.
@@ -186,6 +188,13 @@ fn rotate((sb, cb): (f64, f64), d: f64) -> (f64, f64) {
         let (sd, cd) = d.sin_cos();
         return (sb * cd + cb * sd, cb * cd - sb * sd);
     }
+    rotate_series((sb, cb), d)
+}
+
+/// [`rotate`]'s series branch, valid for |d| <= 0.5; branch-free so that
+/// lanes of UAVs vectorise it (the lane integrator redoes wider angles exactly).
+#[inline(always)]
+fn rotate_series((sb, cb): (f64, f64), d: f64) -> (f64, f64) {
     let d2 = d * d;
     // sin d and cos d to d^13 / d^14: truncation below 1e-17 for |d| <= 0.5.
     let sd = d
