@@ -29,10 +29,10 @@ macro_rules! wire {
 }
 wire!(true: GetServerInfoRequest, CreateSessionRequest, GetSessionRequest, ListSessionsRequest,
     CloseSessionRequest, JoinSessionRequest, LeaveSessionRequest, ResetRequest, StepRequest,
-    StreamRequest, GetWorldStatesRequest);
+    StreamRequest, GetWorldStatesRequest, ShareStepResultsRequest);
 wire!(false: ServerInfo, CreateSessionResponse, SessionInfo, ListSessionsResponse,
     CloseSessionResponse, JoinSessionResponse, LeaveSessionResponse, ResetResponse, StepResponse,
-    StreamResponse, WorldStates);
+    StreamResponse, WorldStates, ShareStepResultsResponse);
 
 /// The protocol version string servers report.
 pub const PROTOCOL_VERSION: &str = "uavsim.v1";

@@ -251,6 +251,7 @@ async fn honest_phase(addr: SocketAddr, length: Duration, seed: u64) -> Phase {
                         session_id: s.clone(),
                         agent_id: a.clone(),
                         actions: actions.clone(),
+                        shared_results: false,
                     })
                     .await;
                 if r.is_err() {

@@ -63,6 +63,12 @@ pub enum Reason {
     ShuttingDown,
     /// No or a wrong bearer token (UNAUTHENTICATED).
     Unauthenticated,
+    /// A Step asked for its results in shared memory without a region
+    /// (FAILED_PRECONDITION: ShareStepResults first).
+    NotShared,
+    /// Shared memory is not available on this server's platform
+    /// (UNIMPLEMENTED).
+    NoSharedMemory,
     /// A bug on the server's side (INTERNAL).
     Internal,
 }
@@ -90,6 +96,8 @@ impl Reason {
             Reason::SessionAborted => "SESSION_ABORTED",
             Reason::ShuttingDown => "SHUTTING_DOWN",
             Reason::Unauthenticated => "UNAUTHENTICATED",
+            Reason::NotShared => "NOT_SHARED",
+            Reason::NoSharedMemory => "NO_SHARED_MEMORY",
             Reason::Internal => "INTERNAL",
         }
     }
@@ -106,7 +114,10 @@ impl Reason {
             }
             Reason::RoleTaken => Code::AlreadyExists,
             Reason::BadCredential => Code::PermissionDenied,
-            Reason::NeedsReset | Reason::TickConflict => Code::FailedPrecondition,
+            Reason::NeedsReset | Reason::TickConflict | Reason::NotShared => {
+                Code::FailedPrecondition
+            }
+            Reason::NoSharedMemory => Code::Unimplemented,
             Reason::ServerLimit | Reason::TenantQuota | Reason::ReplyBudget => {
                 Code::ResourceExhausted
             }

@@ -17,6 +17,15 @@ pub fn new_id(prefix: &str) -> String {
     format!("{prefix}{n}-{:016x}", h.finish())
 }
 
+/// A hard-to-guess 64-bit value (a shared region's token).
+pub fn new_token() -> u64 {
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    let mut h = KEY.get_or_init(RandomState::new).build_hasher();
+    h.write_u64(n);
+    h.write_u8(0x5e);
+    h.finish()
+}
+
 /// `id` as error messages show it: quoted, and cut to 64 characters so that
 /// a huge id cannot blow up a status message (sent as an HTTP/2 header).
 pub fn show(id: &str) -> String {

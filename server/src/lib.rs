@@ -50,6 +50,7 @@ pub mod registry;
 pub mod reply;
 pub mod service;
 pub mod session;
+pub mod shared;
 pub mod stream;
 pub mod viewer;
 

@@ -110,6 +110,7 @@ impl StepEncoder {
             reset,
             tick,
             episode_steps,
+            shared_results: false,
         }
     }
 
@@ -187,6 +188,7 @@ mod tests {
             reset: encode_flags(batch.reset_flags()),
             tick,
             episode_steps: encode_u32le(batch.episode_steps()),
+            shared_results: false,
         }
     }
 

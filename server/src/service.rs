@@ -20,10 +20,12 @@ use crate::conn::ConnInfo;
 use crate::convert::{session_info, session_spec};
 use crate::edge::{self, reply_bytes_per_world, Actions};
 use crate::error::{Error, Result};
+use crate::ids::new_token;
 use crate::metrics::Metrics;
 use crate::registry::Registry;
 use crate::reply::encode_f64le;
 use crate::session::{Session, TickKind};
+use crate::shared;
 use crate::stream::{self, ResponseStream, StreamOut};
 
 /// Bytes a reply takes beyond its per-world arrays, at most.
@@ -123,6 +125,10 @@ impl SimulatorService {
         conn: Option<&ConnInfo>,
     ) -> Result<(pb::StepResponse, Option<Reservation>)> {
         let session = self.registry.get(&req.session_id)?;
+        if req.shared_results {
+            // Refused before anything steps: the tick must not be lost.
+            session.shared().check(&req.agent_id)?;
+        }
         let reservation = reserve_on(conn, tick_reply_bytes(&session))?;
         let actions = Actions::checked(&req.actions, session.num_worlds(), session.action_size())?;
         let reply = match session.step_single(&req.agent_id, actions) {
@@ -133,7 +139,11 @@ impl SimulatorService {
                     .await?
             }
         };
-        Ok((reply.into_step()?, reservation))
+        let mut reply = reply.into_step()?;
+        if req.shared_results {
+            session.shared().deliver(&req.agent_id, &mut reply)?;
+        }
+        Ok((reply, reservation))
     }
 
     /// Answers one stream request; the reply's bytes stay reserved on the
@@ -430,6 +440,22 @@ impl Simulator for SimulatorService {
         span.in_scope(|| log_result(&r));
         let (reply, reservation) = r?;
         Ok(with_reservation(reply, reservation))
+    }
+
+    async fn share_step_results(
+        &self,
+        request: Request<pb::ShareStepResultsRequest>,
+    ) -> Result<Response<pb::ShareStepResultsResponse>, Status> {
+        let req = request.into_inner();
+        let _e = tracing::debug_span!("ShareStepResults", session_id = %req.session_id).entered();
+        let r = self.registry.get(&req.session_id).and_then(|s| {
+            s.check_agent(&req.agent_id)?;
+            let caps = shared::capacities(s.num_worlds(), s.observation_size());
+            let joined = |id: &str| s.check_agent(id).is_ok();
+            s.shared().share(&req.agent_id, caps, new_token(), joined)
+        });
+        log_result(&r);
+        Ok(Response::new(r?))
     }
 
     async fn get_world_states(

@@ -89,6 +89,7 @@ async fn exercise(c: &mut TClient) {
         session_id: s.clone(),
         agent_id: a.clone(),
         actions: actions(2),
+        shared_results: false,
     };
     assert_eq!(c.step(step.clone()).await.unwrap().into_inner().tick, 2);
     let out = c
@@ -335,6 +336,7 @@ async fn partner_disconnect_is_seen_behind_tls() {
                 session_id: s,
                 agent_id: e,
                 actions: actions(1),
+                shared_results: false,
             })
             .await
         }

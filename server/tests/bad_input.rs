@@ -441,6 +441,7 @@ async fn stream_requests() {
             session_id: sid.clone(),
             agent_id: agent.to_string(),
             actions,
+            shared_results: false,
         })),
     };
     let mut nan = vec![0.5; n * 2];
@@ -561,6 +562,7 @@ async fn malformed_protobuf_and_unknown_methods() {
         session_id: p.s.clone(),
         agent_id: p.a.clone(),
         actions: actions(N as usize),
+        shared_results: false,
     }
     .encode_to_vec();
     body.extend_from_slice(&[0x98, 0x06, 0x01]); // field 99, varint 1

@@ -260,6 +260,7 @@ async fn metrics_endpoint_after_steps_and_json_logs() {
             session_id: s.clone(),
             agent_id: a.clone(),
             actions: common::actions(4),
+            shared_results: false,
         })
         .await
         .unwrap();
@@ -270,6 +271,7 @@ async fn metrics_endpoint_after_steps_and_json_logs() {
             session_id: s.clone(),
             agent_id: a.clone(),
             actions: Bytes::from_static(&[0; 3]),
+            shared_results: false,
         })
         .await
         .unwrap_err();

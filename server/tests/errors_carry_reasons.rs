@@ -139,6 +139,7 @@ async fn refusals_name_their_reason() {
             session_id: s.clone(),
             agent_id: a.clone(),
             actions: pack(&[f64::NAN; 4]),
+            shared_results: false,
         })),
     })
     .await

@@ -288,6 +288,7 @@ async fn clients_that_never_read_their_streams_keep_memory_bounded() {
             session_id: s.clone(),
             agent_id: a.clone(),
             actions: actions(WORLDS as usize),
+            shared_results: false,
         };
         let sent = sent.clone();
         let feeder = tokio::spawn(async move {
@@ -371,6 +372,7 @@ async fn sigterm_under_load_drains_within_grace() {
                 session_id: s,
                 agent_id: a,
                 actions: actions(4),
+                shared_results: false,
             };
             if i % 2 == 0 {
                 loop {

@@ -81,6 +81,7 @@ fn request() -> impl Strategy<Value = pb::StreamRequest> {
             session_id: "x".into(),
             agent_id: "y".into(),
             actions: b.into(),
+            shared_results: false,
         })
     });
     let reset = (

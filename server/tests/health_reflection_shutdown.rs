@@ -111,6 +111,7 @@ async fn graceful_shutdown() {
             session_id: s,
             agent_id: a,
             actions: actions(1),
+            shared_results: false,
         })),
     })
     .await

@@ -46,6 +46,7 @@ fn step_req(id: u64, session: &str, agent: &str, actions: Bytes) -> pb::StreamRe
             session_id: session.to_string(),
             agent_id: agent.to_string(),
             actions,
+            shared_results: false,
         })),
     }
 }

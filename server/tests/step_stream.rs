@@ -24,6 +24,7 @@ async fn pipelined_stream_survives_bad_requests() {
             session_id: s.clone(),
             agent_id: a.clone(),
             actions,
+            shared_results: false,
         })),
     };
     let mut reqs = vec![
@@ -59,6 +60,7 @@ async fn pipelined_stream_survives_bad_requests() {
                 session_id: "s-missing".into(),
                 agent_id: a.clone(),
                 actions: actions(2),
+                shared_results: false,
             })),
         },
     );
@@ -137,6 +139,7 @@ async fn interactive_stream_stays_open() {
                 session_id: s.clone(),
                 agent_id: a.clone(),
                 actions,
+                shared_results: false,
             })),
         })
         .await
@@ -186,6 +189,7 @@ async fn two_agents_on_streams_tick_together() {
                     session_id: s.clone(),
                     agent_id: agent.clone(),
                     actions: actions(2),
+                    shared_results: false,
                 })),
             });
         }

@@ -73,6 +73,7 @@ async fn streams_are_counted_for_their_whole_life() {
             session_id: s,
             agent_id: agent,
             actions: actions(1),
+            shared_results: false,
         })),
     })
     .await

@@ -107,6 +107,7 @@ async fn an_unread_step_stream_is_bounded_and_times_out() {
                 session_id: s.clone(),
                 agent_id: agent.clone(),
                 actions: actions(1024),
+                shared_results: false,
             })),
         })
     };

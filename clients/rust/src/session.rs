@@ -218,6 +218,7 @@ impl Agent {
             session_id: self.session_id.to_string(),
             agent_id: self.agent_id.to_string(),
             actions: codec::encode_f64_le(actions),
+            shared_results: false,
         }
     }
 

@@ -41,6 +41,7 @@ use crate::error::{Error, Reason, Result};
 use crate::ids::{new_id, show};
 use crate::metrics::Metrics;
 use crate::reply::StepEncoder;
+use crate::shared::SharedResults;
 use crate::viewer::ViewTap;
 
 pub use meta::{SessionInfo, SessionSpec};
@@ -111,6 +112,8 @@ pub struct Session {
     encoders: Mutex<[StepEncoder; 2]>,
     /// The web viewer's feed (and the episode count).
     view: ViewTap,
+    /// The agents' shared step-results regions (dropped with the session).
+    shared: SharedResults,
 }
 
 impl std::fmt::Debug for Session {
@@ -170,6 +173,7 @@ impl Session {
             }),
             encoders: Mutex::default(),
             view: ViewTap::default(),
+            shared: SharedResults::default(),
         }
     }
 
@@ -339,6 +343,16 @@ impl Session {
         self.meta.set_joined(role, true);
         self.meta.touch();
         Ok((id, left))
+    }
+
+    /// The agents' shared step-results regions ([`crate::shared`]).
+    pub fn shared(&self) -> &SharedResults {
+        &self.shared
+    }
+
+    /// Ok when `agent_id` holds a role of this session, else NOT_FOUND.
+    pub fn check_agent(&self, agent_id: &str) -> Result<()> {
+        self.role_of(&self.lock(), agent_id).map(|_| ())
     }
 
     /// The role `agent_id` holds, or NOT_FOUND.

@@ -223,6 +223,7 @@ pub async fn step(
         session_id: session.to_string(),
         agent_id: agent.to_string(),
         actions,
+        shared_results: false,
     })
     .await
     .map(|r| r.into_inner())

@@ -306,6 +306,11 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
         render_worlds: how many worlds (the first ones) are drawn; ``None``:
             all. Each drawn world costs its observations' bookkeeping on
             every step and about 2.5 ms per frame.
+        shared_memory: with one server on this host, take the step results
+            through shared memory instead of gRPC (:meth:`uavsim.Agent.share_results`;
+            same results, less CPU on both sides). Default True; it falls back
+            to the network by itself (another host, several addresses).
+            ``shares_results`` tells which.
 
     ``reset(seed=s)`` re-seeds every world from ``s`` (world i's episodes derive
     from ``(s, i, k)``; a list of seeds is not supported). ``reset(options={"reset_mask": m})``
@@ -344,6 +349,7 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
         dimensions: int = 2,
         render_mode: str | None = None,
         render_worlds: int | None = None,
+        shared_memory: bool = True,
     ):
         """Connect, create (or join) the session(s) and build the spaces."""
         check_render_mode(render_mode)  # before any session is opened
@@ -377,6 +383,10 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
         )
         self._closed = False
         self._agent = self._shards.agent(self.role)
+        # One session's unary steps only (shards step through futures).
+        share = shared_memory and isinstance(self._agent, Agent)
+        #: True when step results come through shared memory.
+        self.shares_results = bool(share and self._agent.share_results())
         spec = self._agent.spec
         if session is not None and spec.num_worlds != num_envs:
             self.close_extras()

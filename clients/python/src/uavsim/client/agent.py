@@ -17,6 +17,7 @@ from .. import _codec
 from .._proto.uavsim.v1 import uavsim_pb2 as pb
 from ..enums import Role
 from ..errors import DeadlineExceeded, UavsimError, error_for_code, status_code_from_int
+from .shared import SharedRegion
 from .stream import END, open_pipe
 from .transport import Connection
 from .types import ResetResult, RoleSpec, SessionSpec, StepResult, WorldStates
@@ -87,6 +88,7 @@ class Agent:
         self.clip = clip
         self.last_tick = 0
         self._left = False
+        self._shared: SharedRegion | None = None
 
     @property
     def num_worlds(self) -> int:
@@ -124,6 +126,10 @@ class Agent:
         return res
 
     def _decode_step(self, msg) -> StepResult:
+        if msg.shared_results:
+            if self._shared is None:
+                raise RuntimeError("the server wrote this step's results to shared memory this agent has not mapped")
+            msg = self._shared.read(msg.tick)
         res = StepResult.from_proto(msg, self.num_worlds, self.spec.observation_size)
         self.last_tick = res.tick
         return res
@@ -165,8 +171,41 @@ class Agent:
                 [0, 1] (unless clipping).
         """
         req = self._step_request(actions, clip, validate)
+        req.shared_results = self._shared is not None
         t = self.client.barrier_timeout() if timeout is None else timeout
         return self._decode_step(self._retrying(lambda: self.client._call("Step", req, t)))
+
+    def share_results(self, timeout: float | None = None) -> bool:
+        """Take unary :meth:`step` results through shared memory when the
+        server runs on this host (``ShareStepResults``): the same results,
+        without moving the arrays through gRPC (worth it from about a hundred
+        worlds). Futures and streams stay on the network.
+
+        Returns:
+            True when the region is mapped; False when the server is not
+            reachable that way (another host, container or OS, an older
+            server): steps then go over the network as before.
+        """
+        req = pb.ShareStepResultsRequest(session_id=self.session_id, agent_id=self.agent_id)
+        try:
+            reply = self.client._call("ShareStepResults", req, timeout)
+        except UavsimError as exc:
+            if exc.code in (grpc.StatusCode.UNIMPLEMENTED, grpc.StatusCode.INTERNAL):
+                return False
+            raise
+        try:
+            region = SharedRegion(reply.path, int(reply.size), int(reply.token))
+        except OSError:
+            return False
+        if self._shared is not None:
+            self._shared.close()
+        self._shared = region
+        return True
+
+    @property
+    def shares_results(self) -> bool:
+        """True while unary steps take their results through shared memory."""
+        return self._shared is not None
 
     def world_states(self, timeout: float | None = None) -> WorldStates:
         """Where each world's bodies are, in world coordinates (positions,
@@ -213,6 +252,9 @@ class Agent:
         if self._left:
             return
         self._left = True
+        if self._shared is not None:
+            self._shared.close()
+            self._shared = None
         try:
             self.client.leave(self.session_id, self.agent_id)
         except UavsimError as exc:

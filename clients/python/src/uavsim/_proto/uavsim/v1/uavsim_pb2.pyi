@@ -305,17 +305,19 @@ class ResetResponse(_message.Message):
     def __init__(self, observations: _Optional[bytes] = ..., dt_min: _Optional[bytes] = ..., tick: _Optional[int] = ...) -> None: ...
 
 class StepRequest(_message.Message):
-    __slots__ = ("session_id", "agent_id", "actions")
+    __slots__ = ("session_id", "agent_id", "actions", "shared_results")
     SESSION_ID_FIELD_NUMBER: _ClassVar[int]
     AGENT_ID_FIELD_NUMBER: _ClassVar[int]
     ACTIONS_FIELD_NUMBER: _ClassVar[int]
+    SHARED_RESULTS_FIELD_NUMBER: _ClassVar[int]
     session_id: str
     agent_id: str
     actions: bytes
-    def __init__(self, session_id: _Optional[str] = ..., agent_id: _Optional[str] = ..., actions: _Optional[bytes] = ...) -> None: ...
+    shared_results: bool
+    def __init__(self, session_id: _Optional[str] = ..., agent_id: _Optional[str] = ..., actions: _Optional[bytes] = ..., shared_results: _Optional[bool] = ...) -> None: ...
 
 class StepResponse(_message.Message):
-    __slots__ = ("observations", "rewards", "terminated", "truncated", "dt_min", "outcome", "final_observations", "final_dt_min", "reset", "tick", "episode_steps")
+    __slots__ = ("observations", "rewards", "terminated", "truncated", "dt_min", "outcome", "final_observations", "final_dt_min", "reset", "tick", "episode_steps", "shared_results")
     OBSERVATIONS_FIELD_NUMBER: _ClassVar[int]
     REWARDS_FIELD_NUMBER: _ClassVar[int]
     TERMINATED_FIELD_NUMBER: _ClassVar[int]
@@ -327,6 +329,7 @@ class StepResponse(_message.Message):
     RESET_FIELD_NUMBER: _ClassVar[int]
     TICK_FIELD_NUMBER: _ClassVar[int]
     EPISODE_STEPS_FIELD_NUMBER: _ClassVar[int]
+    SHARED_RESULTS_FIELD_NUMBER: _ClassVar[int]
     observations: bytes
     rewards: bytes
     terminated: bytes
@@ -338,7 +341,26 @@ class StepResponse(_message.Message):
     reset: bytes
     tick: int
     episode_steps: bytes
-    def __init__(self, observations: _Optional[bytes] = ..., rewards: _Optional[bytes] = ..., terminated: _Optional[bytes] = ..., truncated: _Optional[bytes] = ..., dt_min: _Optional[bytes] = ..., outcome: _Optional[bytes] = ..., final_observations: _Optional[bytes] = ..., final_dt_min: _Optional[bytes] = ..., reset: _Optional[bytes] = ..., tick: _Optional[int] = ..., episode_steps: _Optional[bytes] = ...) -> None: ...
+    shared_results: bool
+    def __init__(self, observations: _Optional[bytes] = ..., rewards: _Optional[bytes] = ..., terminated: _Optional[bytes] = ..., truncated: _Optional[bytes] = ..., dt_min: _Optional[bytes] = ..., outcome: _Optional[bytes] = ..., final_observations: _Optional[bytes] = ..., final_dt_min: _Optional[bytes] = ..., reset: _Optional[bytes] = ..., tick: _Optional[int] = ..., episode_steps: _Optional[bytes] = ..., shared_results: _Optional[bool] = ...) -> None: ...
+
+class ShareStepResultsRequest(_message.Message):
+    __slots__ = ("session_id", "agent_id")
+    SESSION_ID_FIELD_NUMBER: _ClassVar[int]
+    AGENT_ID_FIELD_NUMBER: _ClassVar[int]
+    session_id: str
+    agent_id: str
+    def __init__(self, session_id: _Optional[str] = ..., agent_id: _Optional[str] = ...) -> None: ...
+
+class ShareStepResultsResponse(_message.Message):
+    __slots__ = ("path", "size", "token")
+    PATH_FIELD_NUMBER: _ClassVar[int]
+    SIZE_FIELD_NUMBER: _ClassVar[int]
+    TOKEN_FIELD_NUMBER: _ClassVar[int]
+    path: str
+    size: int
+    token: int
+    def __init__(self, path: _Optional[str] = ..., size: _Optional[int] = ..., token: _Optional[int] = ...) -> None: ...
 
 class GetWorldStatesRequest(_message.Message):
     __slots__ = ("session_id", "agent_id")

@@ -92,6 +92,11 @@ class SimulatorStub:
                 request_serializer=uavsim_dot_v1_dot_uavsim__pb2.GetWorldStatesRequest.SerializeToString,
                 response_deserializer=uavsim_dot_v1_dot_uavsim__pb2.WorldStates.FromString,
                 _registered_method=True)
+        self.ShareStepResults = channel.unary_unary(
+                '/uavsim.v1.Simulator/ShareStepResults',
+                request_serializer=uavsim_dot_v1_dot_uavsim__pb2.ShareStepResultsRequest.SerializeToString,
+                response_deserializer=uavsim_dot_v1_dot_uavsim__pb2.ShareStepResultsResponse.FromString,
+                _registered_method=True)
 
 
 class SimulatorServicer:
@@ -201,6 +206,16 @@ class SimulatorServicer:
         context.set_details('Method not implemented!')
         raise NotImplementedError('Method not implemented!')
 
+    def ShareStepResults(self, request, context):
+        """For a client on the server's own host: a region of shared memory into
+        which this agent's unary Steps with `shared_results` set write their
+        arrays instead of the reply (which then carries only the tick). Linux
+        only; UNIMPLEMENTED elsewhere. Asking again gives a new region.
+        """
+        context.set_code(grpc.StatusCode.UNIMPLEMENTED)
+        context.set_details('Method not implemented!')
+        raise NotImplementedError('Method not implemented!')
+
 
 def add_SimulatorServicer_to_server(servicer, server):
     rpc_method_handlers = {
@@ -258,6 +273,11 @@ def add_SimulatorServicer_to_server(servicer, server):
                     servicer.GetWorldStates,
                     request_deserializer=uavsim_dot_v1_dot_uavsim__pb2.GetWorldStatesRequest.FromString,
                     response_serializer=uavsim_dot_v1_dot_uavsim__pb2.WorldStates.SerializeToString,
+            ),
+            'ShareStepResults': grpc.unary_unary_rpc_method_handler(
+                    servicer.ShareStepResults,
+                    request_deserializer=uavsim_dot_v1_dot_uavsim__pb2.ShareStepResultsRequest.FromString,
+                    response_serializer=uavsim_dot_v1_dot_uavsim__pb2.ShareStepResultsResponse.SerializeToString,
             ),
     }
     generic_handler = grpc.method_handlers_generic_handler(
@@ -559,6 +579,33 @@ class Simulator:
             '/uavsim.v1.Simulator/GetWorldStates',
             uavsim_dot_v1_dot_uavsim__pb2.GetWorldStatesRequest.SerializeToString,
             uavsim_dot_v1_dot_uavsim__pb2.WorldStates.FromString,
+            options,
+            channel_credentials,
+            insecure,
+            call_credentials,
+            compression,
+            wait_for_ready,
+            timeout,
+            metadata,
+            _registered_method=True)
+
+    @staticmethod
+    def ShareStepResults(request,
+            target,
+            options=(),
+            channel_credentials=None,
+            call_credentials=None,
+            insecure=False,
+            compression=None,
+            wait_for_ready=None,
+            timeout=None,
+            metadata=None):
+        return grpc.experimental.unary_unary(
+            request,
+            target,
+            '/uavsim.v1.Simulator/ShareStepResults',
+            uavsim_dot_v1_dot_uavsim__pb2.ShareStepResultsRequest.SerializeToString,
+            uavsim_dot_v1_dot_uavsim__pb2.ShareStepResultsResponse.FromString,
             options,
             channel_credentials,
             insecure,
