@@ -26,6 +26,7 @@ SERVER_BIN = REL / "uavsim-server"
 LOADGEN = REL / "examples" / "loadgen"
 STEP_LOOP = REL / "examples" / "step_loop"
 SCALING_PAIRS = REL / "examples" / "scaling_pairs"
+BATCH_PAIRS = REL / "examples" / "batch_pairs"
 BATCHES = [64, 256, 1024, 4096]
 HOVER = 0.59
 

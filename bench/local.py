@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from common import HERE, HOVER, ROOT, SCALING_PAIRS, STEP_LOOP, log
+from common import BATCH_PAIRS, HERE, HOVER, ROOT, SCALING_PAIRS, STEP_LOOP, log
 
 BENCHER = re.compile(r"^test (\S+)\s+\.\.\. bench:\s+([\d,]+) ns/iter \(\+/- ([\d,]+)\)")
 
@@ -63,7 +63,21 @@ def rust_inprocess(quick: bool) -> dict:
                 out.setdefault("step_loop_per_cpu_s", {})[scen] = n / cpu if cpu > 0 else None
     if SCALING_PAIRS.exists():
         out["scaling_pairs"] = scaling_pairs(SCALING_PAIRS, rounds=4 if quick else 12, window_s=0.1 if quick else 0.25)
+    if BATCH_PAIRS.exists():
+        out["batch_pairs"] = batch_pairs(BATCH_PAIRS, rounds=4 if quick else 12, window_s=0.1 if quick else 0.25)
     return out
+
+
+def batch_pairs(binary, rounds: int, window_s: float) -> dict:
+    """``batch_pairs``: ``Batch::step`` (1 thread, 1,024 worlds) over a lone ``World::step``
+    in alternating windows, as ``scaling_pairs`` does for the two-core goal: criterion's
+    two figures are taken minutes apart, and the VM's speed drifts between them."""
+    log(f"batch_pairs: {rounds} rounds of {window_s} s windows, Batch::step against World::step")
+    p = subprocess.run([str(binary), str(rounds), str(window_s)], capture_output=True, text=True, timeout=600)
+    if p.returncode != 0:
+        return {"error": p.stderr[-2000:]}
+    rows = [json.loads(ln) for ln in p.stdout.splitlines() if ln.startswith("{")]
+    return rows[0] if rows else {"error": "no output"}
 
 
 def scaling_pairs(binary, rounds: int, window_s: float) -> dict:

@@ -101,24 +101,33 @@ def evaluate(res: dict) -> list:
     )
     ws = per_s("world_step/fly_to_point")
     b1 = per_s("batch_step/fly_to_point_1thread/1024")
-    ratio = _ratio(b1, ws)
+    bp = res.get("rust_inprocess", {}).get("batch_pairs", {})
+    ratio = bp.get("ratio_median", _ratio(b1, ws))
+    detail = (
+        f"median of {bp.get('rounds')} paired windows (batch_pairs): batch {fmt(bp.get('batch_median'))} vs "
+        f"World::step {fmt(bp.get('world_alone_median'))} world-steps/s (rounds {fmt(bp.get('ratio_min'))} "
+        f"to {fmt(bp.get('ratio_max'))}; {fmt(bp.get('ratio_to_loop_median'))} of a World::step loop over the "
+        f"same 1,024 worlds); criterion, minutes apart: batch {fmt(b1)} vs World::step {fmt(ws)}"
+        if "ratio_median" in bp
+        else f"batch {fmt(b1)} vs World::step {fmt(ws)} world-steps/s (criterion)"
+    )
     goals.append(
         _goal(
             "Batch::step per world at least as fast as World::step (single thread, 1,024 worlds)",
             ratio,
             ratio is not None and ratio >= GOALS["batch_over_world_step"],
-            f"batch {fmt(b1)} vs World::step {fmt(ws)} world-steps/s (criterion); the batch also writes "
-            "each world's observation and reward, which World::step does not",
+            detail + "; the batch also writes each world's observation and reward, which World::step does not",
         )
     )
     cpu = res.get("rust_inprocess", {}).get("step_loop_per_cpu_s", {}).get("fly_to_point")
-    top = max(filter(None, [cpu, ws, b1]), default=None)
+    top = max(filter(None, [cpu, ws, b1, bp.get("batch_median")]), default=None)
     goals.append(
         _goal(
             "in-process world-steps/s per core >= 3,000,000 (dt_min and reward included)",
             top,
             top is not None and top >= GOALS["inprocess_steps_per_core"],
-            f"best of step_loop per CPU-second {fmt(cpu)}, criterion World::step {fmt(ws)}, batch {fmt(b1)}",
+            f"best of step_loop per CPU-second {fmt(cpu)}, criterion World::step {fmt(ws)}, batch {fmt(b1)}, "
+            f"batch in paired windows {fmt(bp.get('batch_median'))}",
         )
     )
     pairs = res.get("rust_inprocess", {}).get("scaling_pairs", {})
