@@ -81,6 +81,7 @@ impl SharedResults {
     pub fn deliver(&self, agent_id: &str, reply: &mut pb::StepResponse) -> Result<()> {
         let mut regions = self.lock();
         let region = regions.get_mut(agent_id).ok_or_else(not_shared)?;
+        let tick = reply.tick;
         let arrays: [&mut Bytes; ARRAYS] = [
             &mut reply.observations,
             &mut reply.rewards,
@@ -93,19 +94,7 @@ impl SharedResults {
             &mut reply.reset,
             &mut reply.episode_steps,
         ];
-        let views: [&[u8]; ARRAYS] = [
-            &arrays[0][..],
-            &arrays[1][..],
-            &arrays[2][..],
-            &arrays[3][..],
-            &arrays[4][..],
-            &arrays[5][..],
-            &arrays[6][..],
-            &arrays[7][..],
-            &arrays[8][..],
-            &arrays[9][..],
-        ];
-        region.write(reply.tick, views)?;
+        region.write(tick, arrays.each_ref().map(|b| &b[..]))?;
         for a in arrays {
             *a = Bytes::new();
         }
