@@ -37,7 +37,7 @@ def test_the_goal_takes_the_paired_median_over_criterion():
     res = {"rust_inprocess": {"criterion": crit, "batch_pairs": pair}}
     g = _goal(res)
     assert g["value"] == 1.1 and g["met"] is (1.1 >= GOALS["batch_over_world_step"])
-    assert "0.6" not in g["detail"] or "criterion" in g["detail"]
+    assert "paired windows" in g["detail"] and "1,200,000" in g["detail"]
     del res["rust_inprocess"]["batch_pairs"]
     g = _goal(res)
     assert abs(g["value"] - 0.6) < 1e-9 and g["met"] is False
