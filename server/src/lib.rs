@@ -97,7 +97,7 @@ pub struct ServerConfig {
     /// How long shutdown waits for RPCs and streams to drain.
     pub shutdown_grace: Duration,
     /// Batches of at most this many worlds step inline on the async
-    /// runtime; larger ones on the blocking pool.
+    /// runtime; larger ones on rayon's pool.
     pub inline_step_max_worlds: usize,
     /// RPCs in flight at most across the server; beyond it requests are shed
     /// with RESOURCE_EXHAUSTED.

@@ -97,12 +97,12 @@ struct Args {
     /// Seconds shutdown waits for RPCs and streams to drain.
     #[arg(long, env = "UAVSIM_SHUTDOWN_GRACE", default_value_t = 5.0)]
     shutdown_grace: f64,
-    /// Batches of at most this many worlds step inline; larger ones on the blocking pool.
+    /// Batches of at most this many worlds step inline; larger ones on rayon's pool.
     #[arg(long, env = "UAVSIM_INLINE_STEP_MAX_WORLDS", default_value_t = 64)]
     inline_step_max_worlds: usize,
     /// Async worker threads (0: tokio's default, one per CPU unless
-    /// TOKIO_WORKER_THREADS says otherwise). Large batches step on the
-    /// blocking pool and rayon whatever this is.
+    /// TOKIO_WORKER_THREADS says otherwise). Large batches step on
+    /// rayon's pool (RAYON_NUM_THREADS, one per CPU) whatever this is.
     #[arg(long, env = "UAVSIM_WORKER_THREADS", default_value_t = 0)]
     worker_threads: usize,
     /// RPCs in flight at most; beyond it requests get RESOURCE_EXHAUSTED.

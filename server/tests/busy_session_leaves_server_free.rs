@@ -3,7 +3,7 @@
 //! sessions create, step and close, all while that tick holds its session.
 //!
 //! The stalled session is one world larger than the inline limit, so its tick
-//! runs on the blocking pool, as every tick that can take long does. A tick
+//! runs on rayon's pool, as every tick that can take long does. A tick
 //! stalled inline would block a runtime worker, and that can hold up tokio's
 //! timer and I/O driver for every connection: why only small batches (bounded,
 //! microseconds) step inline.

@@ -13,7 +13,7 @@ use uavsim_proto::v1 as pb;
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_panicking_tick_fails_only_its_session() {
     let mut cfg = config();
-    // Two worlds run on the blocking pool, one inline: both paths are hit.
+    // Two worlds run on rayon's pool, one inline: both paths are hit.
     cfg.inline_step_max_worlds = 1;
     let server = start_with(cfg).await;
     let fast_calls = Arc::new(AtomicUsize::new(0));

@@ -1,5 +1,5 @@
 //! Measures what a tick costs through `Session::submit` inline on the async
-//! runtime versus on the blocking pool, to choose `inline_step_max_worlds`.
+//! runtime versus on rayon's pool, to choose `inline_step_max_worlds`.
 //! Run with `cargo test -p uavsim-server --test step_cost -- --ignored --nocapture`.
 
 use std::sync::Arc;
@@ -45,11 +45,11 @@ async fn per_step(n: usize, inline_max: usize, steps: usize) -> Duration {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 #[ignore = "a measurement, not a test"]
-async fn inline_versus_blocking_pool() {
+async fn inline_versus_pool() {
     for n in [1usize, 16, 64, 256, 1024] {
         let steps = (20_000 / n).max(50);
         let inline = per_step(n, usize::MAX, steps).await;
         let pool = per_step(n, 0, steps).await;
-        eprintln!("N={n:5}: inline {inline:?}/tick, blocking pool {pool:?}/tick");
+        eprintln!("N={n:5}: inline {inline:?}/tick, rayon pool {pool:?}/tick");
     }
 }

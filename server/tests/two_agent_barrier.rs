@@ -95,6 +95,6 @@ async fn two_agents_tick_together_inline() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn two_agents_tick_together_on_the_blocking_pool() {
+async fn two_agents_tick_together_on_the_rayon_pool() {
     run(0).await;
 }

@@ -1,6 +1,6 @@
 //! When ticks happen: an agent's arrival at the barrier ([`Session::submit`]),
-//! its wait for the partner, the run of a complete tick (inline or on the
-//! blocking pool) and the single-agent fast path ([`Session::step_single`]).
+//! its wait for the partner, the run of a complete tick (inline or on
+//! rayon's pool) and the single-agent fast path ([`Session::step_single`]).
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::{Arc, MutexGuard};
@@ -154,7 +154,7 @@ impl Session {
     /// Checks and errors are those of [`Session::submit`].
     ///
     /// `None` when the session needs the general path: two agent roles, or
-    /// a batch large enough to step on the blocking pool.
+    /// a batch large enough to step on rayon's pool.
     pub fn step_single(&self, agent_id: &str, actions: Actions<'_>) -> Option<Result<Reply>> {
         if self.agent_roles.len() != 1 || self.num_worlds > self.opts.inline_step_max_worlds {
             return None;
@@ -321,7 +321,7 @@ impl Session {
         .ok()
     }
 
-    /// Runs a complete tick: inline for small batches, else on the blocking pool.
+    /// Runs a complete tick: inline for small batches, else on rayon's pool.
     fn run_tick(self: &Arc<Self>, st: &mut MutexGuard<'_, State>, tick: PendingTick) {
         let tick_no = self.meta.ticks() + 1;
         if self.num_worlds <= self.opts.inline_step_max_worlds {
@@ -339,37 +339,33 @@ impl Session {
             deliver(tick, replies);
             return;
         }
-        let mut batch = st.batch.take().expect("batch present");
+        let batch = st.batch.take().expect("batch present");
         let session = Arc::clone(self);
-        // A detached task, so that the batch comes back even if every
-        // waiting caller is cancelled.
-        tokio::spawn(async move {
-            let worker = Arc::clone(&session);
-            let joined = tokio::task::spawn_blocking(move || {
-                let replies = worker.execute_guarded(&mut batch, &tick, tick_no);
-                (batch, tick, replies)
-            })
-            .await;
-            let Ok((batch, tick, replies)) = joined else {
-                // Only a cancelled runtime gets here (panics are caught).
-                session.close("failed: its tick was lost");
-                return;
+        // On rayon's pool, where the sim fans out: `Batch::step` then splits
+        // its worlds from a worker (no thread blocked on the pool, nobody
+        // else to wake), and the job itself puts the batch back and answers,
+        // so the batch returns even if every waiting caller is cancelled.
+        rayon::spawn(move || session.finish_tick(batch, tick, tick_no));
+    }
+
+    /// Runs a tick taken off the async runtime, puts the batch back and
+    /// answers the tick's agents.
+    fn finish_tick(&self, mut batch: Batch, tick: PendingTick, tick_no: u64) {
+        let replies = self.execute_guarded(&mut batch, &tick, tick_no);
+        let replies = {
+            let mut st = self.lock();
+            st.batch = Some(batch);
+            let replies = match replies {
+                Some(r) => r,
+                None => Err(self.panicked(&mut st)),
             };
-            let replies = {
-                let mut st = session.lock();
-                st.batch = Some(batch);
-                let replies = match replies {
-                    Some(r) => r,
-                    None => Err(session.panicked(&mut st)),
-                };
-                if replies.is_ok() {
-                    session.meta.set_ticks(tick_no);
-                    session.count(&tick.kind);
-                }
-                session.meta.touch();
-                replies
-            };
-            deliver(tick, replies);
-        });
+            if replies.is_ok() {
+                self.meta.set_ticks(tick_no);
+                self.count(&tick.kind);
+            }
+            self.meta.touch();
+            replies
+        };
+        deliver(tick, replies);
     }
 }

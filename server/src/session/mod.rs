@@ -10,8 +10,8 @@
 //! view. An arrival that waits longer than the barrier deadline is withdrawn
 //! and gets DEADLINE_EXCEEDED with nothing advanced; a partner leaving or
 //! disconnecting aborts the pending tick (ABORTED). Small batches are stepped
-//! inline under the session's lock; large ones on tokio's blocking pool (the
-//! sim itself fans out over rayon), so the async runtime never stalls.
+//! inline under the session's lock; large ones on rayon's pool, where the
+//! sim fans its worlds out over the cores, so the async runtime never stalls.
 //!
 //! A session with a single agent role and a batch small enough to step
 //! inline has nobody to wait for: [`Session::step_single`] steps it at once,
@@ -65,7 +65,7 @@ struct Agent {
 
 /// What the session's lock guards.
 struct State {
-    /// `None` only while a tick runs on the blocking pool.
+    /// `None` only while a tick runs on rayon's pool.
     batch: Option<Batch>,
     agents: [Option<Agent>; 2],
     /// Set when a role's agent left or disconnected, cleared when one joins
@@ -108,7 +108,7 @@ pub struct Session {
     metrics: Option<Arc<Metrics>>,
     state: Mutex<State>,
     /// Per-role reply buffers of the barrier path (locked only while a tick
-    /// builds its replies, inline or on the blocking pool).
+    /// builds its replies, inline or on rayon's pool).
     encoders: Mutex<[StepEncoder; 2]>,
     /// The web viewer's feed (and the episode count).
     view: ViewTap,

@@ -9,7 +9,7 @@ use crate::error::{Error, Reason, Result};
 impl Session {
     /// The last completed tick and [`WORLD_STATE_SIZE`] values per world
     /// (see [`uavsim::Batch::world_states`]), for an agent of the session.
-    /// Refused while a tick of this session runs on the blocking pool.
+    /// Refused while a tick of this session runs on rayon's pool.
     pub fn world_states(&self, agent_id: &str) -> Result<(u64, Vec<f64>)> {
         let st = self.lock();
         self.check_open(&st)?;
