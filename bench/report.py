@@ -143,8 +143,11 @@ def evaluate(res: dict) -> list:
             sc,
             sc is not None and sc >= GOALS["two_core_scaling_4096"],
             f"median of {p4.get('rounds')} paired windows (scaling_pairs), fly_to_point: {fmt(sc)} "
-            f"(rounds {fmt(p4.get('ratio_min'))} to {fmt(p4.get('ratio_max'))}; pool "
+            f"(rounds {fmt(p4.get('ratio_min'))} to {fmt(p4.get('ratio_max'))}; the pool stepped from a worker "
             f"{fmt(p4.get('pool_median'))}, one thread {fmt(p4.get('one_thread_median'))} world-steps/s); "
+            f"called from outside the pool {fmt(p4.get('outside_ratio_median'))}; the machine's ceiling, two "
+            f"threads apart with nothing shared, {fmt(p4.get('ceiling_median'))}, the pool at "
+            f"{fmt(p4.get('pool_of_ceiling_median'))} of it; "
             f"{others}; criterion, one side after the other: {fmt(seq)}"
             if sc is not None
             else pairs.get("error", "not measured") + f"; criterion, one side after the other: {fmt(seq)}",
