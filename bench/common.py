@@ -27,6 +27,7 @@ LOADGEN = REL / "examples" / "loadgen"
 STEP_LOOP = REL / "examples" / "step_loop"
 SCALING_PAIRS = REL / "examples" / "scaling_pairs"
 BATCH_PAIRS = REL / "examples" / "batch_pairs"
+BATCH_SWEEP = REL / "examples" / "batch_sweep"
 BATCHES = [64, 256, 1024, 4096]
 HOVER = 0.59
 

@@ -20,7 +20,7 @@ import numpy as np
 import common
 import placement
 import uavsim
-from common import BATCHES, HOVER, LOADGEN, SERVER_BIN, CpuMeter, log, proc_cpu
+from common import BATCH_SWEEP, BATCHES, HOVER, LOADGEN, SERVER_BIN, CpuMeter, log, proc_cpu
 from uavsim.testing import ServerProcess
 
 _pct = placement.percentiles
@@ -147,11 +147,17 @@ def py_breakdown(client, secs: float) -> dict:
     }
 
 
-def py_vector_env(address: str, n: int, secs: float, transport: str, shards: int = 1) -> dict:
+def py_vector_env(address: str, n: int, secs: float, transport: str, shards: int = 1, paired=None) -> dict:
     """The gymnasium vector env (``gymnasium.make_vec("uavsim/FlyToPoint-v0")``,
     the path users take) stepped with fixed actions: world-steps/s; with
     ``shards`` > 1 its worlds are split over that many sessions of the server,
-    stepped concurrently."""
+    stepped concurrently.
+
+    With ``paired`` (the ``batch_sweep`` binary), the time is cut into rounds
+    that alternate a window of the env with a window of the in-process
+    single-thread ``Batch::step`` of the same N (the server idle meanwhile), so
+    that the ratio of the two sees one machine: a figure taken minutes apart
+    differs by tens of percent on a shared VM."""
     import gymnasium
 
     old = os.environ.get("UAVSIM_TRANSPORT")
@@ -168,10 +174,38 @@ def py_vector_env(address: str, n: int, secs: float, transport: str, shards: int
     try:
         env.reset(seed=1)
         acts = np.full((n, 2), HOVER)
-        out = _timed(lambda: env.step(acts), n, secs, warmup=10)
+        if paired is None:
+            out = _timed(lambda: env.step(acts), n, secs, warmup=10)
+        else:
+            out = _paired(lambda w: _timed(lambda: env.step(acts), n, w, warmup=3), paired, n, secs)
     finally:
         env.close()
     return {"transport": transport, "shards": shards, **out}
+
+
+def _paired(remote, binary, n: int, secs: float, rounds: int = 6) -> dict:
+    """Alternates ``remote(window)`` with ``binary``'s in-process single-thread
+    rate at ``n`` worlds, in ``rounds`` rounds of two windows that split ``secs``
+    for the remote side: the remote side's figures over all its windows, and the
+    median per-round ratio of the two."""
+    window = secs / rounds
+    runs, inproc = [], []
+    for k in range(rounds):
+        sides = ("remote", "inproc") if k % 2 == 0 else ("inproc", "remote")
+        for side in sides:
+            if side == "remote":
+                runs.append(remote(window))
+            else:
+                p = subprocess.run([str(binary), str(window), str(n)], capture_output=True, text=True, timeout=120)
+                inproc.append(float(re.search(r'"world_steps_per_s":(\d+)', p.stdout).group(1)))
+    ratios = sorted(r["world_steps_per_s"] / b for r, b in zip(runs, inproc))
+    calls = sum(r["calls"] for r in runs)
+    out = {k: float(np.median([r[k] for r in runs])) for k in runs[0] if isinstance(runs[0][k], float)}
+    out |= {"num_worlds": n, "calls": calls, "rounds": rounds, "window_s": window}
+    out["inprocess_1thread_median"] = float(np.median(inproc))
+    out["paired_ratio_median"] = float(np.median(ratios))
+    out["paired_ratio_min"], out["paired_ratio_max"] = ratios[0], ratios[-1]
+    return out
 
 
 def python_remote(address: str, quick: bool) -> dict:
@@ -202,11 +236,15 @@ def python_remote(address: str, quick: bool) -> dict:
         log("python stream over the native transport")
         out["native_stream_1_d1"] = py_stream(native, 1, 1, secs * 0.75)
         out["native_stream_1024_d2"] = py_stream(native, 1024, 2, secs * 0.75)
+    # Each vector env in rounds paired with in-process windows, when built.
+    pair = BATCH_SWEEP if BATCH_SWEEP.exists() else None
     for transport in ("grpcio", "native"):
         log(f"python gymnasium vector env, 1024 worlds, {transport}")
-        out[f"vector_env_1024_{transport}"] = py_vector_env(address, 1024, secs * 0.75, transport)
+        out[f"vector_env_1024_{transport}"] = py_vector_env(address, 1024, secs * 0.75, transport, paired=pair)
     log("python gymnasium vector env, 1024 worlds in 2 sessions, native")
-    out["vector_env_1024_native_2_sessions"] = py_vector_env(address, 1024, secs * 0.75, "native", shards=2)
+    out["vector_env_1024_native_2_sessions"] = py_vector_env(
+        address, 1024, secs * 0.75, "native", shards=2, paired=pair
+    )
     return out
 
 

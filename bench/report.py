@@ -84,19 +84,32 @@ def evaluate(res: dict) -> list:
 
     ref = per_s("batch_step/fly_to_point_1thread/1024")
     py = res.get("python_remote", {})
-    vec = {k: v.get("world_steps_per_s") for k, v in py.items() if k.startswith("vector_env_1024")}
-    best = max(vec, key=lambda k: vec[k] or 0) if vec else None
-    frac = _ratio(vec.get(best), ref) if best else None
+    envs = {k.removeprefix("vector_env_1024_"): v for k, v in py.items() if k.startswith("vector_env_1024")}
+
+    def fraction(v):
+        # Paired windows when measured (both sides on one machine), else criterion's figure.
+        return v.get("paired_ratio_median") or _ratio(v.get("world_steps_per_s"), ref)
+
+    def shown(k, v):
+        if "paired_ratio_median" not in v:
+            return f"{k}: {fmt(v.get('world_steps_per_s'))} ({fmt(fraction(v))} of criterion's)"
+        return (
+            f"{k}: {fmt(v.get('world_steps_per_s'))} against {fmt(v.get('inprocess_1thread_median'))} in process, "
+            f"{fmt(v['paired_ratio_median'])} (rounds {fmt(v.get('paired_ratio_min'))} to "
+            f"{fmt(v.get('paired_ratio_max'))})"
+        )
+
+    best = max(envs, key=lambda k: fraction(envs[k]) or 0) if envs else None
+    frac = fraction(envs[best]) if best else None
     goals.append(
         _goal(
             "Python gymnasium vector env, 1,024 worlds: >= 0.8 of in-process single-thread Batch::step",
             frac,
             frac is not None and frac >= GOALS["vector_env_1024_fraction"],
-            f"in-process {fmt(ref)} world-steps/s; "
-            + "; ".join(
-                f"{k.removeprefix('vector_env_1024_')}: {fmt(v)} ({fmt(_ratio(v, ref))})" for k, v in vec.items()
-            )
-            + (f"; best: {best.removeprefix('vector_env_1024_')}" if best else ""),
+            "median per-round ratio of windows alternating with the in-process batch (world-steps/s): "
+            + "; ".join(shown(k, v) for k, v in envs.items())
+            + f"; criterion's in-process figure, minutes apart: {fmt(ref)}"
+            + (f"; best: {best}" if best else ""),
         )
     )
     ws = per_s("world_step/fly_to_point")

@@ -1,7 +1,9 @@
 //! In-process throughput of `Batch::step` for N = 1 to 4096 worlds, single
 //! thread and on rayon's pool, as one JSON object per line:
 //! `{"scenario":"fly_to_point","n":1024,"threads":1,"world_steps_per_s":...}`.
-//! `cargo run --release -p uavsim --example batch_sweep [seconds_per_point]`.
+//! `cargo run --release -p uavsim --example batch_sweep [seconds_per_point] [n]`;
+//! with `n`, only fly_to_point at N = n on one thread (the in-process side of
+//! `make bench`'s paired vector-env windows).
 
 use std::time::{Duration, Instant};
 use uavsim::{Batch, BatchOptions, Role, Scenario, SimConfig};
@@ -37,6 +39,16 @@ fn main() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(0.5);
     let budget = Duration::from_secs_f64(secs);
+    if let Some(n) = std::env::args()
+        .nth(2)
+        .and_then(|s| s.parse::<usize>().ok())
+    {
+        let rate = measure(Scenario::FlyToPoint, n, false, budget);
+        println!(
+            r#"{{"scenario":"fly_to_point","n":{n},"threads":1,"world_steps_per_s":{rate:.0}}}"#
+        );
+        return;
+    }
     let threads = rayon::current_num_threads();
     for scenario in [Scenario::FlyToPoint, Scenario::Evade, Scenario::Intercept] {
         for n in [1usize, 4, 16, 64, 256, 1024, 4096] {
