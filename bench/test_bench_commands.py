@@ -1,8 +1,8 @@
 """The benchmark commands still run and print their JSON line: the
 gradient-update timer on the trainer's own Learner and on SB3's, the
 renderer's frame rate, SB3's SAC against a server it starts, and the web
-viewer's cost to stepping, the concurrent sessions and the single-call
-latency against its floor (debug binaries) (a few
+viewer's cost to stepping, the concurrent sessions, the single-call latency
+against its floor and the split of a vector-env step (debug binaries) (a few
 iterations or seconds each; the figures themselves come from runs made
 alone)."""
 
@@ -70,3 +70,12 @@ def test_latency_times_every_client_against_the_floor():
         assert r["p50_us"] <= r["p99_us"] <= r["p99_9_us"], r
         assert r["ratio_to_floor"] == r["p50_us"] / floor
         assert r["server_cpu_us_per_call"] > 0 and r["client_cpu_us_per_call"] > 0
+
+
+def test_vector_env_split_times_each_link_of_a_step():
+    out = run("vector_env_split.py", "--debug", "--secs", "0.3", "--worlds", "64")
+    assert out["steps"] > 0 and out["num_worlds"] == 64
+    assert 0 < out["in_call_us_per_step"] < out["wall_us_per_step"]
+    total = out["in_call_us_per_step"] + out["outside_call_us_per_step"]
+    assert abs(total - out["wall_us_per_step"]) < 1e-6 * out["wall_us_per_step"]
+    assert out["server_cpu_us_per_step"] > 0 and out["in_process_1thread_world_steps_per_s"] > 0

@@ -1,0 +1,120 @@
+"""Where a step of the gymnasium vector env (1,024 worlds) spends its time.
+
+    .venv/bin/python bench/vector_env_split.py                  # native transport, release binaries
+    .venv/bin/python bench/vector_env_split.py --transport grpcio
+    .venv/bin/python bench/vector_env_split.py --debug --secs 0.3   # a smoke test, figures mean nothing
+
+A step is a chain: the env's Python code (validate and encode the actions,
+decode the results, build the infos), then the Step call, inside which the
+server decodes, steps on its cores, writes the results and answers. This
+script times the call on the client's connection and the whole step, and
+reads the CPU time of both processes, so that each link shows beside the
+in-process single-thread ``Batch::step`` of the same worlds (``batch_sweep``,
+run before and after the env, the server idle meanwhile).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+import common
+from common import BATCH_SWEEP, HOVER, ROOT, SERVER_BIN, debug_bins, proc_cpu
+from uavsim.testing import ServerProcess
+
+
+def in_process(binary, n: int, secs: float) -> float:
+    """World-steps/s of ``batch_sweep``'s single-thread batch of ``n`` worlds."""
+    p = subprocess.run([str(binary), str(secs), str(n)], capture_output=True, text=True, timeout=120, check=True)
+    return float(re.search(r'"world_steps_per_s":(\d+)', p.stdout).group(1))
+
+
+def split(address: str, server_pid: int, n: int, secs: float, transport: str) -> dict:
+    """Per-step wall, call and CPU times of the vector env on ``address``."""
+    import gymnasium
+
+    os.environ["UAVSIM_TRANSPORT"] = transport
+    env = gymnasium.make_vec("uavsim/FlyToPoint-v0", num_envs=n, address=address, seed=1)
+    try:
+        client = env.unwrapped._shards.clients[0]
+        inner, in_call = client._call, [0]
+
+        def timed_call(*a, **k):
+            t = time.perf_counter_ns()
+            try:
+                return inner(*a, **k)
+            finally:
+                in_call[0] += time.perf_counter_ns() - t
+
+        client._call = timed_call  # on the instance: only this env's client
+        env.reset(seed=1)
+        acts = np.full((n, 2), HOVER)
+        for _ in range(5):
+            env.step(acts)
+        in_call[0], steps = 0, 0
+        s0, c0, t0 = proc_cpu(server_pid), time.process_time(), time.perf_counter()
+        while time.perf_counter() - t0 < secs:
+            env.step(acts)
+            steps += 1
+        wall = time.perf_counter() - t0
+        server, client_cpu = proc_cpu(server_pid) - s0, time.process_time() - c0
+    finally:
+        env.close()
+    us = 1e6 / steps
+    return {
+        "transport": transport,
+        "num_worlds": n,
+        "steps": steps,
+        "world_steps_per_s": steps * n / wall,
+        "wall_us_per_step": wall * us,
+        "in_call_us_per_step": in_call[0] / 1e3 / steps,
+        "outside_call_us_per_step": (wall - in_call[0] / 1e9) * us,
+        "client_cpu_us_per_step": client_cpu * us,
+        "server_cpu_us_per_step": server * us,
+    }
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--transport", default="native", choices=("native", "grpcio"))
+    ap.add_argument("--worlds", type=int, default=1024)
+    ap.add_argument("--secs", type=float, default=4.0)
+    ap.add_argument("--debug", action="store_true", help="the debug binaries (a smoke test)")
+    args = ap.parse_args(argv)
+    server_bin = debug_bins()["server_bin"] if args.debug else SERVER_BIN
+    sweep = ROOT / "target" / "debug" / "examples" / "batch_sweep" if args.debug else BATCH_SWEEP
+    res = {"started": time.strftime("%Y-%m-%d %H:%M:%S"), "loadavg_start": common.loadavg()}
+    before = in_process(sweep, args.worlds, min(args.secs, 1.0))
+    server = ServerProcess(server_bin, args=["--log", "warn"])
+    server.start()
+    try:
+        res |= split(server.address, server.process.pid, args.worlds, args.secs, args.transport)
+    finally:
+        server.stop()
+    after = in_process(sweep, args.worlds, min(args.secs, 1.0))
+    rate = (before + after) / 2
+    res["in_process_1thread_world_steps_per_s"] = rate
+    res["in_process_1thread_us_per_step"] = args.worlds / rate * 1e6
+    res["fraction_of_in_process"] = res["world_steps_per_s"] / rate
+    res["loadavg_end"] = common.loadavg()
+    print(
+        f"{args.transport}, {args.worlds} worlds: {res['wall_us_per_step']:.0f} us a step "
+        f"({res['fraction_of_in_process']:.2f} of in-process, {res['in_process_1thread_us_per_step']:.0f} us): "
+        f"{res['in_call_us_per_step']:.0f} in the Step call, {res['outside_call_us_per_step']:.0f} in the env's "
+        f"Python around it; CPU per step: client {res['client_cpu_us_per_step']:.0f}, "
+        f"server {res['server_cpu_us_per_step']:.0f} us",
+        file=sys.stderr,
+    )
+    print(json.dumps(res))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
