@@ -12,8 +12,9 @@ multi-thread runtimes) and from Python (``uavsim.Agent.step`` over the native
 transport and over grpcio). Each call's p50, p99 and p99.9, its ratio to the
 floor, and the CPU time the server and the client spend per call: a call is a
 chain of work (client encode and send, server receive, step, reply, client
-receive) that cannot overlap, so their sum bounds the latency from below
-whatever the placement.
+receive), so it takes at least the client's own CPU whatever the placement,
+and, with both processes on one core where nothing overlaps, about the sum
+of both (``placement.py`` measures that case).
 
 ``bench/run.py`` runs it as its ``latency`` section; the goals (``report.py``)
 are ratios to this run's floor.

@@ -47,18 +47,22 @@ def _latency_goals(res: dict) -> list:
     lat = res.get("latency", {})
     floor = lat.get("floor_p50_us")
     out = []
-    for key, label, goal in (
-        ("rust_current", "Rust (loadgen, current-thread runtime)", "rust_unary_p50_over_floor"),
-        ("python_native", "Python over the native transport", "native_unary_p50_over_floor"),
-        ("python_grpcio", "Python over grpcio", "grpcio_unary_p50_over_floor"),
+    pinned = res.get("placement", {}).get("same_core", {})
+    for key, label, goal, placed in (
+        ("rust_current", "Rust (loadgen, current-thread runtime)", "rust_unary_p50_over_floor", "rust"),
+        ("python_native", "Python over the native transport", "native_unary_p50_over_floor", "python_native"),
+        ("python_grpcio", "Python over grpcio", "grpcio_unary_p50_over_floor", "python"),
     ):
         r = lat.get(key, {})
         ratio = r.get("ratio_to_floor")
+        one_core = pinned.get(placed, {}).get("p50_us")
         detail = (
             f"p50 / p99 / p99.9 {fmt(r.get('p50_us'))} / {fmt(r.get('p99_us'))} / {fmt(r.get('p99_9_us'))} us "
-            f"against a TCP ping-pong p50 of {fmt(floor)} us (default placement); server + client CPU per call "
-            f"{fmt(r.get('cpu_us_per_call'))} us, i.e. {fmt(r.get('cpu_ratio_to_floor'))}x the floor, a bound "
-            "no placement beats (the call's work is a chain)"
+            f"against a TCP ping-pong p50 of {fmt(floor)} us (default placement); CPU per call: server "
+            f"{fmt(r.get('server_cpu_us_per_call'))} us, client {fmt(r.get('client_cpu_us_per_call'))} us "
+            f"(together {fmt(r.get('cpu_ratio_to_floor'))}x the floor): a call takes at least the client's own "
+            "CPU, and pinned to one core, where nothing overlaps and a call costs what both spend, its p50 is "
+            f"{fmt(one_core)} us (placement)"
             if ratio is not None
             else lat.get("error", r.get("error", "not measured"))
         )
