@@ -79,3 +79,6 @@ def test_vector_env_split_times_each_link_of_a_step():
     total = out["in_call_us_per_step"] + out["outside_call_us_per_step"]
     assert abs(total - out["wall_us_per_step"]) < 1e-6 * out["wall_us_per_step"]
     assert out["server_cpu_us_per_step"] > 0 and out["in_process_1thread_world_steps_per_s"] > 0
+    # The server's own time per step (its histogram) lies inside the call.
+    assert 0 < out["server_us_per_step"] < out["in_call_us_per_step"]
+    assert out["transport_us_per_step"] == out["in_call_us_per_step"] - out["server_us_per_step"]
