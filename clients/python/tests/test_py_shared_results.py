@@ -88,3 +88,20 @@ def test_unopenable_region_falls_back_to_the_network(address, monkeypatch):
             agent.reset()
             r = agent.step(np.full((4, 2), 0.6))
             assert r.observations.shape == (4, 13)
+
+
+def test_the_region_is_read_in_place_and_every_view_released(address):
+    with uavsim.Client(address) as c:
+        with c.create_session("fly_to_point", num_worlds=8, seed=1) as s:
+            agent = s.join("evader")
+            assert agent.share_results()
+            agent.reset()
+            res = agent.step(np.full((8, 2), 0.5))
+            region, tick = agent._shared, res.tick
+            # In place: the decoder sees views of the region, not copies.
+            assert region.decode(tick, lambda m: type(m.observations)) is memoryview
+            with pytest.raises(RuntimeError, match="holds tick"):
+                region.decode(tick + 1, lambda m: None)
+            agent.step(np.full((8, 2), 0.5))
+            agent.leave()  # unmaps, which fails while any view of the region is alive
+            assert not agent.shares_results

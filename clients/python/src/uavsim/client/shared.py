@@ -14,7 +14,9 @@ from __future__ import annotations
 import mmap
 import os
 import struct
+from collections.abc import Callable
 from types import SimpleNamespace
+from typing import TypeVar
 
 __all__ = ["SharedRegion"]
 
@@ -32,6 +34,7 @@ FIELDS = (
     "episode_steps",
 )
 _HEADER = struct.Struct(f"<QQ{2 * len(FIELDS)}Q")
+T = TypeVar("T")
 
 
 class SharedRegion:
@@ -56,9 +59,12 @@ class SharedRegion:
             raise OSError(f"{path} is not this server's region (token mismatch)")
         self.size = size
 
-    def read(self, tick: int) -> SimpleNamespace:
-        """The arrays of the step that completed ``tick``, copied out of the
-        region, as a message-like object for ``StepResult.from_proto``.
+    def decode(self, tick: int, decode: Callable[[SimpleNamespace], T]) -> T:
+        """``decode(msg)`` on the arrays of the step that completed ``tick``,
+        read in place: ``msg`` is message-like (for ``StepResult.from_proto``)
+        with one memoryview of the region per array, released when ``decode``
+        returns, so whatever it keeps must be a copy: a view would change
+        under the next step (and keep the region from being unmapped).
 
         Raises:
             RuntimeError: the region holds another step's results.
@@ -66,13 +72,19 @@ class SharedRegion:
         head = _HEADER.unpack_from(self._map, 0)
         if head[1] != tick:
             raise RuntimeError(f"shared region holds tick {head[1]}, expected {tick}")
-        fields = {}
-        for i, name in enumerate(FIELDS):
-            off, length = head[2 + 2 * i], head[3 + 2 * i]
-            if off + length > self.size:
-                raise RuntimeError(f"shared region: {name} runs past its end")
-            fields[name] = self._map[off : off + length]
-        return SimpleNamespace(tick=tick, **fields)
+        region = memoryview(self._map)
+        fields: dict[str, memoryview] = {}
+        try:
+            for i, name in enumerate(FIELDS):
+                off, length = head[2 + 2 * i], head[3 + 2 * i]
+                if off + length > self.size:
+                    raise RuntimeError(f"shared region: {name} runs past its end")
+                fields[name] = region[off : off + length]
+            return decode(SimpleNamespace(tick=tick, **fields))
+        finally:
+            for view in fields.values():
+                view.release()
+            region.release()
 
     def close(self) -> None:
         """Unmap (idempotent)."""
