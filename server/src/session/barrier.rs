@@ -345,7 +345,16 @@ impl Session {
         // its worlds from a worker (no thread blocked on the pool, nobody
         // else to wake), and the job itself puts the batch back and answers,
         // so the batch returns even if every waiting caller is cancelled.
-        rayon::spawn(move || session.finish_tick(batch, tick, tick_no));
+        rayon::spawn(move || {
+            // rayon aborts the process on a spawned job's panic; the tick's
+            // own panics are caught inside, this guards its bookkeeping.
+            let done = catch_unwind(AssertUnwindSafe(|| {
+                session.finish_tick(batch, tick, tick_no)
+            }));
+            if done.is_err() {
+                session.close("failed: its tick's bookkeeping panicked");
+            }
+        });
     }
 
     /// Runs a tick taken off the async runtime, puts the batch back and
