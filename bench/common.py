@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import platform
+import re
 import subprocess
 import sys
 import time
@@ -35,6 +36,13 @@ HOVER = 0.59
 #: sets ``pid`` once it has started the release server, ``worker_threads_1``
 #: once it has started its own.
 SERVER: dict = {"pid": None}
+
+
+def batch_rate(binary, n: int, secs: float) -> float:
+    """World-steps/s of ``batch_sweep``'s single-thread batch of ``n``
+    fly_to_point worlds stepped for ``secs`` (its single-point mode)."""
+    p = subprocess.run([str(binary), str(secs), str(n)], capture_output=True, text=True, timeout=120, check=True)
+    return float(re.search(r'"world_steps_per_s":(\d+)', p.stdout).group(1))
 
 
 def debug_bins() -> dict:

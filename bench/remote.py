@@ -20,7 +20,7 @@ import numpy as np
 import common
 import placement
 import uavsim
-from common import BATCH_SWEEP, BATCHES, HOVER, LOADGEN, SERVER_BIN, CpuMeter, log, proc_cpu
+from common import BATCH_SWEEP, BATCHES, HOVER, LOADGEN, SERVER_BIN, CpuMeter, batch_rate, log, proc_cpu
 from uavsim.testing import ServerProcess
 
 _pct = placement.percentiles
@@ -196,8 +196,7 @@ def _paired(remote, binary, n: int, secs: float, rounds: int = 6) -> dict:
             if side == "remote":
                 runs.append(remote(window))
             else:
-                p = subprocess.run([str(binary), str(window), str(n)], capture_output=True, text=True, timeout=120)
-                inproc.append(float(re.search(r'"world_steps_per_s":(\d+)', p.stdout).group(1)))
+                inproc.append(batch_rate(binary, n, window))
     ratios = sorted(r["world_steps_per_s"] / b for r, b in zip(runs, inproc))
     calls = sum(r["calls"] for r in runs)
     out = {k: float(np.median([r[k] for r in runs])) for k in runs[0] if isinstance(runs[0][k], float)}

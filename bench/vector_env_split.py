@@ -24,7 +24,6 @@ import json
 import os
 import re
 import socket
-import subprocess
 import sys
 import time
 import urllib.request
@@ -32,14 +31,8 @@ import urllib.request
 import numpy as np
 
 import common
-from common import BATCH_SWEEP, HOVER, ROOT, SERVER_BIN, debug_bins, proc_cpu
+from common import BATCH_SWEEP, HOVER, ROOT, SERVER_BIN, batch_rate, debug_bins, proc_cpu
 from uavsim.testing import ServerProcess
-
-
-def in_process(binary, n: int, secs: float) -> float:
-    """World-steps/s of ``batch_sweep``'s single-thread batch of ``n`` worlds."""
-    p = subprocess.run([str(binary), str(secs), str(n)], capture_output=True, text=True, timeout=120, check=True)
-    return float(re.search(r'"world_steps_per_s":(\d+)', p.stdout).group(1))
 
 
 def free_port() -> int:
@@ -118,7 +111,7 @@ def main(argv=None) -> int:
     server_bin = debug_bins()["server_bin"] if args.debug else SERVER_BIN
     sweep = ROOT / "target" / "debug" / "examples" / "batch_sweep" if args.debug else BATCH_SWEEP
     res = {"started": time.strftime("%Y-%m-%d %H:%M:%S"), "loadavg_start": common.loadavg()}
-    before = in_process(sweep, args.worlds, min(args.secs, 1.0))
+    before = batch_rate(sweep, args.worlds, min(args.secs, 1.0))
     port = free_port()
     server = ServerProcess(server_bin, args=["--log", "warn", "--metrics-listen", f"127.0.0.1:{port}"])
     server.start()
@@ -127,7 +120,7 @@ def main(argv=None) -> int:
         res |= split(server.address, server.process.pid, args.worlds, args.secs, args.transport, url)
     finally:
         server.stop()
-    after = in_process(sweep, args.worlds, min(args.secs, 1.0))
+    after = batch_rate(sweep, args.worlds, min(args.secs, 1.0))
     rate = (before + after) / 2
     res["in_process_1thread_world_steps_per_s"] = rate
     res["in_process_1thread_us_per_step"] = args.worlds / rate * 1e6
