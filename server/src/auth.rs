@@ -221,6 +221,16 @@ impl tonic::service::Interceptor for Auth {
     }
 }
 
+/// The caller's tenant, as the auth interceptor found it (the unnamed one
+/// when the service is called without it, as the fuzzing harness does).
+pub(crate) fn tenant_of<T>(request: &Request<T>) -> Arc<Tenant> {
+    request
+        .extensions()
+        .get::<Arc<Tenant>>()
+        .cloned()
+        .unwrap_or_default()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -27,6 +27,8 @@ use tokio_stream::Stream;
 use tokio_util::sync::{CancellationToken, WaitForCancellationFutureOwned};
 use tonic::transport::server::Connected;
 
+use crate::session::Session;
+
 static NEXT_CONN: AtomicU64 = AtomicU64::new(1);
 
 /// Bytes of the HTTP/2 client preface (`PRI * HTTP/2.0...`).
@@ -440,4 +442,26 @@ impl Stream for Incoming {
             }
         }
     }
+}
+
+/// Watches the connection an agent joined on and treats the agent as having
+/// left when it closes.
+pub(crate) fn watch_connection(
+    session: &Arc<Session>,
+    agent_id: String,
+    left: CancellationToken,
+    conn: &ConnInfo,
+) {
+    let closed = conn.closed.clone();
+    let weak = Arc::downgrade(session);
+    tokio::spawn(async move {
+        tokio::select! {
+            _ = closed.cancelled() => {
+                if let Some(s) = weak.upgrade() {
+                    s.disconnected(&agent_id);
+                }
+            }
+            _ = left.cancelled() => {}
+        }
+    });
 }

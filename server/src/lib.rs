@@ -37,8 +37,10 @@
 pub mod admission;
 pub mod auth;
 pub mod chores;
+pub mod config;
 pub mod conn;
 pub mod convert;
+pub mod doorbell;
 pub mod edge;
 pub mod error;
 #[doc(hidden)]
@@ -72,188 +74,13 @@ use uavsim_proto::v1::simulator_server::SimulatorServer;
 pub const SIMULATOR_SERVICE: &str = "uavsim.v1.Simulator";
 
 pub use auth::{BearerToken, Tenant, TenantToken};
+pub use config::{ServerConfig, TlsConfig};
 pub use conn::ConnLimits;
 pub use error::Error;
 pub use metrics::Metrics;
 pub use registry::{Registry, RegistryLimits};
 pub use service::SimulatorService;
 pub use session::{Session, SessionOptions};
-
-/// Everything the server can be told.
-#[derive(Clone, Debug)]
-pub struct ServerConfig {
-    /// Address to listen on (port 0 picks a free one).
-    pub listen: SocketAddr,
-    /// Live sessions at most.
-    pub max_sessions: usize,
-    /// Worlds per session at most.
-    pub max_worlds_per_session: usize,
-    /// A session untouched for this long is closed.
-    pub session_idle_ttl: Duration,
-    /// How long an agent waits for its partner in a two-agent tick.
-    pub barrier_deadline: Duration,
-    /// Largest request or response message in bytes.
-    pub max_message_bytes: usize,
-    /// How long shutdown waits for RPCs and streams to drain.
-    pub shutdown_grace: Duration,
-    /// Batches of at most this many worlds step inline on the async
-    /// runtime; larger ones on rayon's pool.
-    pub inline_step_max_worlds: usize,
-    /// RPCs in flight at most across the server; beyond it requests are shed
-    /// with RESOURCE_EXHAUSTED.
-    pub max_concurrent_rpcs: usize,
-    /// Upper bound on one RPC's time to its response headers (a unary RPC's
-    /// whole time), also honouring the client's `grpc-timeout`.
-    pub request_timeout: Duration,
-    /// Worlds over all live sessions at most.
-    pub max_total_worlds: usize,
-    /// RPCs in flight at most on one connection; beyond it requests are shed
-    /// with RESOURCE_EXHAUSTED.
-    pub max_concurrent_rpcs_per_connection: usize,
-    /// HTTP/2 streams open at most on one connection (SETTINGS_MAX_CONCURRENT_STREAMS:
-    /// a client waits on its side beyond it). Bounds open StepStreams too.
-    pub max_streams_per_connection: u32,
-    /// A bearer token every RPC but health must carry (the unnamed tenant);
-    /// `None` and no `tenants` nor `admin_token`: open.
-    pub token: Option<BearerToken>,
-    /// More tokens, each naming its tenant (own sessions, optional quotas).
-    pub tenants: Vec<TenantToken>,
-    /// A token that lists and closes every tenant's sessions.
-    pub admin_token: Option<BearerToken>,
-    /// Quotas of the unnamed tenant (`--token`, or every caller of an open
-    /// server): sessions and worlds at most.
-    pub default_quota: (Option<usize>, Option<usize>),
-    /// Live connections at most.
-    pub max_connections: usize,
-    /// A connection must send the HTTP/2 preface within this long.
-    pub handshake_timeout: Duration,
-    /// A connection whose ready replies go unread this long is closed.
-    pub reader_timeout: Duration,
-    /// HTTP/2 PINGs go out this often; one unanswered within
-    /// `keepalive_timeout` closes the connection (its agents leave).
-    pub keepalive_interval: Duration,
-    /// See `keepalive_interval`.
-    pub keepalive_timeout: Duration,
-    /// Unread reply bytes held at most per connection.
-    pub reply_budget_per_connection: usize,
-    /// Unread reply bytes held at most over all connections.
-    pub reply_budget_total: usize,
-    /// TLS (and, with a client CA, mutual TLS); `None`: plain text.
-    pub tls: Option<TlsConfig>,
-    /// Where to serve Prometheus metrics (`GET /metrics`); `None`: nowhere.
-    pub metrics_listen: Option<SocketAddr>,
-    /// Where to serve the live web viewer ([`viewer`]); `None`: nowhere.
-    pub viewer_listen: Option<SocketAddr>,
-}
-
-/// TLS material, PEM-encoded.
-#[derive(Clone)]
-pub struct TlsConfig {
-    /// The server's certificate chain.
-    pub cert_pem: Vec<u8>,
-    /// The server's private key.
-    pub key_pem: Vec<u8>,
-    /// CA certificate(s) that client certificates must chain to; when set,
-    /// every client must present one (mutual TLS).
-    pub client_ca_pem: Option<Vec<u8>>,
-}
-
-impl std::fmt::Debug for TlsConfig {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("TlsConfig")
-            .field("cert_pem", &format_args!("{} bytes", self.cert_pem.len()))
-            .field("key_pem", &format_args!("<redacted>"))
-            .field("mutual", &self.client_ca_pem.is_some())
-            .finish()
-    }
-}
-
-impl Default for ServerConfig {
-    fn default() -> Self {
-        Self {
-            listen: SocketAddr::from(([127, 0, 0, 1], 50051)),
-            max_sessions: 4096,
-            max_worlds_per_session: 65_536,
-            session_idle_ttl: Duration::from_secs(600),
-            barrier_deadline: Duration::from_secs(10),
-            max_message_bytes: 64 * 1024 * 1024,
-            shutdown_grace: Duration::from_secs(5),
-            inline_step_max_worlds: 64,
-            max_concurrent_rpcs: 8192,
-            request_timeout: Duration::from_secs(300),
-            max_total_worlds: 1 << 20,
-            max_concurrent_rpcs_per_connection: 1024,
-            max_streams_per_connection: 2048,
-            token: None,
-            tenants: Vec::new(),
-            admin_token: None,
-            default_quota: (None, None),
-            max_connections: ConnLimits::default().max_connections,
-            handshake_timeout: ConnLimits::default().handshake_timeout,
-            reader_timeout: ConnLimits::default().reader_timeout,
-            keepalive_interval: Duration::from_secs(10),
-            keepalive_timeout: Duration::from_secs(20),
-            reply_budget_per_connection: ConnLimits::default().reply_budget_per_connection,
-            reply_budget_total: ConnLimits::default().reply_budget_total,
-            tls: None,
-            metrics_listen: None,
-            viewer_listen: None,
-        }
-    }
-}
-
-impl ServerConfig {
-    /// The connection limits.
-    pub fn conn_limits(&self) -> ConnLimits {
-        ConnLimits {
-            max_connections: self.max_connections,
-            handshake_timeout: self.handshake_timeout,
-            reader_timeout: self.reader_timeout,
-            max_rpcs_per_connection: self.max_concurrent_rpcs_per_connection,
-            reply_budget_per_connection: self.reply_budget_per_connection,
-            reply_budget_total: self.reply_budget_total,
-        }
-    }
-
-    /// The access check: every configured token, or open.
-    pub fn auth(&self) -> auth::Auth {
-        let (max_sessions, max_worlds) = self.default_quota;
-        let unnamed = Tenant {
-            max_sessions,
-            max_worlds,
-            ..Tenant::default()
-        };
-        let mut tokens = self.tenants.clone();
-        if let Some(t) = &self.token {
-            tokens.push(TenantToken {
-                token: t.clone(),
-                tenant: unnamed.clone(),
-            });
-        }
-        if let Some(t) = &self.admin_token {
-            tokens.push(TenantToken {
-                token: t.clone(),
-                tenant: Tenant {
-                    name: "admin".into(),
-                    admin: true,
-                    ..Tenant::default()
-                },
-            });
-        }
-        auth::Auth::with_tenants(tokens, unnamed)
-    }
-
-    /// The limits as the protocol reports them.
-    pub fn limits(&self) -> pb::Limits {
-        pb::Limits {
-            max_sessions: self.max_sessions as u32,
-            max_worlds_per_session: self.max_worlds_per_session as u32,
-            max_message_bytes: self.max_message_bytes as u64,
-            barrier_deadline_ms: self.barrier_deadline.as_millis() as u64,
-            session_idle_ttl_ms: self.session_idle_ttl.as_millis() as u64,
-        }
-    }
-}
 
 /// Triggers a running server's graceful shutdown; cheap to clone.
 #[derive(Clone, Debug)]
@@ -317,9 +144,31 @@ impl Server {
         let streams_end = CancellationToken::new();
         let (metrics_listener, metrics_addr) = chores::bind_optional(config.metrics_listen).await?;
         let (viewer_listener, viewer_addr) = chores::bind_optional(config.viewer_listen).await?;
+        let doorbell = if config.doorbell && cfg!(target_os = "linux") {
+            doorbell::bind()
+                .inspect_err(|e| tracing::warn!("no step doorbell: {e}"))
+                .ok()
+        } else {
+            None
+        };
         let svc =
             SimulatorService::new(Arc::clone(&registry), config.limits(), streams_end.clone())
-                .with_metrics(Some(Arc::clone(&metrics)));
+                .with_metrics(Some(Arc::clone(&metrics)))
+                .with_doorbell(doorbell.as_ref().map(|(_, address)| address.clone()));
+        if let Some((listener, _)) = doorbell {
+            let limits = doorbell::DoorbellLimits {
+                max_message_bytes: config.max_message_bytes,
+                request_timeout: config.request_timeout,
+            };
+            let (svc, registry) = (svc.clone(), Arc::clone(&registry));
+            tokio::spawn(doorbell::serve(
+                listener,
+                svc,
+                registry,
+                limits,
+                shutdown.clone(),
+            ));
+        }
         let auth = config.auth();
         if let Some(listener) = viewer_listener {
             tokio::spawn(viewer::serve(

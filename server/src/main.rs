@@ -159,6 +159,11 @@ struct Args {
     /// default; read-only, and it asks for --token like every RPC).
     #[arg(long, env = "UAVSIM_VIEWER_LISTEN")]
     viewer_listen: Option<SocketAddr>,
+    /// Serve no step doorbell: same-host clients then step over gRPC even
+    /// with shared step results (the doorbell is a Linux abstract socket,
+    /// open to processes of this user).
+    #[arg(long, env = "UAVSIM_NO_DOORBELL")]
+    no_doorbell: bool,
     /// Log format.
     #[arg(long, env = "UAVSIM_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     log_format: LogFormat,
@@ -331,6 +336,7 @@ async fn run(cli: Cli) -> std::process::ExitCode {
             tls: tls(&args)?,
             metrics_listen: args.metrics_listen,
             viewer_listen: args.viewer_listen,
+            doorbell: !args.no_doorbell,
             ..ServerConfig::default()
         })
     })();

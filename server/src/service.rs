@@ -15,8 +15,8 @@ use uavsim_proto::v1 as pb;
 use uavsim_proto::v1::simulator_server::Simulator;
 
 use crate::admission::{conn_of, reserve, Reservation};
-use crate::auth::Tenant;
-use crate::conn::ConnInfo;
+use crate::auth::tenant_of;
+use crate::conn::{watch_connection, ConnInfo};
 use crate::convert::{session_info, session_spec};
 use crate::edge::{self, reply_bytes_per_world, Actions};
 use crate::error::{Error, Result};
@@ -65,6 +65,7 @@ pub struct SimulatorService {
     limits: pb::Limits,
     shutting_down: CancellationToken,
     metrics: Option<Arc<Metrics>>,
+    doorbell: Option<Arc<str>>,
 }
 
 impl SimulatorService {
@@ -79,7 +80,15 @@ impl SimulatorService {
             limits,
             shutting_down,
             metrics: None,
+            doorbell: None,
         }
+    }
+
+    /// Names the step doorbell's address ([`crate::doorbell`]) in
+    /// ShareStepResults replies.
+    pub fn with_doorbell(mut self, address: Option<String>) -> Self {
+        self.doorbell = address.map(Into::into);
+        self
     }
 
     /// Records step durations and rejected stream requests into `metrics`.
@@ -104,7 +113,8 @@ impl SimulatorService {
         Ok((reply.into_reset()?, reservation))
     }
 
-    async fn step_inner(
+    /// A Step as the RPC runs it (also the doorbell's step), timed.
+    pub(crate) async fn step_inner(
         &self,
         req: pb::StepRequest,
         conn: Option<&ConnInfo>,
@@ -198,38 +208,6 @@ impl SimulatorService {
     }
 }
 
-/// Watches the connection an agent joined on and treats the agent as having
-/// left when it closes.
-fn watch_connection(
-    session: &Arc<Session>,
-    agent_id: String,
-    left: CancellationToken,
-    conn: &ConnInfo,
-) {
-    let closed = conn.closed.clone();
-    let weak = Arc::downgrade(session);
-    tokio::spawn(async move {
-        tokio::select! {
-            _ = closed.cancelled() => {
-                if let Some(s) = weak.upgrade() {
-                    s.disconnected(&agent_id);
-                }
-            }
-            _ = left.cancelled() => {}
-        }
-    });
-}
-
-/// The caller's tenant, as the auth interceptor found it (the unnamed one
-/// when the service is called without it, as the fuzzing harness does).
-fn tenant_of<T>(request: &Request<T>) -> Arc<Tenant> {
-    request
-        .extensions()
-        .get::<Arc<Tenant>>()
-        .cloned()
-        .unwrap_or_default()
-}
-
 fn log_result<T>(r: &Result<T>) {
     if let Err(e) = r {
         tracing::debug!(code = ?e.code(), "refused: {e}");
@@ -258,6 +236,7 @@ impl Simulator for SimulatorService {
                 "world_states",
             ]
             .iter()
+            .chain(self.doorbell.as_ref().map(|_| &"step_doorbell"))
             .map(|s| s.to_string())
             .collect(),
             limits: Some(self.limits),
@@ -452,7 +431,9 @@ impl Simulator for SimulatorService {
             s.check_agent(&req.agent_id)?;
             let caps = shared::capacities(s.num_worlds(), s.observation_size());
             let joined = |id: &str| s.check_agent(id).is_ok();
-            s.shared().share(&req.agent_id, caps, new_token(), joined)
+            let mut reply = s.shared().share(&req.agent_id, caps, new_token(), joined)?;
+            reply.doorbell = self.doorbell.as_deref().unwrap_or_default().to_string();
+            Ok(reply)
         });
         log_result(&r);
         Ok(Response::new(r?))

@@ -12,6 +12,7 @@ use std::collections::HashMap;
 use std::sync::Mutex;
 
 use bytes::Bytes;
+use subtle::ConstantTimeEq;
 use uavsim_proto::v1 as pb;
 
 use crate::error::{Error, Reason, Result};
@@ -60,6 +61,7 @@ impl SharedResults {
             path: region.path(),
             size: region.len() as u64,
             token,
+            doorbell: String::new(),
         };
         let mut regions = self.lock();
         regions.retain(|id, _| joined(id));
@@ -74,6 +76,13 @@ impl SharedResults {
         } else {
             Err(not_shared())
         }
+    }
+
+    /// Whether `agent_id`'s region carries `token` (the doorbell's hello).
+    pub fn has_token(&self, agent_id: &str, token: u64) -> bool {
+        self.lock()
+            .get(agent_id)
+            .is_some_and(|r| bool::from(r.token().ct_eq(&token)))
     }
 
     /// Moves `reply`'s arrays into `agent_id`'s region, leaving them empty
@@ -139,6 +148,7 @@ mod platform {
         len: usize,
         offsets: [usize; ARRAYS],
         caps: [usize; ARRAYS],
+        token: u64,
     }
 
     // SAFETY: the mapping belongs to this value alone and is only written
@@ -196,6 +206,7 @@ mod platform {
                 len,
                 offsets,
                 caps,
+                token,
             };
             region.put(0, &token.to_le_bytes());
             Ok(region)
@@ -207,6 +218,10 @@ mod platform {
 
         pub fn len(&self) -> usize {
             self.len
+        }
+
+        pub fn token(&self) -> u64 {
+            self.token
         }
 
         /// Writes the arrays, their header entries, and the tick last.
@@ -277,6 +292,9 @@ mod platform {
             String::new()
         }
         pub fn len(&self) -> usize {
+            0
+        }
+        pub fn token(&self) -> u64 {
             0
         }
         pub fn write(&mut self, _tick: u64, _arrays: [&[u8]; ARRAYS]) -> Result<()> {

@@ -353,14 +353,16 @@ class ShareStepResultsRequest(_message.Message):
     def __init__(self, session_id: _Optional[str] = ..., agent_id: _Optional[str] = ...) -> None: ...
 
 class ShareStepResultsResponse(_message.Message):
-    __slots__ = ("path", "size", "token")
+    __slots__ = ("path", "size", "token", "doorbell")
     PATH_FIELD_NUMBER: _ClassVar[int]
     SIZE_FIELD_NUMBER: _ClassVar[int]
     TOKEN_FIELD_NUMBER: _ClassVar[int]
+    DOORBELL_FIELD_NUMBER: _ClassVar[int]
     path: str
     size: int
     token: int
-    def __init__(self, path: _Optional[str] = ..., size: _Optional[int] = ..., token: _Optional[int] = ...) -> None: ...
+    doorbell: str
+    def __init__(self, path: _Optional[str] = ..., size: _Optional[int] = ..., token: _Optional[int] = ..., doorbell: _Optional[str] = ...) -> None: ...
 
 class GetWorldStatesRequest(_message.Message):
     __slots__ = ("session_id", "agent_id")

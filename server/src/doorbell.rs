@@ -1,0 +1,303 @@
+//! The step doorbell: Steps for a client on the server's own host, without
+//! HTTP/2.
+//!
+//! A 1-world Step over gRPC spends most of its 150-250 us in HTTP/2 framing
+//! and the hand-offs between the connection's tasks; a Unix-socket round trip
+//! takes tens. An agent with a shared step-results region ([`crate::shared`])
+//! connects to the address its `ShareStepResultsResponse.doorbell` names,
+//! says who it is (with the region's token), then sends each step's actions
+//! as one frame. The server runs it as a Step RPC with `shared_results`
+//! (the same checks, errors and metrics: [`SimulatorService::step_inner`])
+//! and answers with the tick; the arrays are in the region. The frames are
+//! documented beside that proto field.
+//!
+//! Only processes of the server's own user (or root) may connect, the same
+//! people who can open the region through `/proc`.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use bytes::Bytes;
+use futures_util::FutureExt;
+use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt, BufReader};
+use tokio::net::{UnixListener, UnixStream};
+use tokio::sync::Semaphore;
+use tokio_util::sync::CancellationToken;
+use uavsim_proto::v1 as pb;
+
+use crate::error::{Error, Reason, Result};
+use crate::registry::Registry;
+use crate::service::SimulatorService;
+
+/// What a hello frame starts with.
+pub const MAGIC: &[u8; 8] = b"UAVSIMD1";
+/// The frame kind of a step.
+pub const KIND_STEP: u8 = 1;
+/// Doorbell connections open at most; more are closed at once.
+pub const MAX_CONNECTIONS: usize = 2 * crate::shared::MAX_REGIONS;
+/// A connection must say hello within this long.
+pub const HELLO_TIMEOUT: Duration = Duration::from_secs(5);
+/// Longest id a hello may carry.
+const MAX_ID_BYTES: usize = 1024;
+
+/// The limits a doorbell serves under.
+#[derive(Clone, Copy, Debug)]
+pub struct DoorbellLimits {
+    /// Largest actions frame, as `max_message_bytes` for a Step RPC.
+    pub max_message_bytes: usize,
+    /// Longest time one step may take (the server's request timeout).
+    pub request_timeout: Duration,
+}
+
+/// Binds a fresh Linux abstract Unix socket; returns it and its address as
+/// the protocol names it (`@name`).
+#[cfg(target_os = "linux")]
+pub fn bind() -> std::io::Result<(UnixListener, String)> {
+    use std::os::linux::net::SocketAddrExt;
+    let name = crate::ids::new_secret(&format!("uavsim-doorbell-{}-", std::process::id()));
+    let addr = std::os::unix::net::SocketAddr::from_abstract_name(name.as_bytes())?;
+    let std_listener = std::os::unix::net::UnixListener::bind_addr(&addr)?;
+    std_listener.set_nonblocking(true)?;
+    Ok((UnixListener::from_std(std_listener)?, format!("@{name}")))
+}
+
+/// No doorbell off Linux: its region cannot be shared there either.
+#[cfg(not(target_os = "linux"))]
+pub fn bind() -> std::io::Result<(UnixListener, String)> {
+    Err(std::io::Error::new(
+        std::io::ErrorKind::Unsupported,
+        "the step doorbell needs Linux",
+    ))
+}
+
+/// Accepts doorbell connections until `shutdown`, each served on its own task.
+pub async fn serve(
+    listener: UnixListener,
+    svc: SimulatorService,
+    registry: Arc<Registry>,
+    limits: DoorbellLimits,
+    shutdown: CancellationToken,
+) {
+    let permits = Arc::new(Semaphore::new(MAX_CONNECTIONS));
+    let own_uid = own_uid();
+    loop {
+        let stream = tokio::select! {
+            _ = shutdown.cancelled() => return,
+            r = listener.accept() => match r {
+                Ok((stream, _)) => stream,
+                Err(e) => {
+                    tracing::warn!("doorbell accept: {e}");
+                    tokio::time::sleep(Duration::from_millis(50)).await;
+                    continue;
+                }
+            },
+        };
+        let allowed = stream
+            .peer_cred()
+            .is_ok_and(|c| c.uid() == own_uid || c.uid() == 0);
+        let Ok(permit) = Arc::clone(&permits).try_acquire_owned() else {
+            tracing::warn!("doorbell: {MAX_CONNECTIONS} connections open, closing a new one");
+            continue;
+        };
+        if !allowed {
+            tracing::warn!("doorbell: a process of another user was turned away");
+            continue;
+        }
+        let conn = Connection {
+            svc: svc.clone(),
+            registry: Arc::clone(&registry),
+            limits,
+        };
+        let shutdown = shutdown.clone();
+        tokio::spawn(async move {
+            conn.run(stream, shutdown).await;
+            drop(permit);
+        });
+    }
+}
+
+fn own_uid() -> u32 {
+    #[cfg(target_os = "linux")]
+    {
+        rustix::process::geteuid().as_raw()
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        u32::MAX
+    }
+}
+
+/// One client's doorbell connection.
+struct Connection {
+    svc: SimulatorService,
+    registry: Arc<Registry>,
+    limits: DoorbellLimits,
+}
+
+/// The agent a hello bound the connection to.
+struct Bound {
+    session_id: String,
+    agent_id: String,
+}
+
+impl Connection {
+    async fn run(self, stream: UnixStream, shutdown: CancellationToken) {
+        let (rd, mut wr) = stream.into_split();
+        let mut rd = BufReader::with_capacity(64 * 1024, rd);
+        let bound = match tokio::time::timeout(HELLO_TIMEOUT, self.hello(&mut rd)).await {
+            Ok(Ok(Some(b))) => b,
+            Ok(Ok(None)) => return,
+            Ok(Err(e)) => {
+                let _ = write_answer(&mut wr, &Err(e)).await;
+                return;
+            }
+            Err(_) => return,
+        };
+        if write_answer(&mut wr, &Ok(0)).await.is_err() {
+            return;
+        }
+        loop {
+            let frame = tokio::select! {
+                _ = shutdown.cancelled() => return,
+                r = self.read_step(&mut rd) => r,
+            };
+            let (answer, keep_open) = match frame {
+                Ok(None) => return,
+                Ok(Some((actions, timeout))) => (self.step(&bound, actions, timeout).await, true),
+                Err(e) => (Err(e), false),
+            };
+            if write_answer(&mut wr, &answer).await.is_err() || !keep_open {
+                return;
+            }
+        }
+    }
+
+    /// Reads and checks the hello; `None` when the client went away.
+    async fn hello(&self, rd: &mut (impl AsyncRead + Unpin)) -> Result<Option<Bound>> {
+        let mut head = [0u8; 16];
+        if rd.read_exact(&mut head).await.is_err() {
+            return Ok(None);
+        }
+        if &head[..8] != MAGIC {
+            return Err(Error::invalid(
+                "hello",
+                "a doorbell connection starts with \"UAVSIMD1\"",
+            ));
+        }
+        let token = u64::from_le_bytes(head[8..].try_into().expect("8 bytes"));
+        let (Some(session_id), Some(agent_id)) = (read_id(rd).await?, read_id(rd).await?) else {
+            return Ok(None);
+        };
+        let session = self.registry.get(&session_id)?;
+        session.check_agent(&agent_id)?;
+        if !session.shared().has_token(&agent_id, token) {
+            return Err(Error::refused(
+                Reason::NotShared,
+                "the doorbell needs this agent's current ShareStepResults token",
+            ));
+        }
+        Ok(Some(Bound {
+            session_id,
+            agent_id,
+        }))
+    }
+
+    /// Reads one step frame: its actions and its timeout; `None` at the end.
+    async fn read_step(
+        &self,
+        rd: &mut (impl AsyncRead + Unpin),
+    ) -> Result<Option<(Bytes, Duration)>> {
+        let mut head = [0u8; 9];
+        if rd.read_exact(&mut head).await.is_err() {
+            return Ok(None);
+        }
+        if head[0] != KIND_STEP {
+            return Err(Error::invalid(
+                "kind",
+                format!("unknown doorbell frame kind {}", head[0]),
+            ));
+        }
+        let timeout_ms = u32::from_le_bytes(head[1..5].try_into().expect("4 bytes"));
+        let len = u32::from_le_bytes(head[5..9].try_into().expect("4 bytes")) as usize;
+        if len > self.limits.max_message_bytes {
+            return Err(Error::refused(
+                Reason::ServerLimit,
+                format!(
+                    "a {len}-byte step frame is over the {}-byte limit",
+                    self.limits.max_message_bytes
+                ),
+            ));
+        }
+        let mut actions = vec![0u8; len];
+        if rd.read_exact(&mut actions).await.is_err() {
+            return Ok(None);
+        }
+        let timeout = match timeout_ms {
+            0 => self.limits.request_timeout,
+            ms => Duration::from_millis(ms.into()).min(self.limits.request_timeout),
+        };
+        Ok(Some((Bytes::from(actions), timeout)))
+    }
+
+    /// Runs one step as a Step RPC with `shared_results`; returns its tick.
+    async fn step(&self, bound: &Bound, actions: Bytes, timeout: Duration) -> Result<u64> {
+        let req = pb::StepRequest {
+            session_id: bound.session_id.clone(),
+            agent_id: bound.agent_id.clone(),
+            actions,
+            shared_results: true,
+        };
+        // A panic becomes INTERNAL, as the admission layer makes it for an RPC.
+        let step = std::panic::AssertUnwindSafe(self.svc.step_inner(req, None)).catch_unwind();
+        match tokio::time::timeout(timeout, step).await {
+            Ok(Ok(r)) => r.map(|(reply, _)| reply.tick),
+            Ok(Err(_)) => Err(Error::refused(Reason::Internal, "the step panicked")),
+            Err(_) => Err(Error::refused(
+                Reason::CallDeadline,
+                format!("the step took longer than its {timeout:?}"),
+            )),
+        }
+    }
+}
+
+/// Reads a `u16 n + bytes` id; `None` when the client went away.
+async fn read_id(rd: &mut (impl AsyncRead + Unpin)) -> Result<Option<String>> {
+    let mut n = [0u8; 2];
+    if rd.read_exact(&mut n).await.is_err() {
+        return Ok(None);
+    }
+    let n = u16::from_le_bytes(n) as usize;
+    if n > MAX_ID_BYTES {
+        return Err(Error::invalid("hello", format!("an id of {n} bytes")));
+    }
+    let mut id = vec![0u8; n];
+    if rd.read_exact(&mut id).await.is_err() {
+        return Ok(None);
+    }
+    String::from_utf8(id)
+        .map(Some)
+        .map_err(|_| Error::invalid("hello", "ids are UTF-8"))
+}
+
+/// Writes an answer frame: status 0 and the tick, or the error.
+async fn write_answer(
+    wr: &mut (impl AsyncWrite + Unpin),
+    answer: &Result<u64>,
+) -> std::io::Result<()> {
+    let mut out = Vec::with_capacity(16);
+    match answer {
+        Ok(tick) => {
+            out.push(0);
+            out.extend_from_slice(&tick.to_le_bytes());
+        }
+        Err(e) => {
+            let (reason, message) = (e.reason().as_str(), e.message());
+            out.push(e.code() as i32 as u8);
+            out.extend_from_slice(&(reason.len() as u16).to_le_bytes());
+            out.extend_from_slice(reason.as_bytes());
+            out.extend_from_slice(&(message.len() as u32).to_le_bytes());
+            out.extend_from_slice(message.as_bytes());
+        }
+    }
+    wr.write_all(&out).await
+}

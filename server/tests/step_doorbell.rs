@@ -1,0 +1,270 @@
+//! The step doorbell steps exactly as a Step RPC with `shared_results`: the
+//! same results in the region, the same refusals (bad actions lose nothing
+//! and keep the socket), and a wrong token, an unknown session or an
+//! unreadable frame is refused; a client that vanishes mid-frame wedges
+//! nothing.
+#![cfg(target_os = "linux")]
+
+mod common;
+
+use std::os::linux::net::SocketAddrExt;
+
+use common::*;
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio::net::UnixStream;
+use uavsim_proto::v1 as pb;
+use uavsim_server::ServerConfig;
+
+const INVALID_ARGUMENT: u8 = 3;
+const NOT_FOUND: u8 = 5;
+const FAILED_PRECONDITION: u8 = 9;
+
+/// What the server answered to one frame.
+#[derive(Debug, PartialEq)]
+enum Answer {
+    Tick(u64),
+    Refused {
+        code: u8,
+        reason: String,
+        message: String,
+    },
+}
+
+async fn connect(address: &str) -> UnixStream {
+    let name = address.strip_prefix('@').expect("an abstract address");
+    let addr = std::os::unix::net::SocketAddr::from_abstract_name(name).unwrap();
+    let s = std::os::unix::net::UnixStream::connect_addr(&addr).unwrap();
+    s.set_nonblocking(true).unwrap();
+    UnixStream::from_std(s).unwrap()
+}
+
+fn hello(token: u64, session: &str, agent: &str) -> Vec<u8> {
+    let mut f = b"UAVSIMD1".to_vec();
+    f.extend_from_slice(&token.to_le_bytes());
+    for id in [session, agent] {
+        f.extend_from_slice(&(id.len() as u16).to_le_bytes());
+        f.extend_from_slice(id.as_bytes());
+    }
+    f
+}
+
+fn step_frame(actions: &[u8]) -> Vec<u8> {
+    let mut f = vec![1u8];
+    f.extend_from_slice(&0u32.to_le_bytes());
+    f.extend_from_slice(&(actions.len() as u32).to_le_bytes());
+    f.extend_from_slice(actions);
+    f
+}
+
+async fn answer(s: &mut UnixStream) -> Answer {
+    let code = s.read_u8().await.expect("an answer");
+    if code == 0 {
+        return Answer::Tick(s.read_u64_le().await.unwrap());
+    }
+    let mut reason = vec![0; s.read_u16_le().await.unwrap() as usize];
+    s.read_exact(&mut reason).await.unwrap();
+    let mut message = vec![0; s.read_u32_le().await.unwrap() as usize];
+    s.read_exact(&mut message).await.unwrap();
+    Answer::Refused {
+        code,
+        reason: String::from_utf8(reason).unwrap(),
+        message: String::from_utf8(message).unwrap(),
+    }
+}
+
+async fn call(s: &mut UnixStream, frame: &[u8]) -> Answer {
+    s.write_all(frame).await.unwrap();
+    answer(s).await
+}
+
+fn assert_refused(a: Answer, want_code: u8, want_reason: &str) {
+    match a {
+        Answer::Refused { code, reason, .. } => {
+            assert_eq!((code, reason.as_str()), (want_code, want_reason))
+        }
+        other => panic!("expected a refusal, got {other:?}"),
+    }
+}
+
+/// A ready session of `n` worlds with a region; its doorbell socket after the hello.
+async fn bound(
+    c: &mut Client,
+    n: u32,
+    seed: u64,
+) -> (String, String, pb::ShareStepResultsResponse, UnixStream) {
+    let (s, a, _) = ready_session(c, n, seed).await;
+    let region = c
+        .share_step_results(pb::ShareStepResultsRequest {
+            session_id: s.clone(),
+            agent_id: a.clone(),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(region.doorbell.starts_with('@'), "{:?}", region.doorbell);
+    let mut sock = connect(&region.doorbell).await;
+    assert_eq!(
+        call(&mut sock, &hello(region.token, &s, &a)).await,
+        Answer::Tick(0)
+    );
+    (s, a, region, sock)
+}
+
+/// The region's arrays (observations, rewards, ... episode_steps).
+fn region_arrays(path: &str, tick: u64) -> Vec<Vec<u8>> {
+    let bytes = std::fs::read(path).unwrap();
+    let u64_at = |i: usize| u64::from_le_bytes(bytes[i..i + 8].try_into().unwrap());
+    assert_eq!(u64_at(8), tick);
+    (0..10)
+        .map(|k| {
+            let (off, len) = (u64_at(16 + 16 * k) as usize, u64_at(24 + 16 * k) as usize);
+            bytes[off..off + len].to_vec()
+        })
+        .collect()
+}
+
+#[tokio::test]
+async fn doorbell_steps_equal_the_network_steps() {
+    let server = start().await;
+    let mut c = client(&server).await;
+    let (s_net, a_net, _) = ready_session(&mut c, 50, 8).await;
+    let (_, _, region, mut sock) = bound(&mut c, 50, 8).await;
+    for k in 0..40 {
+        let acts = pack(&vec![if k % 4 == 0 { 0.95 } else { 0.35 }; 100]);
+        let net = step(&mut c, &s_net, &a_net, acts.clone()).await.unwrap();
+        let tick = match call(&mut sock, &step_frame(&acts)).await {
+            Answer::Tick(t) => t,
+            other => panic!("step {k}: {other:?}"),
+        };
+        assert_eq!(tick, net.tick);
+        let want: Vec<Vec<u8>> = [
+            &net.observations,
+            &net.rewards,
+            &net.terminated,
+            &net.truncated,
+            &net.dt_min,
+            &net.outcome,
+            &net.final_observations,
+            &net.final_dt_min,
+            &net.reset,
+            &net.episode_steps,
+        ]
+        .iter()
+        .map(|b| b.to_vec())
+        .collect();
+        assert_eq!(region_arrays(&region.path, tick), want, "step {k}");
+    }
+    server.shutdown().await;
+}
+
+#[tokio::test]
+async fn bad_actions_are_refused_and_lose_nothing() {
+    let server = start().await;
+    let mut c = client(&server).await;
+    let (s, a, _, mut sock) = bound(&mut c, 3, 5).await;
+    let short = pack(&[0.5; 5]);
+    assert_refused(
+        call(&mut sock, &step_frame(&short)).await,
+        INVALID_ARGUMENT,
+        "INVALID_ACTION",
+    );
+    let nan = pack(&[0.5, 0.5, f64::NAN, 0.5, 0.5, 0.5]);
+    assert_refused(
+        call(&mut sock, &step_frame(&nan)).await,
+        INVALID_ARGUMENT,
+        "INVALID_ACTION",
+    );
+    // The socket still serves, and nothing advanced: this is every world's first step.
+    assert!(matches!(
+        call(&mut sock, &step_frame(&actions(3))).await,
+        Answer::Tick(_)
+    ));
+    let r = step(&mut c, &s, &a, actions(3)).await.unwrap();
+    assert_eq!(unpack_u32(&r.episode_steps), vec![2, 2, 2]);
+    server.shutdown().await;
+}
+
+#[tokio::test]
+async fn a_wrong_token_or_session_is_refused_and_closed() {
+    let server = start().await;
+    let mut c = client(&server).await;
+    let (s, a, region, _sock) = bound(&mut c, 2, 1).await;
+    let mut wrong = connect(&region.doorbell).await;
+    assert_refused(
+        call(&mut wrong, &hello(region.token ^ 1, &s, &a)).await,
+        FAILED_PRECONDITION,
+        "NOT_SHARED",
+    );
+    assert_eq!(
+        wrong.read(&mut [0u8; 1]).await.unwrap(),
+        0,
+        "closed after the refusal"
+    );
+    let mut unknown = connect(&region.doorbell).await;
+    assert_refused(
+        call(&mut unknown, &hello(region.token, "no-such-session", &a)).await,
+        NOT_FOUND,
+        "SESSION_NOT_FOUND",
+    );
+    server.shutdown().await;
+}
+
+#[tokio::test]
+async fn an_unknown_frame_kind_is_refused_and_closed() {
+    let server = start().await;
+    let mut c = client(&server).await;
+    let (_, _, _, mut sock) = bound(&mut c, 2, 1).await;
+    let mut frame = step_frame(&actions(2));
+    frame[0] = 7;
+    match call(&mut sock, &frame).await {
+        Answer::Refused { code, message, .. } => {
+            assert_eq!(code, INVALID_ARGUMENT);
+            assert!(message.contains("kind 7"), "{message}");
+        }
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(sock.read(&mut [0u8; 1]).await.unwrap(), 0);
+    server.shutdown().await;
+}
+
+#[tokio::test]
+async fn a_client_vanishing_mid_frame_wedges_nothing() {
+    let server = start().await;
+    let mut c = client(&server).await;
+    let (s, a, region, mut sock) = bound(&mut c, 4, 2).await;
+    let frame = step_frame(&actions(4));
+    sock.write_all(&frame[..frame.len() / 2]).await.unwrap();
+    drop(sock);
+    // The session steps over gRPC and through a new doorbell socket.
+    let net = step(&mut c, &s, &a, actions(4)).await.unwrap();
+    let mut again = connect(&region.doorbell).await;
+    assert_eq!(
+        call(&mut again, &hello(region.token, &s, &a)).await,
+        Answer::Tick(0)
+    );
+    let next = call(&mut again, &step_frame(&actions(4))).await;
+    assert_eq!(next, Answer::Tick(net.tick + 1));
+    server.shutdown().await;
+}
+
+#[tokio::test]
+async fn no_doorbell_when_turned_off() {
+    let server = start_with(ServerConfig {
+        doorbell: false,
+        ..config()
+    })
+    .await;
+    let mut c = client(&server).await;
+    let (s, a, _) = ready_session(&mut c, 2, 1).await;
+    let region = c
+        .share_step_results(pb::ShareStepResultsRequest {
+            session_id: s,
+            agent_id: a,
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(region.doorbell, "");
+    assert!(!region.path.is_empty());
+    server.shutdown().await;
+}
