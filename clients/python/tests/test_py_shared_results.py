@@ -1,5 +1,6 @@
 """Step results through shared memory (``Agent.share_results``, the vector
-env's default on one host) are the network's results to the bit, over both
+env's default on one host), with the steps sent over gRPC or through the
+server's doorbell, are the network's results to the bit, over both
 transports and every autoreset mode; a region that cannot be opened leaves
 the agent on the network."""
 
@@ -20,8 +21,9 @@ def _run(address, transport, autoreset, share, steps=200, n=32):
         with c.create_session("evade", num_worlds=n, seed=5, autoreset=autoreset) as s:
             agent = s.join("evader")
             if share:
-                assert agent.share_results()
-            assert agent.shares_results == share
+                assert agent.share_results(doorbell=share == "doorbell")
+            assert agent.shares_results == bool(share)
+            assert agent.uses_doorbell == (share == "doorbell")
             out.append(agent.reset().observations)
             for _ in range(steps):
                 r = agent.step(rng.uniform(0.3, 0.9, (n, 2)))
@@ -36,9 +38,10 @@ def _run(address, transport, autoreset, share, steps=200, n=32):
 
 @pytest.mark.parametrize("transport", TRANSPORTS)
 @pytest.mark.parametrize("autoreset", ["next_step", "same_step"])
-def test_shared_results_equal_network_results(address, transport, autoreset):
-    net = _run(address, transport, autoreset, share=False)
-    shm = _run(address, transport, autoreset, share=True)
+@pytest.mark.parametrize("share", ["region", "doorbell"])
+def test_shared_results_equal_network_results(address, transport, autoreset, share):
+    net = _run(address, transport, autoreset, share=None)
+    shm = _run(address, transport, autoreset, share=share)
     assert len(net) == len(shm)
     for a, b in zip(net, shm):
         np.testing.assert_array_equal(a, b)

@@ -308,9 +308,10 @@ class UavVectorEnv(gymnasium.vector.VectorEnv):
             every step and about 2.5 ms per frame.
         shared_memory: with one server on this host, take the step results
             through shared memory instead of gRPC (:meth:`uavsim.Agent.share_results`;
-            same results, less CPU on both sides). Default True; it falls back
-            to the network by itself (another host, several addresses).
-            ``shares_results`` tells which.
+            same results, less CPU on both sides), and step through the
+            server's Unix-socket doorbell instead of a gRPC call. Default True;
+            it falls back to the network by itself (another host, several
+            addresses). ``shares_results`` tells which.
 
     ``reset(seed=s)`` re-seeds every world from ``s`` (world i's episodes derive
     from ``(s, i, k)``; a list of seeds is not supported). ``reset(options={"reset_mask": m})``

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import collections
 import time
+from types import SimpleNamespace
 
 import grpc
 import numpy as np
@@ -17,7 +18,7 @@ from .. import _codec
 from .._proto.uavsim.v1 import uavsim_pb2 as pb
 from ..enums import Role
 from ..errors import DeadlineExceeded, UavsimError, error_for_code, status_code_from_int
-from .shared import SharedRegion
+from .shared import Doorbell, SharedRegion
 from .stream import END, open_pipe
 from .transport import Connection
 from .types import ResetResult, RoleSpec, SessionSpec, StepResult, WorldStates
@@ -89,6 +90,7 @@ class Agent:
         self.last_tick = 0
         self._left = False
         self._shared: SharedRegion | None = None
+        self._doorbell: Doorbell | None = None
 
     @property
     def num_worlds(self) -> int:
@@ -112,13 +114,17 @@ class Agent:
             req.seed = int(seed)
         return req
 
-    def _step_request(self, actions, clip: bool | None = None, validate: bool = True) -> pb.StepRequest:
+    def _actions_bytes(self, actions, clip: bool | None = None, validate: bool = True) -> bytes:
         clip = self.clip if clip is None else clip
         if validate:
             a = _codec.validate_actions(actions, self.num_worlds, self.spec.action_size, clip=clip)
         else:
             a = np.ascontiguousarray(actions, dtype="<f8")
-        return pb.StepRequest(session_id=self.session_id, agent_id=self.agent_id, actions=a.tobytes())
+        return a.tobytes()
+
+    def _step_request(self, actions, clip: bool | None = None, validate: bool = True) -> pb.StepRequest:
+        data = self._actions_bytes(actions, clip, validate)
+        return pb.StepRequest(session_id=self.session_id, agent_id=self.agent_id, actions=data)
 
     def _decode_reset(self, msg) -> ResetResult:
         res = ResetResult.from_proto(msg, self.num_worlds, self.spec.observation_size)
@@ -174,16 +180,24 @@ class Agent:
             ValueError: actions of the wrong shape, not finite, or outside
                 [0, 1] (unless clipping).
         """
+        t = self.client.barrier_timeout() if timeout is None else timeout
+        bell = self._doorbell
+        if bell is not None and not bell.closed:
+            data = self._actions_bytes(actions, clip, validate)
+            tick = self._retrying(lambda: bell.step(data, t))
+            return self._decode_step(SimpleNamespace(shared_results=True, tick=tick))
         req = self._step_request(actions, clip, validate)
         req.shared_results = self._shared is not None
-        t = self.client.barrier_timeout() if timeout is None else timeout
         return self._decode_step(self._retrying(lambda: self.client._call("Step", req, t)))
 
-    def share_results(self, timeout: float | None = None) -> bool:
+    def share_results(self, timeout: float | None = None, *, doorbell: bool = True) -> bool:
         """Take unary :meth:`step` results through shared memory when the
         server runs on this host (``ShareStepResults``): the same results,
         without moving the arrays through gRPC (worth it from about a hundred
-        worlds). Futures and streams stay on the network.
+        worlds). With ``doorbell`` (default) and a server that has one, the
+        steps themselves go through its Unix-socket doorbell instead of a gRPC
+        call (:attr:`uses_doorbell`), with the same checks and errors. Resets,
+        futures and streams stay on the network.
 
         Returns:
             True when the region is mapped; False when the server is not
@@ -207,10 +221,27 @@ class Agent:
             region = SharedRegion(reply.path, int(reply.size), int(reply.token))
         except OSError:
             return False
-        if self._shared is not None:
-            self._shared.close()
+        self._close_shared()
         self._shared = region
+        if doorbell and reply.doorbell:
+            try:
+                self._doorbell = Doorbell(
+                    reply.doorbell, int(reply.token), self.session_id, self.agent_id, timeout or 10.0
+                )
+            except (OSError, UavsimError):
+                self._doorbell = None  # another network namespace: steps stay on gRPC
         return True
+
+    @property
+    def uses_doorbell(self) -> bool:
+        """True while unary steps go through the server's step doorbell."""
+        return self._doorbell is not None and not self._doorbell.closed
+
+    def _close_shared(self) -> None:
+        for res in (self._doorbell, self._shared):
+            if res is not None:
+                res.close()
+        self._doorbell = self._shared = None
 
     @property
     def shares_results(self) -> bool:
@@ -262,9 +293,7 @@ class Agent:
         if self._left:
             return
         self._left = True
-        if self._shared is not None:
-            self._shared.close()
-            self._shared = None
+        self._close_shared()
         try:
             self.client.leave(self.session_id, self.agent_id)
         except UavsimError as exc:
