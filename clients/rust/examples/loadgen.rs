@@ -19,6 +19,9 @@ enum Mode {
     Unary,
     /// A StepStream per session with `--depth` requests in flight.
     Stream,
+    /// One step at a time through the server's same-host step doorbell
+    /// (shared results and a Unix socket; Linux, the server's host only).
+    Doorbell,
 }
 
 /// Steps N concurrent sessions for a fixed time and prints throughput and
@@ -150,6 +153,7 @@ async fn drive(
                 }
             }
         }
+        Mode::Doorbell => doorbell(agent, actions, until, &mut stats).await?,
         Mode::Stream => {
             let mut stream = agent.stream().await?;
             let mut sent: VecDeque<Instant> = VecDeque::new();
@@ -171,6 +175,37 @@ async fn drive(
         }
     }
     Ok(stats)
+}
+
+#[cfg(target_os = "linux")]
+async fn doorbell(
+    agent: &uavsim_client::Agent,
+    actions: &[f64],
+    until: Instant,
+    stats: &mut Stats,
+) -> Result<(), uavsim_client::Error> {
+    let mut bell = uavsim_client::Doorbell::connect(agent).await?;
+    while Instant::now() < until {
+        let t0 = Instant::now();
+        match bell.step(actions).await {
+            Ok(_) => {
+                record(&mut stats.hist, t0.elapsed());
+                stats.steps += 1;
+            }
+            Err(_) => stats.errors += 1,
+        }
+    }
+    Ok(())
+}
+
+#[cfg(not(target_os = "linux"))]
+async fn doorbell(
+    _: &uavsim_client::Agent,
+    _: &[f64],
+    _: Instant,
+    _: &mut Stats,
+) -> Result<(), uavsim_client::Error> {
+    Err(tonic::Status::unimplemented("the step doorbell needs Linux").into())
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

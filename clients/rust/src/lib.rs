@@ -30,6 +30,8 @@
 //!   decode the protocol's packed little-endian arrays ([`codec`]) into
 //!   `Vec`s, with [`Outcome`] values per world.
 //! - [`AgentStream`]: pipelined stepping over `StepStream`.
+//! - [`Doorbell`] (Linux): stepping a server on this host through shared
+//!   memory and a Unix socket, without a gRPC call per step.
 //! - [`Error`] keeps the server's gRPC [`Code`] and message
 //!   ([`Error::code`], [`Error::message`]).
 //!
@@ -39,6 +41,8 @@
 
 mod client;
 pub mod codec;
+#[cfg(target_os = "linux")]
+mod doorbell;
 mod error;
 mod output;
 mod session;
@@ -48,6 +52,8 @@ mod types;
 pub use client::{
     parse_join_ticket, AuthInterceptor, Client, ClientOptions, RawClient, SessionPage, TlsOptions,
 };
+#[cfg(target_os = "linux")]
+pub use doorbell::Doorbell;
 pub use error::{is_graceful_go_away, Error, Result, BARRIER_TIMEOUT};
 pub use output::{ResetOutput, StepOutput, WorldStates};
 pub use session::{Agent, Session};
