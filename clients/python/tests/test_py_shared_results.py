@@ -93,7 +93,7 @@ def test_unopenable_region_falls_back_to_the_network(address, monkeypatch):
             assert r.observations.shape == (4, 13)
 
 
-def test_the_region_is_read_in_place_and_every_view_released(address):
+def test_results_are_copies_and_leave_unmaps_the_region(address):
     with uavsim.Client(address) as c:
         with c.create_session("fly_to_point", num_worlds=8, seed=1) as s:
             agent = s.join("evader")
@@ -101,10 +101,11 @@ def test_the_region_is_read_in_place_and_every_view_released(address):
             agent.reset()
             res = agent.step(np.full((8, 2), 0.5))
             region, tick = agent._shared, res.tick
-            # In place: the decoder sees views of the region, not copies.
-            assert region.decode(tick, lambda m: type(m.observations)) is memoryview
+            # The arrays own their memory; the region's views stay inside it.
+            assert res.observations.base is None and res.rewards.flags.owndata
+            assert res.observations.dtype == np.float64 and res.episode_steps.dtype == np.uint32
             with pytest.raises(RuntimeError, match="holds tick"):
-                region.decode(tick + 1, lambda m: None)
+                region.step_result(tick + 1, 8, 13)
             agent.step(np.full((8, 2), 0.5))
-            agent.leave()  # unmaps, which fails while any view of the region is alive
-            assert not agent.shares_results
+            agent.leave()  # unmapping fails while any view of the map is alive
+            assert not agent.shares_results and region._map is None

@@ -135,10 +135,8 @@ class Agent:
         if msg.shared_results:
             if self._shared is None:
                 raise RuntimeError("the server wrote this step's results to shared memory this agent has not mapped")
-            # Decoded in place: one copy out of the region, no bytes in between.
-            res = self._shared.decode(
-                msg.tick, lambda m: StepResult.from_proto(m, self.num_worlds, self.spec.observation_size)
-            )
+            # One copy out of the region, no bytes in between.
+            res = self._shared.step_result(msg.tick, self.num_worlds, self.spec.observation_size)
         else:
             res = StepResult.from_proto(msg, self.num_worlds, self.spec.observation_size)
         self.last_tick = res.tick

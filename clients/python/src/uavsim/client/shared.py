@@ -15,17 +15,17 @@ so a step costs no HTTP/2 round trip either (a 1-world step about a fifth).
 
 from __future__ import annotations
 
+import math
 import mmap
 import os
 import socket
 import struct
-from collections.abc import Callable
-from types import SimpleNamespace
-from typing import TypeVar
 
 import grpc
+import numpy as np
 
 from ..errors import UavsimError, error_for_code, status_code_from_int
+from .types import StepResult
 
 __all__ = ["Doorbell", "SharedRegion"]
 
@@ -43,7 +43,22 @@ FIELDS = (
     "episode_steps",
 )
 _HEADER = struct.Struct(f"<QQ{2 * len(FIELDS)}Q")
-T = TypeVar("T")
+_F8, _U1, _U4 = np.dtype("<f8"), np.dtype("u1"), np.dtype("<u4")
+#: Each array's dtype, shape (in worlds n and observation width k), and
+#: whether it may be empty (final_* outside SAME_STEP; reset and
+#: episode_steps from an older server).
+_ARRAYS = {
+    "observations": (_F8, ("n", "k"), False),
+    "rewards": (_F8, ("n",), False),
+    "terminated": (_U1, ("n",), False),
+    "truncated": (_U1, ("n",), False),
+    "dt_min": (_F8, ("n",), False),
+    "outcome": (_U1, ("n",), False),
+    "final_observations": (_F8, ("n", "k"), True),
+    "final_dt_min": (_F8, ("n",), True),
+    "reset": (_U1, ("n",), True),
+    "episode_steps": (_U4, ("n",), True),
+}
 
 
 class SharedRegion:
@@ -67,42 +82,69 @@ class SharedRegion:
             self.close()
             raise OSError(f"{path} is not this server's region (token mismatch)")
         self.size = size
+        self._layout: tuple | None = None
+        self._views: tuple | None = None
 
-    def decode(self, tick: int, decode: Callable[[SimpleNamespace], T]) -> T:
-        """``decode(msg)`` on the arrays of the step that completed ``tick``,
-        read in place: ``msg`` is message-like (for ``StepResult.from_proto``)
-        with one memoryview of the region per array, released when ``decode``
-        returns, so whatever it keeps must be a copy: a view would change
-        under the next step (and keep the region from being unmapped).
+    def step_result(self, tick: int, num_worlds: int, obs_size: int) -> StepResult:
+        """The :class:`StepResult` of the step that completed ``tick``, copied
+        out of the region (the arrays own their memory: the next step
+        rewrites the region). The region's layout is parsed once and kept as
+        numpy views while it stays the same, so a step costs one copy per
+        array and no per-step slicing.
 
         Raises:
-            RuntimeError: the region holds another step's results.
+            RuntimeError: the region holds another step's results, or an
+                array that does not fit the session's shape.
         """
         head = _HEADER.unpack_from(self._map, 0)
         if head[1] != tick:
             raise RuntimeError(f"shared region holds tick {head[1]}, expected {tick}")
-        region = memoryview(self._map)
-        fields: dict[str, memoryview] = {}
-        try:
-            for i, name in enumerate(FIELDS):
-                off, length = head[2 + 2 * i], head[3 + 2 * i]
-                if off + length > self.size:
-                    raise RuntimeError(f"shared region: {name} runs past its end")
-                fields[name] = region[off : off + length]
-            return decode(SimpleNamespace(tick=tick, **fields))
-        finally:
-            for view in fields.values():
-                view.release()
-            region.release()
+        if head[2:] != self._layout:
+            self._views = None  # dropped before new views are made of the same map
+            self._views = self._make_views(head[2:], num_worlds, obs_size)
+            self._layout = head[2:]
+        obs, rew, term, trunc, dt, outcome, final_obs, final_dt, reset, steps = self._views
+        return StepResult(
+            observations=obs.copy(),
+            rewards=rew.copy(),
+            terminated=term != 0,
+            truncated=trunc != 0,
+            dt_min=dt.copy(),
+            outcome=outcome.copy(),
+            final_observations=None if final_obs is None else final_obs.copy(),
+            final_dt_min=None if final_dt is None else final_dt.copy(),
+            reset=np.zeros(num_worlds, dtype=bool) if reset is None else reset != 0,
+            tick=tick,
+            episode_steps=np.zeros(num_worlds, dtype=np.uint32) if steps is None else steps.copy(),
+        )
+
+    def _make_views(self, layout: tuple, n: int, k: int) -> tuple:
+        """One numpy view of the map per array (``None`` for an empty optional one)."""
+        views = []
+        for i, name in enumerate(FIELDS):
+            off, length = layout[2 * i], layout[2 * i + 1]
+            dtype, shape, optional = _ARRAYS[name]
+            shape = tuple(n if d == "n" else k for d in shape)
+            if off + length > self.size:
+                raise RuntimeError(f"shared region: {name} runs past its end")
+            if optional and length == 0:
+                views.append(None)
+                continue
+            if length != math.prod(shape) * dtype.itemsize:
+                raise RuntimeError(f"shared region: {name} holds {length} bytes, not {shape} of {dtype}")
+            views.append(np.frombuffer(self._map, dtype=dtype, count=math.prod(shape), offset=off).reshape(shape))
+        return tuple(views)
 
     def close(self) -> None:
         """Unmap (idempotent)."""
+        self._views, self._layout = None, None  # the views must go before the map
         m, self._map = getattr(self, "_map", None), None
         if m is not None:
             m.close()
 
 
 _STEP_HEAD = struct.Struct("<BII")
+_TICK = struct.Struct("<Q")
 #: Extra seconds the socket waits beyond a step's own deadline (the server's answer).
 _GRACE_S = 5.0
 
@@ -126,6 +168,8 @@ class Doorbell:
         where = "\0" + address[1:] if address.startswith("@") else address
         sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
         self._sock: socket.socket | None = sock
+        self._timeout: float | None = -1.0  # none set yet
+        self._head = bytearray(9)
         try:
             sock.settimeout(timeout)
             sock.connect(where)
@@ -155,7 +199,9 @@ class Doorbell:
             raise error_for_code(grpc.StatusCode.UNAVAILABLE, "the step doorbell is closed", "Step")
         ms = 0 if timeout is None else max(1, min(int(timeout * 1000), 0xFFFFFFFF))
         try:
-            sock.settimeout(None if timeout is None else timeout + _GRACE_S)
+            if timeout != self._timeout:  # a syscall-free step when it stays the same
+                sock.settimeout(None if timeout is None else timeout + _GRACE_S)
+                self._timeout = timeout
             sock.sendall(_STEP_HEAD.pack(1, ms, len(actions)) + actions)
             return self._answer("Step")
         except TimeoutError as exc:
@@ -166,9 +212,12 @@ class Doorbell:
             raise error_for_code(grpc.StatusCode.UNAVAILABLE, f"the step doorbell closed: {exc}", "Step") from exc
 
     def _answer(self, rpc: str) -> int:
-        head = self._read(9)
+        head = self._head
+        got = self._sock.recv_into(head) if self._sock is not None else 0
+        if got < 9:  # rarely: the answer arrived in pieces
+            head[got:] = self._read(9 - got)
         if head[0] == 0:
-            return struct.unpack_from("<Q", head, 1)[0]
+            return _TICK.unpack_from(head, 1)[0]
         # An error: code, u16 reason length, then the rest of the frame.
         code, n = head[0], struct.unpack_from("<H", head, 1)[0]
         rest = head[3:] + self._read(max(0, n + 4 - 6))
