@@ -9,7 +9,9 @@ no gRPC at all, measured before and after the calls (the lower p50 is the
 floor). Between the two, a release server with its default options takes
 1-world unary Steps from Rust (``loadgen``, on tokio's current-thread and
 multi-thread runtimes) and from Python (``uavsim.Agent.step`` over the native
-transport and over grpcio). Each call's p50, p99 and p99.9, its ratio to the
+transport and over grpcio), then the same from this host through the
+server's step doorbell (a Unix socket and shared results instead of a gRPC
+call: ``loadgen --mode doorbell``, ``Agent.share_results()``). Each call's p50, p99 and p99.9, its ratio to the
 floor, and the CPU time the server and the client spend per call: a call is a
 chain of work (client encode and send, server receive, step, reply, client
 receive), so it takes at least the client's own CPU whatever the placement,
@@ -41,12 +43,14 @@ CLIENTS = (
     ("rust_multi", "Rust (loadgen, multi-thread runtime)"),
     ("python_native", "Python, native transport"),
     ("python_grpcio", "Python, grpcio"),
+    ("rust_doorbell", "Rust, step doorbell (same host, current-thread runtime)"),
+    ("python_doorbell", "Python, step doorbell (same host)"),
 )
 
 
-def _python(address: str, transport: str, secs: float) -> dict:
+def _python(address: str, transport: str, secs: float, doorbell: bool = False) -> dict:
     with uavsim.Client(address, transport=transport) as c:
-        return remote.py_unary(c, 1, secs)
+        return remote.py_unary(c, 1, secs, doorbell=doorbell)
 
 
 def run(quick: bool = False, log=log, secs: float | None = None, server_bin=SERVER_BIN, loadgen_bin=LOADGEN) -> dict:
@@ -72,6 +76,16 @@ def run(quick: bool = False, log=log, secs: float | None = None, server_bin=SERV
                 out[f"python_{transport}"] = _python(server.address, transport, secs)
             except ImportError as exc:  # the native extension is not installed
                 out[f"python_{transport}"] = {"error": str(exc)}
+        if loadgen_bin.exists():
+            log("latency: Rust Step through the doorbell")
+            out["rust_doorbell"] = remote.loadgen(
+                server.address, 1, "doorbell", secs, runtime="current", binary=loadgen_bin
+            )
+        log("latency: Python Step through the doorbell")
+        try:
+            out["python_doorbell"] = _python(server.address, "grpcio", secs, doorbell=True)
+        except RuntimeError as exc:  # not on the server's host, or not Linux
+            out["python_doorbell"] = {"error": str(exc)}
     finally:
         server.stop()
     log("latency: TCP ping-pong again")

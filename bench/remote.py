@@ -52,9 +52,13 @@ def _timed(step, n: int, secs: float, warmup: int) -> dict:
     }
 
 
-def py_unary(client, n: int, secs: float) -> dict:
+def py_unary(client, n: int, secs: float, doorbell: bool = False) -> dict:
+    """Unary steps of one n-world session; with ``doorbell`` through the
+    server's step doorbell (a server on this host), else over gRPC."""
     with client.create_session("fly_to_point", num_worlds=n, seed=1, label=f"bench-py-{n}") as sess:
         agent = sess.join("evader")
+        if doorbell and not (agent.share_results() and agent.uses_doorbell):
+            raise RuntimeError("the server offers no step doorbell to this process")
         agent.reset()
         acts = np.full((n, 2), HOVER)
         out = _timed(lambda: agent.step(acts), n, secs, warmup=20)

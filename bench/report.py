@@ -17,6 +17,9 @@ GOALS = {
     "rust_unary_p50_over_floor": 2.0,
     "native_unary_p50_over_floor": 3.0,
     "grpcio_unary_p50_over_floor": 6.0,
+    # The same-host path (no HTTP/2), held to the Rust and the native goal.
+    "doorbell_rust_p50_over_floor": 2.0,
+    "doorbell_python_p50_over_floor": 3.0,
     "vector_env_1024_fraction": 0.8,
     "batch_over_world_step": 1.0,
     "inprocess_steps_per_core": 3_000_000,
@@ -52,17 +55,24 @@ def _latency_goals(res: dict) -> list:
         ("rust_current", "Rust (loadgen, current-thread runtime)", "rust_unary_p50_over_floor", "rust"),
         ("python_native", "Python over the native transport", "native_unary_p50_over_floor", "python_native"),
         ("python_grpcio", "Python over grpcio", "grpcio_unary_p50_over_floor", "python"),
+        ("rust_doorbell", "Rust through the step doorbell", "doorbell_rust_p50_over_floor", None),
+        ("python_doorbell", "Python through the step doorbell", "doorbell_python_p50_over_floor", None),
     ):
         r = lat.get(key, {})
         ratio = r.get("ratio_to_floor")
-        one_core = pinned.get(placed, {}).get("p50_us")
+        one_core = pinned.get(placed, {}).get("p50_us") if placed else None
+        pinned_part = (
+            ", and pinned to one core, where nothing overlaps and a call costs what both spend, its p50 is "
+            f"{fmt(one_core)} us (placement)"
+            if placed
+            else "; same host only (no HTTP/2: a Unix-socket round trip and shared step results)"
+        )
         detail = (
             f"p50 / p99 / p99.9 {fmt(r.get('p50_us'))} / {fmt(r.get('p99_us'))} / {fmt(r.get('p99_9_us'))} us "
             f"against a TCP ping-pong p50 of {fmt(floor)} us (default placement); CPU per call: server "
             f"{fmt(r.get('server_cpu_us_per_call'))} us, client {fmt(r.get('client_cpu_us_per_call'))} us "
             f"(together {fmt(r.get('cpu_ratio_to_floor'))}x the floor): a call takes at least the client's own "
-            "CPU, and pinned to one core, where nothing overlaps and a call costs what both spend, its p50 is "
-            f"{fmt(one_core)} us (placement)"
+            "CPU" + pinned_part
             if ratio is not None
             else lat.get("error", r.get("error", "not measured"))
         )

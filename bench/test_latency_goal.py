@@ -30,13 +30,20 @@ def test_each_latency_goal_shows_both_cpus_and_the_one_core_p50():
     pinned = {"rust": {"p50_us": 45.0}, "python_native": {"p50_us": 290.0}, "python": {"p50_us": 388.0}}
     res = {"latency": lat, "placement": {"same_core": pinned}}
     goals = [g for g in evaluate(res) if g["goal"].startswith("1-world unary Step p50")]
-    assert len(goals) == 3
-    rust, native, grpcio = goals
+    assert len(goals) == 5
+    rust, native, grpcio, rust_bell, py_bell = goals
+    # Not measured in this result: no value, neither met nor failed.
+    assert rust_bell["value"] is None and rust_bell["met"] is None and py_bell["met"] is None
     assert rust["value"] == 1.6 and rust["met"] is (1.6 <= GOALS["rust_unary_p50_over_floor"])
     assert native["value"] == 8.0 and native["met"] is False
     assert "server 30 us, client 20 us (together 2x the floor)" in rust["detail"]
     assert "its p50 is 45 us" in rust["detail"] and "its p50 is 290 us" in native["detail"]
     assert "its p50 is 388 us" in grpcio["detail"]
+    lat |= {"rust_doorbell": _call(45.0, 12.0, 10.0, floor), "python_doorbell": _call(70.0, 12.0, 40.0, floor)}
+    *_, rust_bell, py_bell = [g for g in evaluate(res) if g["goal"].startswith("1-world unary Step p50")]
+    assert rust_bell["value"] == 1.8 and rust_bell["met"] is True
+    assert py_bell["value"] == 2.8 and py_bell["met"] is True
+    assert "same host only" in py_bell["detail"] and "its p50 is" not in py_bell["detail"]
     # Without a placement section the one-core figure is shown as missing, not invented.
     (g, *_) = [g for g in evaluate({"latency": lat}) if g["goal"].startswith("1-world unary Step p50")]
     assert "its p50 is - us" in g["detail"]
