@@ -13,7 +13,8 @@ reads the CPU time of both processes and the server's own time per Step
 on its cores and the results written to shared memory included), so that
 each link shows beside the in-process single-thread ``Batch::step`` of the
 same worlds (``batch_sweep``, run before and after the env, the server idle
-meanwhile). The call minus the server's time is the transport's: the HTTP/2
+meanwhile). The call (the step doorbell's round trip when the env rings it,
+else the gRPC call) minus the server's time is the transport's: the HTTP/2
 round trip and the hand-offs at both ends.
 """
 
@@ -59,8 +60,10 @@ def split(address: str, server_pid: int, n: int, secs: float, transport: str, me
     os.environ["UAVSIM_TRANSPORT"] = transport
     env = gymnasium.make_vec("uavsim/FlyToPoint-v0", num_envs=n, address=address, seed=1)
     try:
-        client = env.unwrapped._shards.clients[0]
-        inner, in_call = client._call, [0]
+        # The step's call: the doorbell's round trip when the env rings it, else the gRPC call.
+        bell = env.unwrapped._agent._doorbell if env.unwrapped._agent.uses_doorbell else None
+        target, name = (bell, "step") if bell is not None else (env.unwrapped._shards.clients[0], "_call")
+        inner, in_call = getattr(target, name), [0]
 
         def timed_call(*a, **k):
             t = time.perf_counter_ns()
@@ -69,7 +72,7 @@ def split(address: str, server_pid: int, n: int, secs: float, transport: str, me
             finally:
                 in_call[0] += time.perf_counter_ns() - t
 
-        client._call = timed_call  # on the instance: only this env's client
+        setattr(target, name, timed_call)  # on the instance: only this env's
         env.reset(seed=1)
         acts = np.full((n, 2), HOVER)
         for _ in range(5):
@@ -88,6 +91,7 @@ def split(address: str, server_pid: int, n: int, secs: float, transport: str, me
     us = 1e6 / steps
     return {
         "transport": transport,
+        "path": "doorbell" if bell is not None else "grpc",
         "num_worlds": n,
         "steps": steps,
         "world_steps_per_s": steps * n / wall,
@@ -127,7 +131,7 @@ def main(argv=None) -> int:
     res["fraction_of_in_process"] = res["world_steps_per_s"] / rate
     res["loadavg_end"] = common.loadavg()
     print(
-        f"{args.transport}, {args.worlds} worlds: {res['wall_us_per_step']:.0f} us a step "
+        f"{args.transport} ({res['path']}), {args.worlds} worlds: {res['wall_us_per_step']:.0f} us a step "
         f"({res['fraction_of_in_process']:.2f} of in-process, {res['in_process_1thread_us_per_step']:.0f} us): "
         f"{res['in_call_us_per_step']:.0f} in the Step call (the server {res['server_us_per_step']:.0f} from "
         f"validation to reply, the transport {res['transport_us_per_step']:.0f}), "
