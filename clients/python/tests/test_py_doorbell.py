@@ -90,3 +90,37 @@ def test_an_unreachable_doorbell_leaves_steps_on_grpc(client, monkeypatch):
     agent.reset()
     assert agent.step(np.full((2, 2), 0.5)).observations.shape == (2, 13)
     s.close()
+
+
+def test_the_single_env_steps_through_the_doorbell_by_default(address):
+    import gymnasium
+
+    episodes = []
+    for shm in (False, True):
+        env = gymnasium.make("uavsim/FlyToPoint-v0", address=address, seed=6, shared_memory=shm)
+        inner = env.unwrapped
+        assert inner.shares_results == shm and inner.agent.uses_doorbell == shm
+        rng = np.random.default_rng(1)
+        out = [env.reset(seed=6)[0]]
+        for _ in range(80):
+            o, r, te, tr, info = env.step(rng.uniform(0.3, 0.9, 2))
+            out += [o, np.asarray([r, te, tr, info["dt_min"]])]
+            if te or tr:
+                out.append(env.reset()[0])
+        env.close()
+        episodes.append(out)
+    for a, b in zip(*episodes, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_the_torchrl_env_shares_by_default(address):
+    pytest.importorskip("torchrl")
+    from uavsim.torchrl import UavEnv
+
+    env = UavEnv(address, num_envs=4, seed=2)
+    try:
+        assert env.shares_results and env._agent.uses_doorbell
+        td = env.rand_step(env.reset())
+        assert td["next", "observation"].shape == (4, 13)
+    finally:
+        env.close()

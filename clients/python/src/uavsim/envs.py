@@ -120,9 +120,16 @@ class UavEnv(gymnasium.Env):
             thrust, D with v_D, the opponent, the Bezier estimate; see
             :mod:`uavsim.render`) or ``"human"`` (a window, where a display
             exists).
+        shared_memory: with the server on this host, step through its
+            doorbell and take the results through shared memory
+            (:meth:`uavsim.Agent.share_results`: the same results, about a
+            third of a gRPC step's time). Default True; it falls back to the
+            network by itself.
 
     Attributes:
         session_id: the server session's id (``env.unwrapped.session_id``).
+        shares_results: True when steps go through shared memory (and, with
+            ``env.unwrapped.agent.uses_doorbell``, the doorbell).
         join_ticket: what a partner env passes as ``session=`` to join this
             session (``env.unwrapped.join_ticket``).
         spec_info: the :class:`uavsim.SessionSpec` of the session.
@@ -150,6 +157,7 @@ class UavEnv(gymnasium.Env):
         action_repeat: int = 1,
         dimensions: int = 2,
         render_mode: str | None = None,
+        shared_memory: bool = True,
     ):
         """Connect, create or join the session and build the spaces."""
         check_render_mode(render_mode)  # before any session is opened
@@ -186,6 +194,7 @@ class UavEnv(gymnasium.Env):
             raise ValueError(
                 f"session {self._agent.session_id} has {spec.num_worlds} worlds; UavEnv needs 1 (use make_vec)"
             )
+        self.shares_results = bool(shared_memory and self._agent.share_results())
         self.session_id = self._agent.session_id
         self.join_ticket = self._shards.join_tickets[0]
         self.spec_info = spec

@@ -122,6 +122,11 @@ class UavEnv(EnvBase):
         clip_actions: clip finite actions into [0, 1] instead of raising.
         partner_wait: with another process playing the other role, seconds
             a reset or step waits for it (see :class:`uavsim.envs.UavEnv`).
+        shared_memory: with one server on this host, step through its
+            doorbell and take the results through shared memory
+            (:meth:`uavsim.Agent.share_results`; the same results). Default
+            True; it falls back to the network by itself. ``shares_results``
+            tells which.
     """
 
     def __init__(
@@ -144,6 +149,7 @@ class UavEnv(EnvBase):
         label: str = "",
         action_repeat: int = 1,
         dimensions: int = 2,
+        shared_memory: bool = True,
     ):
         """Connect, create (or join) the session(s) and build the specs."""
         self.role = Role.parse(role)
@@ -167,6 +173,10 @@ class UavEnv(EnvBase):
             dimensions=dimensions,
         )
         self._agent = self._shards.agent(self.role)
+        # One session's unary steps only (shards step through futures).
+        share = shared_memory and isinstance(self._agent, Agent)
+        #: True when step results come through shared memory.
+        self.shares_results = bool(share and self._agent.share_results())
         spec = self._agent.spec
         self.num_envs = spec.num_worlds
         self.session_id = self._shards.session_ids[0]
