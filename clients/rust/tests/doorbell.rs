@@ -42,6 +42,10 @@ async fn refusals_keep_their_status_and_lose_nothing() {
     let err = bell.step(&[f64::INFINITY; 12]).await.unwrap_err();
     assert_eq!(err.reason().as_deref(), Some("INVALID_ACTION"));
     let out = bell.step(&[0.5; 12]).await.unwrap();
-    assert_eq!(out.episode_steps, vec![1; 6], "the refused steps advanced nothing");
+    assert_eq!(
+        out.episode_steps,
+        vec![1; 6],
+        "the refused steps advanced nothing"
+    );
     server.stop().await;
 }
