@@ -1,8 +1,10 @@
 """The step doorbell (``Agent.share_results``' default on the server's host)
 refuses what a Step RPC refuses, losing nothing; two agents in two threads
 step one session through their own doorbells as over gRPC; a doorbell that
-closes or cannot be reached leaves the agent stepping over gRPC."""
+closes or cannot be reached leaves the agent stepping over gRPC; a forked
+child cannot write on the parent's socket; the envs ring it by default."""
 
+import os
 import threading
 
 import numpy as np
@@ -124,3 +126,24 @@ def test_the_torchrl_env_shares_by_default(address):
         assert td["next", "observation"].shape == (4, 13)
     finally:
         env.close()
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="needs os.fork")
+def test_a_forked_child_cannot_ring_the_parents_doorbell(client):
+    s, agent = _agent(client, n=2)
+    agent.reset()
+    pid = os.fork()
+    if pid == 0:  # the child: the parent's socket must not be used from here
+        code = 1
+        try:
+            agent.step(np.full((2, 2), 0.5))
+        except RuntimeError as exc:
+            code = 0 if "os.fork" in str(exc) else 2
+        except BaseException:
+            code = 3
+        os._exit(code)
+    _, status = os.waitpid(pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 0
+    # The parent's doorbell is untouched: the next step is the first.
+    np.testing.assert_array_equal(agent.step(np.full((2, 2), 0.5)).episode_steps, [1, 1])
+    s.close()

@@ -156,7 +156,8 @@ class Doorbell:
     proto. Steps are checked and run as Step RPCs with ``shared_results``;
     the server's refusals are raised as the same :class:`uavsim.UavsimError`
     subclasses. A step that times out or loses the socket closes it
-    (:attr:`closed`), since its answer may still be on the way.
+    (:attr:`closed`), since its answer may still be on the way. A process
+    forked after it opened gets RuntimeError (the socket is the parent's).
 
     Raises:
         OSError: the socket cannot be reached from here.
@@ -170,6 +171,7 @@ class Doorbell:
         self._sock: socket.socket | None = sock
         self._timeout: float | None = -1.0  # none set yet
         self._head = bytearray(9)
+        self._pid = os.getpid()
         try:
             sock.settimeout(timeout)
             sock.connect(where)
@@ -197,6 +199,9 @@ class Doorbell:
         sock = self._sock
         if sock is None:
             raise error_for_code(grpc.StatusCode.UNAVAILABLE, "the step doorbell is closed", "Step")
+        if os.getpid() != self._pid:
+            # The socket is the parent's: a frame from here would land in its steps.
+            raise RuntimeError("this agent's step doorbell was opened before os.fork(): open a client in the child")
         ms = 0 if timeout is None else max(1, min(int(timeout * 1000), 0xFFFFFFFF))
         try:
             if timeout != self._timeout:  # a syscall-free step when it stays the same
