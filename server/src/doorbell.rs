@@ -47,6 +47,10 @@ pub struct DoorbellLimits {
     pub max_message_bytes: usize,
     /// Longest time one step may take (the server's request timeout).
     pub request_timeout: Duration,
+    /// An answer left unread this long closes its socket (the server's
+    /// reader timeout), so that a client sending frames without reading
+    /// cannot hold a task forever.
+    pub reader_timeout: Duration,
 }
 
 /// Binds a fresh Linux abstract Unix socket; returns it and its address as
@@ -148,12 +152,15 @@ impl Connection {
             Ok(Ok(Some(b))) => b,
             Ok(Ok(None)) => return,
             Ok(Err(e)) => {
-                let _ = write_answer(&mut wr, &Err(e)).await;
+                let _ = write_answer(&mut wr, &Err(e), self.limits.reader_timeout).await;
                 return;
             }
             Err(_) => return,
         };
-        if write_answer(&mut wr, &Ok(0)).await.is_err() {
+        if write_answer(&mut wr, &Ok(0), self.limits.reader_timeout)
+            .await
+            .is_err()
+        {
             return;
         }
         loop {
@@ -166,7 +173,11 @@ impl Connection {
                 Ok(Some((actions, timeout))) => (self.step(&bound, actions, timeout).await, true),
                 Err(e) => (Err(e), false),
             };
-            if write_answer(&mut wr, &answer).await.is_err() || !keep_open {
+            if write_answer(&mut wr, &answer, self.limits.reader_timeout)
+                .await
+                .is_err()
+                || !keep_open
+            {
                 return;
             }
         }
@@ -279,10 +290,12 @@ async fn read_id(rd: &mut (impl AsyncRead + Unpin)) -> Result<Option<String>> {
         .map_err(|_| Error::invalid("hello", "ids are UTF-8"))
 }
 
-/// Writes an answer frame: status 0 and the tick, or the error.
+/// Writes an answer frame: status 0 and the tick, or the error; an error
+/// when the client has not taken it within `within`.
 async fn write_answer(
     wr: &mut (impl AsyncWrite + Unpin),
     answer: &Result<u64>,
+    within: Duration,
 ) -> std::io::Result<()> {
     let mut out = Vec::with_capacity(16);
     match answer {
@@ -299,5 +312,8 @@ async fn write_answer(
             out.extend_from_slice(message.as_bytes());
         }
     }
-    wr.write_all(&out).await
+    match tokio::time::timeout(within, wr.write_all(&out)).await {
+        Ok(r) => r,
+        Err(_) => Err(std::io::ErrorKind::TimedOut.into()),
+    }
 }

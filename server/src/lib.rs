@@ -159,6 +159,7 @@ impl Server {
             let limits = doorbell::DoorbellLimits {
                 max_message_bytes: config.max_message_bytes,
                 request_timeout: config.request_timeout,
+                reader_timeout: config.reader_timeout,
             };
             let (svc, registry) = (svc.clone(), Arc::clone(&registry));
             tokio::spawn(doorbell::serve(

@@ -1,14 +1,15 @@
 //! The step doorbell steps exactly as a Step RPC with `shared_results`: the
 //! same results in the region, the same refusals (bad actions lose nothing
 //! and keep the socket), and a wrong token, an unknown session or an
-//! unreadable frame is refused; a client that vanishes mid-frame wedges
-//! nothing.
+//! unreadable frame is refused; a client that vanishes mid-frame, or sends
+//! frames without reading the answers, wedges nothing.
 #![cfg(target_os = "linux")]
 
 mod common;
 
 use std::os::linux::net::SocketAddrExt;
 
+use common::region::{arrays, read_region};
 use common::*;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::UnixStream;
@@ -110,19 +111,6 @@ async fn bound(
     (s, a, region, sock)
 }
 
-/// The region's arrays (observations, rewards, ... episode_steps).
-fn region_arrays(path: &str, tick: u64) -> Vec<Vec<u8>> {
-    let bytes = std::fs::read(path).unwrap();
-    let u64_at = |i: usize| u64::from_le_bytes(bytes[i..i + 8].try_into().unwrap());
-    assert_eq!(u64_at(8), tick);
-    (0..10)
-        .map(|k| {
-            let (off, len) = (u64_at(16 + 16 * k) as usize, u64_at(24 + 16 * k) as usize);
-            bytes[off..off + len].to_vec()
-        })
-        .collect()
-}
-
 #[tokio::test]
 async fn doorbell_steps_equal_the_network_steps() {
     let server = start().await;
@@ -137,22 +125,11 @@ async fn doorbell_steps_equal_the_network_steps() {
             other => panic!("step {k}: {other:?}"),
         };
         assert_eq!(tick, net.tick);
-        let want: Vec<Vec<u8>> = [
-            &net.observations,
-            &net.rewards,
-            &net.terminated,
-            &net.truncated,
-            &net.dt_min,
-            &net.outcome,
-            &net.final_observations,
-            &net.final_dt_min,
-            &net.reset,
-            &net.episode_steps,
-        ]
-        .iter()
-        .map(|b| b.to_vec())
-        .collect();
-        assert_eq!(region_arrays(&region.path, tick), want, "step {k}");
+        assert_eq!(
+            read_region(&region.path, region.token, tick),
+            arrays(&net),
+            "step {k}"
+        );
     }
     server.shutdown().await;
 }
@@ -244,6 +221,34 @@ async fn a_client_vanishing_mid_frame_wedges_nothing() {
     );
     let next = call(&mut again, &step_frame(&actions(4))).await;
     assert_eq!(next, Answer::Tick(net.tick + 1));
+    server.shutdown().await;
+}
+
+#[tokio::test]
+async fn a_client_that_never_reads_is_closed_after_the_reader_timeout() {
+    let server = start_with(ServerConfig {
+        reader_timeout: std::time::Duration::from_millis(300),
+        ..config()
+    })
+    .await;
+    let mut c = client(&server).await;
+    let (s, a, _, sock) = bound(&mut c, 1, 2).await;
+    let (_rd, mut wr) = sock.into_split();
+    let frame = step_frame(&actions(1));
+    // Frames without end, answers never read: the server's writes back up.
+    let flood = tokio::spawn(async move {
+        loop {
+            if wr.write_all(&frame).await.is_err() {
+                return;
+            }
+        }
+    });
+    tokio::time::timeout(std::time::Duration::from_secs(20), flood)
+        .await
+        .expect("the server closes a socket whose answers go unread")
+        .unwrap();
+    // The session was not wedged by it.
+    step(&mut c, &s, &a, actions(1)).await.unwrap();
     server.shutdown().await;
 }
 
