@@ -6,6 +6,7 @@
 
 mod common;
 
+use common::region::{arrays, read_region};
 use common::*;
 use tonic::Code;
 use uavsim_proto::v1 as pb;
@@ -24,38 +25,6 @@ fn shared_step(s: &str, a: &str, actions: bytes::Bytes) -> pb::StepRequest {
         actions,
         shared_results: true,
     }
-}
-
-/// The region's arrays after the step that completed `tick`, in field order.
-fn read_region(path: &str, token: u64, tick: u64) -> Vec<Vec<u8>> {
-    let bytes = std::fs::read(path).expect("the region opens through /proc");
-    let u64_at = |i: usize| u64::from_le_bytes(bytes[i..i + 8].try_into().unwrap());
-    assert_eq!(u64_at(0), token, "token");
-    assert_eq!(u64_at(8), tick, "tick written last");
-    (0..10)
-        .map(|k| {
-            let (off, len) = (u64_at(16 + 16 * k) as usize, u64_at(24 + 16 * k) as usize);
-            bytes[off..off + len].to_vec()
-        })
-        .collect()
-}
-
-fn arrays(r: &pb::StepResponse) -> Vec<Vec<u8>> {
-    [
-        &r.observations,
-        &r.rewards,
-        &r.terminated,
-        &r.truncated,
-        &r.dt_min,
-        &r.outcome,
-        &r.final_observations,
-        &r.final_dt_min,
-        &r.reset,
-        &r.episode_steps,
-    ]
-    .iter()
-    .map(|b| b.to_vec())
-    .collect()
 }
 
 #[tokio::test]

@@ -75,6 +75,19 @@ struct Stats {
     errors: u64,
 }
 
+impl Stats {
+    /// Counts one step that started at `t0`: its latency when it succeeded.
+    fn tally<T, E>(&mut self, t0: Instant, r: Result<T, E>) {
+        match r {
+            Ok(_) => {
+                record(&mut self.hist, t0.elapsed());
+                self.steps += 1;
+            }
+            Err(_) => self.errors += 1,
+        }
+    }
+}
+
 fn new_hist() -> Histogram<u64> {
     // 1 us .. 60 s, 3 significant digits.
     Histogram::new_with_bounds(1, 60_000_000, 3).expect("histogram bounds")
@@ -144,13 +157,7 @@ async fn drive(
         Mode::Unary => {
             while Instant::now() < until {
                 let t0 = Instant::now();
-                match agent.step(actions).await {
-                    Ok(_) => {
-                        record(&mut stats.hist, t0.elapsed());
-                        stats.steps += 1;
-                    }
-                    Err(_) => stats.errors += 1,
-                }
+                stats.tally(t0, agent.step(actions).await);
             }
         }
         Mode::Doorbell => doorbell(agent, actions, until, &mut stats).await?,
@@ -163,13 +170,7 @@ async fn drive(
                     sent.push_back(Instant::now());
                 }
                 let Some(t0) = sent.pop_front() else { break };
-                match stream.recv().await?.result {
-                    Ok(_) => {
-                        record(&mut stats.hist, t0.elapsed());
-                        stats.steps += 1;
-                    }
-                    Err(_) => stats.errors += 1,
-                }
+                stats.tally(t0, stream.recv().await?.result);
             }
             stream.finish().await?;
         }
@@ -187,13 +188,7 @@ async fn doorbell(
     let mut bell = uavsim_client::Doorbell::connect(agent).await?;
     while Instant::now() < until {
         let t0 = Instant::now();
-        match bell.step(actions).await {
-            Ok(_) => {
-                record(&mut stats.hist, t0.elapsed());
-                stats.steps += 1;
-            }
-            Err(_) => stats.errors += 1,
-        }
+        stats.tally(t0, bell.step(actions).await);
     }
     Ok(())
 }

@@ -7,6 +7,7 @@ pub mod hostile;
 pub mod http;
 pub mod proc;
 pub mod raw;
+pub mod region;
 
 use std::collections::HashMap;
 use std::time::Duration;
