@@ -138,10 +138,22 @@ struct Connection {
     limits: DoorbellLimits,
 }
 
+/// What a step frame turned out to be.
+enum Frame {
+    /// A step's actions and its timeout.
+    Step(Bytes, Duration),
+    /// A frame read whole but refused (the socket stays open).
+    Refused(Error),
+    /// The client went away.
+    End,
+}
+
 /// The agent a hello bound the connection to.
 struct Bound {
     session_id: String,
     agent_id: String,
+    /// Bytes of one step's actions in its session.
+    action_bytes: usize,
 }
 
 impl Connection {
@@ -166,11 +178,14 @@ impl Connection {
         loop {
             let frame = tokio::select! {
                 _ = shutdown.cancelled() => return,
-                r = self.read_step(&mut rd) => r,
+                r = self.read_step(&mut rd, bound.action_bytes) => r,
             };
             let (answer, keep_open) = match frame {
-                Ok(None) => return,
-                Ok(Some((actions, timeout))) => (self.step(&bound, actions, timeout).await, true),
+                Ok(Frame::End) => return,
+                Ok(Frame::Step(actions, timeout)) => {
+                    (self.step(&bound, actions, timeout).await, true)
+                }
+                Ok(Frame::Refused(e)) => (Err(e), true),
                 Err(e) => (Err(e), false),
             };
             if write_answer(&mut wr, &answer, self.limits.reader_timeout)
@@ -210,17 +225,21 @@ impl Connection {
         Ok(Some(Bound {
             session_id,
             agent_id,
+            action_bytes: session.num_worlds() * session.action_size() * 8,
         }))
     }
 
-    /// Reads one step frame: its actions and its timeout; `None` at the end.
+    /// Reads one step frame. A frame longer than the session's actions is
+    /// read past without a buffer and refused; an unreadable one (unknown
+    /// kind, over the message limit) is an error that closes the socket.
     async fn read_step(
         &self,
         rd: &mut (impl AsyncRead + Unpin),
-    ) -> Result<Option<(Bytes, Duration)>> {
+        action_bytes: usize,
+    ) -> Result<Frame> {
         let mut head = [0u8; 9];
         if rd.read_exact(&mut head).await.is_err() {
-            return Ok(None);
+            return Ok(Frame::End);
         }
         if head[0] != KIND_STEP {
             return Err(Error::invalid(
@@ -239,15 +258,26 @@ impl Connection {
                 ),
             ));
         }
+        if len > action_bytes {
+            let skipped =
+                tokio::io::copy(&mut (&mut *rd).take(len as u64), &mut tokio::io::sink()).await;
+            if skipped.ok() != Some(len as u64) {
+                return Ok(Frame::End);
+            }
+            return Ok(Frame::Refused(Error::refused(
+                Reason::InvalidAction,
+                format!("{len} bytes of actions; the session takes {action_bytes}"),
+            )));
+        }
         let mut actions = vec![0u8; len];
         if rd.read_exact(&mut actions).await.is_err() {
-            return Ok(None);
+            return Ok(Frame::End);
         }
         let timeout = match timeout_ms {
             0 => self.limits.request_timeout,
             ms => Duration::from_millis(ms.into()).min(self.limits.request_timeout),
         };
-        Ok(Some((Bytes::from(actions), timeout)))
+        Ok(Frame::Step(Bytes::from(actions), timeout))
     }
 
     /// Runs one step as a Step RPC with `shared_results`; returns its tick.

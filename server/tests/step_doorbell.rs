@@ -151,6 +151,13 @@ async fn bad_actions_are_refused_and_lose_nothing() {
         INVALID_ARGUMENT,
         "INVALID_ACTION",
     );
+    // Longer than the session takes (1 MB): read past without a buffer, refused, socket kept.
+    let long = vec![0u8; 1 << 20];
+    assert_refused(
+        call(&mut sock, &step_frame(&long)).await,
+        INVALID_ARGUMENT,
+        "INVALID_ACTION",
+    );
     // The socket still serves, and nothing advanced: this is every world's first step.
     assert!(matches!(
         call(&mut sock, &step_frame(&actions(3))).await,
