@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import collections
 import time
-from types import SimpleNamespace
 
 import grpc
 import numpy as np
@@ -133,13 +132,18 @@ class Agent:
 
     def _decode_step(self, msg) -> StepResult:
         if msg.shared_results:
-            if self._shared is None:
-                raise RuntimeError("the server wrote this step's results to shared memory this agent has not mapped")
-            # One copy out of the region, no bytes in between.
-            res = self._shared.step_result(msg.tick, self.num_worlds, self.spec.observation_size)
-        else:
-            res = StepResult.from_proto(msg, self.num_worlds, self.spec.observation_size)
+            return self._shared_step(msg.tick)
+        res = StepResult.from_proto(msg, self.num_worlds, self.spec.observation_size)
         self.last_tick = res.tick
+        return res
+
+    def _shared_step(self, tick: int) -> StepResult:
+        """The results of the step that completed ``tick``, from the region."""
+        if self._shared is None:
+            raise RuntimeError("the server wrote this step's results to shared memory this agent has not mapped")
+        # One copy out of the region, no bytes in between.
+        res = self._shared.step_result(tick, self.num_worlds, self.spec.observation_size)
+        self.last_tick = tick
         return res
 
     # -- unary ---------------------------------------------------------------
@@ -183,7 +187,7 @@ class Agent:
         if bell is not None and not bell.closed:
             data = self._actions_bytes(actions, clip, validate)
             tick = self._retrying(lambda: bell.step(data, t))
-            return self._decode_step(SimpleNamespace(shared_results=True, tick=tick))
+            return self._shared_step(tick)
         req = self._step_request(actions, clip, validate)
         req.shared_results = self._shared is not None
         return self._decode_step(self._retrying(lambda: self.client._call("Step", req, t)))
