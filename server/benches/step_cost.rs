@@ -1,6 +1,6 @@
 //! What a tick costs through `Session::submit` stepped inline on the async
 //! runtime against on rayon's pool, for N = 1 to 1,024 worlds: the figures
-//! behind the default `inline_step_max_worlds`.
+//! behind the default `inline_max_cost`.
 //! `cargo bench -p uavsim-server --bench step_cost`; figures are world-steps
 //! per second (Throughput::Elements).
 
@@ -11,8 +11,8 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Through
 use uavsim::{Batch, BatchOptions, Role, Scenario, SimConfig};
 use uavsim_server::session::{Session, SessionOptions, TickKind};
 
-/// A reset session of `n` worlds whose ticks step inline up to `inline_max` worlds.
-fn session(rt: &tokio::runtime::Runtime, n: usize, inline_max: usize) -> (Arc<Session>, String) {
+/// A reset session of `n` worlds whose ticks step inline up to `inline_max` work units.
+fn session(rt: &tokio::runtime::Runtime, n: usize, inline_max: u64) -> (Arc<Session>, String) {
     let batch = Batch::new(
         SimConfig::default(),
         BatchOptions::new(Scenario::FlyToPoint, n, 1),
@@ -23,7 +23,7 @@ fn session(rt: &tokio::runtime::Runtime, n: usize, inline_max: usize) -> (Arc<Se
         String::new(),
         SessionOptions {
             barrier_deadline: Duration::from_secs(5),
-            inline_step_max_worlds: inline_max,
+            inline_max_cost: inline_max,
         },
     ));
     let (agent, _left) = s
@@ -48,7 +48,7 @@ fn tick(c: &mut Criterion) {
     for n in [1usize, 16, 64, 256, 1024] {
         g.throughput(Throughput::Elements(n as u64));
         let act = vec![0.6; n * 2];
-        for (path, inline_max) in [("inline", usize::MAX), ("rayon", 0)] {
+        for (path, inline_max) in [("inline", u64::MAX), ("pool", 0)] {
             let (s, agent) = session(&rt, n, inline_max);
             g.bench_function(BenchmarkId::new(path, n), |b| {
                 b.iter(|| {

@@ -78,6 +78,9 @@ pub struct Tenant {
     pub max_sessions: Option<usize>,
     /// Worlds over this tenant's live sessions at most.
     pub max_worlds: Option<usize>,
+    /// Work units ([`uavsim::TickCost`]) of one step of each of this
+    /// tenant's live sessions, summed, at most: a bound on its CPU.
+    pub max_cost: Option<u64>,
 }
 
 /// A token and the tenant it names.
@@ -91,11 +94,13 @@ pub struct TenantToken {
 
 impl TenantToken {
     /// Parses one line of a tenants file: `NAME TOKEN [max_sessions=N]
-    /// [max_worlds=N] [admin]`.
+    /// [max_worlds=N] [max_cost=N] [admin]`.
     pub fn parse_line(line: &str) -> Result<Self, String> {
         let mut words = line.split_whitespace();
         let (Some(name), Some(token)) = (words.next(), words.next()) else {
-            return Err("expected `NAME TOKEN [max_sessions=N] [max_worlds=N] [admin]`".into());
+            return Err(
+                "expected `NAME TOKEN [max_sessions=N] [max_worlds=N] [max_cost=N] [admin]`".into(),
+            );
         };
         let mut tenant = Tenant {
             name: name.into(),
@@ -106,6 +111,10 @@ impl TenantToken {
             match w.split_once('=') {
                 Some(("max_sessions", v)) => tenant.max_sessions = Some(number(v)?),
                 Some(("max_worlds", v)) => tenant.max_worlds = Some(number(v)?),
+                Some(("max_cost", v)) => {
+                    tenant.max_cost =
+                        Some(v.parse::<u64>().map_err(|_| format!("{w}: not a count"))?)
+                }
                 None if w == "admin" => tenant.admin = true,
                 _ => return Err(format!("{w}: unknown option")),
             }

@@ -9,6 +9,13 @@ use uavsim_proto::v1 as pb;
 use crate::auth::{self, BearerToken, Tenant, TenantToken};
 use crate::conn::ConnLimits;
 
+/// The default inline budget: about 50 us of one core, what 64 3-D worlds
+/// of the default settings cost a step.
+pub const DEFAULT_INLINE_MAX_COST: u64 = 1024;
+
+/// The default cap on one step: 2^26 work units, about 3 s of one core.
+pub const DEFAULT_MAX_TICK_COST: u64 = 1 << 26;
+
 /// Everything the server can be told.
 #[derive(Clone, Debug)]
 pub struct ServerConfig {
@@ -26,9 +33,16 @@ pub struct ServerConfig {
     pub max_message_bytes: usize,
     /// How long shutdown waits for RPCs and streams to drain.
     pub shutdown_grace: Duration,
-    /// Batches of at most this many worlds step inline on the async
-    /// runtime; larger ones on rayon's pool.
-    pub inline_step_max_worlds: usize,
+    /// Ticks of at most this many work units ([`uavsim::TickCost`]; one is
+    /// about a 2-D UAV's RK4 substep, some 50 ns) run inline on the async
+    /// runtime; dearer ones on the fair tick pool ([`crate::pool`]).
+    pub inline_max_cost: u64,
+    /// Work units one step of a session may cost at most: a session over it
+    /// is refused at creation (RESOURCE_EXHAUSTED, naming the product).
+    pub max_tick_cost: u64,
+    /// How much lower than the server's the tick pool's threads run (nice
+    /// steps, 0 to 19), so that inline ticks keep their latency beside dear ones.
+    pub tick_pool_nice: i32,
     /// RPCs in flight at most across the server; beyond it requests are shed
     /// with RESOURCE_EXHAUSTED.
     pub max_concurrent_rpcs: usize,
@@ -53,6 +67,8 @@ pub struct ServerConfig {
     /// Quotas of the unnamed tenant (`--token`, or every caller of an open
     /// server): sessions and worlds at most.
     pub default_quota: (Option<usize>, Option<usize>),
+    /// Work units per step over the unnamed tenant's sessions at most.
+    pub default_quota_cost: Option<u64>,
     /// Live connections at most.
     pub max_connections: usize,
     /// A connection must send the HTTP/2 preface within this long.
@@ -111,7 +127,9 @@ impl Default for ServerConfig {
             barrier_deadline: Duration::from_secs(10),
             max_message_bytes: 64 * 1024 * 1024,
             shutdown_grace: Duration::from_secs(5),
-            inline_step_max_worlds: 64,
+            inline_max_cost: DEFAULT_INLINE_MAX_COST,
+            max_tick_cost: DEFAULT_MAX_TICK_COST,
+            tick_pool_nice: 10,
             max_concurrent_rpcs: 8192,
             request_timeout: Duration::from_secs(300),
             max_total_worlds: 1 << 20,
@@ -121,6 +139,7 @@ impl Default for ServerConfig {
             tenants: Vec::new(),
             admin_token: None,
             default_quota: (None, None),
+            default_quota_cost: None,
             max_connections: ConnLimits::default().max_connections,
             handshake_timeout: ConnLimits::default().handshake_timeout,
             reader_timeout: ConnLimits::default().reader_timeout,
@@ -155,6 +174,7 @@ impl ServerConfig {
         let unnamed = Tenant {
             max_sessions,
             max_worlds,
+            max_cost: self.default_quota_cost,
             ..Tenant::default()
         };
         let mut tokens = self.tenants.clone();

@@ -10,7 +10,8 @@
 //! tick barrier) stay with the registry and the sessions.
 
 use uavsim::{
-    AutoresetMode, BatchOptions, ObservationScaling, Role, Scenario, SimConfig, MAX_ACTION_REPEAT,
+    AutoresetMode, BatchOptions, ObservationScaling, Role, Scenario, SimConfig, TickCost,
+    MAX_ACTION_REPEAT,
 };
 use uavsim_proto::v1 as pb;
 
@@ -51,6 +52,8 @@ pub struct CreateLimits {
     pub max_worlds_per_session: usize,
     /// Largest message the server sends: a step reply must fit.
     pub max_message_bytes: usize,
+    /// Work units one step may cost at most ([`uavsim::TickCost`]).
+    pub max_tick_cost: u64,
 }
 
 /// A validated CreateSession: everything the registry needs to build the
@@ -160,11 +163,37 @@ pub fn create_session(req: &pb::CreateSessionRequest, limits: CreateLimits) -> R
     options.first_world_index = req.first_world_index;
     options.action_repeat = action_repeat;
     options.dimensions = dimensions;
-    Ok(NewSession {
+    let new = NewSession {
         label: req.label.clone(),
         config,
         options,
-    })
+    };
+    let cost = new.step_cost();
+    if cost.units() > limits.max_tick_cost {
+        return Err(Error::refused(
+            Reason::ServerLimit,
+            format!(
+                "a step of this session would cost {cost}, over the server's max_tick_cost of {} \
+                 work units: lower num_worlds, substeps or action_repeat",
+                limits.max_tick_cost
+            ),
+        ));
+    }
+    Ok(new)
+}
+
+impl NewSession {
+    /// What one step of the session will cost.
+    pub fn step_cost(&self) -> TickCost {
+        let o = &self.options;
+        TickCost::step(
+            o.scenario,
+            o.dimensions,
+            o.num_worlds,
+            self.config.substeps,
+            o.action_repeat,
+        )
+    }
 }
 
 /// A ListSessions page size: 0 means [`DEFAULT_PAGE_SIZE`], at most

@@ -69,9 +69,10 @@ async fn run_async(data: &[u8]) {
         max_worlds_per_session: 16,
         max_total_worlds: 32,
         max_message_bytes: 1 << 20,
+        max_tick_cost: crate::config::DEFAULT_MAX_TICK_COST,
         session: SessionOptions {
             barrier_deadline: Duration::from_millis(5),
-            inline_step_max_worlds: 64,
+            inline_max_cost: crate::config::DEFAULT_INLINE_MAX_COST,
         },
     };
     let registry = Arc::new(Registry::with_metrics(limits, None));

@@ -48,6 +48,7 @@ pub mod harness;
 pub mod health;
 pub mod ids;
 pub mod metrics;
+pub mod pool;
 pub mod registry;
 pub mod reply;
 pub mod service;
@@ -124,6 +125,8 @@ impl Server {
                 )
             })?;
         }
+        // Before any tick: the pool's threads take their priority as they start.
+        pool::init_global(config.tick_pool_nice.clamp(0, 19));
         let listener = TcpListener::bind(config.listen).await?;
         let addr = listener.local_addr()?;
         let metrics = Arc::new(Metrics::new());
@@ -133,9 +136,10 @@ impl Server {
                 max_worlds_per_session: config.max_worlds_per_session,
                 max_total_worlds: config.max_total_worlds,
                 max_message_bytes: config.max_message_bytes,
+                max_tick_cost: config.max_tick_cost,
                 session: SessionOptions {
                     barrier_deadline: config.barrier_deadline,
-                    inline_step_max_worlds: config.inline_step_max_worlds,
+                    inline_max_cost: config.inline_max_cost,
                 },
             },
             Some(Arc::clone(&metrics)),

@@ -72,9 +72,20 @@ struct Args {
     /// Seconds shutdown waits for RPCs and streams to drain.
     #[arg(long, env = "UAVSIM_SHUTDOWN_GRACE", default_value_t = 5.0)]
     shutdown_grace: f64,
-    /// Batches of at most this many worlds step inline; larger ones on rayon's pool.
-    #[arg(long, env = "UAVSIM_INLINE_STEP_MAX_WORLDS", default_value_t = 64)]
-    inline_step_max_worlds: usize,
+    /// Ticks of at most this many work units run inline on the async
+    /// workers; dearer ones on the fair tick pool. A step costs worlds x
+    /// action_repeat x UAVs x (substeps x 1 + 4) units in 2-D, (substeps x 4
+    /// + 6) in 3-D; one unit is about 50 ns of one core.
+    #[arg(long, env = "UAVSIM_INLINE_MAX_COST", default_value_t = uavsim_server::config::DEFAULT_INLINE_MAX_COST)]
+    inline_max_cost: u64,
+    /// Work units one step of a session may cost at most; CreateSession
+    /// over it gets RESOURCE_EXHAUSTED naming the product.
+    #[arg(long, env = "UAVSIM_MAX_TICK_COST", default_value_t = uavsim_server::config::DEFAULT_MAX_TICK_COST)]
+    max_tick_cost: u64,
+    /// Nice steps (0 to 19) by which the tick pool's threads run below the
+    /// rest of the server.
+    #[arg(long, env = "UAVSIM_TICK_POOL_NICE", default_value_t = 10, value_parser = clap::value_parser!(i32).range(0..=19))]
+    tick_pool_nice: i32,
     /// Async worker threads (0: tokio's default, one per CPU unless
     /// TOKIO_WORKER_THREADS says otherwise). Large batches step on
     /// rayon's pool (RAYON_NUM_THREADS, one per CPU) whatever this is.
@@ -111,7 +122,7 @@ struct Args {
     #[arg(long, env = "UAVSIM_ADMIN_TOKEN", hide_env_values = true)]
     admin_token: Option<String>,
     /// More tokens, one tenant a line: `NAME TOKEN [max_sessions=N]
-    /// [max_worlds=N] [admin]` (`#` starts a comment). Each tenant sees and
+    /// [max_worlds=N] [max_cost=N] [admin]` (`#` starts a comment). Each tenant sees and
     /// closes only its own sessions.
     #[arg(long, env = "UAVSIM_TENANTS_FILE")]
     tenants_file: Option<PathBuf>,
@@ -122,6 +133,9 @@ struct Args {
     /// Worlds at most over the unnamed tenant's sessions.
     #[arg(long, env = "UAVSIM_QUOTA_WORLDS")]
     quota_worlds: Option<usize>,
+    /// Work units per step at most over the unnamed tenant's sessions.
+    #[arg(long, env = "UAVSIM_QUOTA_COST")]
+    quota_cost: Option<u64>,
     /// Live connections at most; more are accepted and closed at once.
     #[arg(long, env = "UAVSIM_MAX_CONNECTIONS", default_value_t = 4096)]
     max_connections: usize,
@@ -312,7 +326,9 @@ async fn run(cli: Cli) -> std::process::ExitCode {
             barrier_deadline: seconds("barrier-deadline", args.barrier_deadline)?,
             max_message_bytes: args.max_message_bytes,
             shutdown_grace: seconds("shutdown-grace", args.shutdown_grace)?,
-            inline_step_max_worlds: args.inline_step_max_worlds,
+            inline_max_cost: args.inline_max_cost,
+            max_tick_cost: args.max_tick_cost,
+            tick_pool_nice: args.tick_pool_nice,
             max_concurrent_rpcs: args.max_concurrent_rpcs.max(1),
             max_total_worlds: args.max_total_worlds,
             max_concurrent_rpcs_per_connection: args.max_rpcs_per_connection.max(1),
@@ -326,6 +342,7 @@ async fn run(cli: Cli) -> std::process::ExitCode {
                 .map_err(|e| format!("--admin-token: {e}"))?,
             tenants: tenants(&args)?,
             default_quota: (args.quota_sessions, args.quota_worlds),
+            default_quota_cost: args.quota_cost,
             max_connections: args.max_connections.max(1),
             handshake_timeout: seconds("handshake-timeout", args.handshake_timeout)?,
             reader_timeout: seconds("reader-timeout", args.reader_timeout)?,

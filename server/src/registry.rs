@@ -27,6 +27,8 @@ pub struct RegistryLimits {
     pub max_total_worlds: usize,
     /// Largest message the server sends or receives.
     pub max_message_bytes: usize,
+    /// Work units one step of a session may cost at most.
+    pub max_tick_cost: u64,
     /// Options every session gets.
     pub session: SessionOptions,
 }
@@ -104,6 +106,7 @@ impl Registry {
         CreateLimits {
             max_worlds_per_session: self.limits.max_worlds_per_session,
             max_message_bytes: self.limits.max_message_bytes,
+            max_tick_cost: self.limits.max_tick_cost,
         }
     }
 
@@ -113,6 +116,7 @@ impl Registry {
         // Asked again although the service asked first: shutdown may have begun since.
         self.check_serving()?;
         let n = new.options.num_worlds;
+        let cost = new.step_cost().units();
         if self.len() >= self.limits.max_sessions {
             return Err(self.too_many());
         }
@@ -123,6 +127,7 @@ impl Registry {
             &self.sessions.read().unwrap_or_else(|e| e.into_inner()),
             tenant,
             n,
+            cost,
         )?;
         let batch = Batch::new(new.config, new.options)?;
         let hook = self
@@ -147,7 +152,7 @@ impl Registry {
             return Err(self.too_many_worlds(n));
         }
         // Checked again under the write lock: two creates may race.
-        self.check_quota(&map, tenant, n)?;
+        self.check_quota(&map, tenant, n, cost)?;
         map.insert(session.id().to_string(), Arc::clone(&session));
         if let Some(m) = &self.metrics {
             m.sessions_created.inc();
@@ -155,20 +160,35 @@ impl Registry {
         Ok(session)
     }
 
-    /// Refuses `n` more worlds, or one more session, over `tenant`'s quota.
+    /// Refuses `n` more worlds of a step cost of `cost` units, or one more
+    /// session, over `tenant`'s quota.
     fn check_quota(
         &self,
         map: &BTreeMap<String, Arc<Session>>,
         tenant: &Tenant,
         n: usize,
+        cost: u64,
     ) -> Result<()> {
-        if tenant.max_sessions.is_none() && tenant.max_worlds.is_none() {
+        if tenant.max_sessions.is_none() && tenant.max_worlds.is_none() && tenant.max_cost.is_none()
+        {
             return Ok(());
         }
         let own = map
             .values()
             .filter(|s| *s.ownership().tenant == *tenant.name);
-        let (sessions, worlds) = own.fold((0, 0), |(c, w), s| (c + 1, w + s.num_worlds()));
+        let (sessions, worlds, spent) = own.fold((0, 0, 0u64), |(c, w, u), s| {
+            (
+                c + 1,
+                w + s.num_worlds(),
+                u.saturating_add(s.step_cost().units()),
+            )
+        });
+        if let Some(m) = tenant.max_cost.filter(|&m| spent.saturating_add(cost) > m) {
+            return Err(Error::refused(Reason::TenantQuota, format!(
+                "a session whose step costs {cost} work units would exceed tenant {:?}'s quota of {m} work units per step over its sessions ({spent} in use)",
+                &*tenant.name
+            )));
+        }
         if tenant.max_sessions.is_some_and(|m| sessions >= m) {
             return Err(Error::refused(
                 Reason::TenantQuota,

@@ -49,7 +49,15 @@ async fn quick<T>(what: &str, f: impl std::future::Future<Output = T>) -> T {
 async fn a_stalled_tick_blocks_nobody_else() {
     let mut cfg = config();
     cfg.session_idle_ttl = Duration::from_millis(300);
-    let stalled_worlds = cfg.inline_step_max_worlds as u32 + 1;
+    // The fewest worlds whose step is over the inline budget, so on the tick pool.
+    let one_world = uavsim::TickCost::step(
+        uavsim::Scenario::FlyToPoint,
+        2,
+        1,
+        uavsim::SimConfig::default().substeps,
+        1,
+    );
+    let stalled_worlds = (cfg.inline_max_cost / one_world.units() + 1) as u32;
     let server = start_with(cfg).await;
     server
         .registry()

@@ -14,7 +14,7 @@ use uavsim_server::Error;
 
 const N: usize = 3;
 
-fn session(inline_step_max_worlds: usize) -> Arc<Session> {
+fn session(inline_max_cost: u64) -> Arc<Session> {
     let batch = Batch::new(
         SimConfig::default(),
         BatchOptions::new(Scenario::Evade, N, 5),
@@ -25,7 +25,7 @@ fn session(inline_step_max_worlds: usize) -> Arc<Session> {
         String::new(),
         SessionOptions {
             barrier_deadline: Duration::from_secs(5),
-            inline_step_max_worlds,
+            inline_max_cost,
         },
     ))
 }

@@ -52,7 +52,7 @@ async fn close_if_idle_spares_busy_and_recent_sessions() {
         String::new(),
         SessionOptions {
             barrier_deadline: Duration::from_secs(5),
-            inline_step_max_worlds: 64,
+            inline_max_cost: uavsim_server::config::DEFAULT_INLINE_MAX_COST,
         },
     ));
     let (evader, _l1) = s.join(Role::Evader, s.ownership().owner_token()).unwrap();
@@ -104,9 +104,10 @@ fn reap_idle_removes_closed_and_idle_sessions() {
             max_worlds_per_session: 10,
             max_total_worlds: 100,
             max_message_bytes: 1 << 20,
+            max_tick_cost: uavsim_server::config::DEFAULT_MAX_TICK_COST,
             session: SessionOptions {
                 barrier_deadline: Duration::from_secs(5),
-                inline_step_max_worlds: 64,
+                inline_max_cost: uavsim_server::config::DEFAULT_INLINE_MAX_COST,
             },
         },
         Some(Arc::clone(&metrics)),

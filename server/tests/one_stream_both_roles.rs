@@ -55,7 +55,7 @@ fn step_req(id: u64, session: &str, agent: &str, actions: Bytes) -> pb::StreamRe
 /// each step then finishes after its first poll, as a large batch's does.
 async fn tick_path_server() -> uavsim_server::Server {
     start_with(ServerConfig {
-        inline_step_max_worlds: 0,
+        inline_max_cost: 0,
         ..config()
     })
     .await

@@ -13,8 +13,9 @@ use uavsim_proto::v1 as pb;
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_panicking_tick_fails_only_its_session() {
     let mut cfg = config();
-    // Two worlds run on rayon's pool, one inline: both paths are hit.
-    cfg.inline_step_max_worlds = 1;
+    // A 2-D world's step costs 6 units and its reset 8: one world's ticks
+    // run inline, two worlds' (12 and 16) on the tick pool; both paths are hit.
+    cfg.inline_max_cost = 10;
     let server = start_with(cfg).await;
     let fast_calls = Arc::new(AtomicUsize::new(0));
     let calls = Arc::clone(&fast_calls);

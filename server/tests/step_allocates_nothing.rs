@@ -28,7 +28,7 @@ fn session(scenario: Scenario, n: usize, autoreset: AutoresetMode) -> Arc<Sessio
         String::new(),
         SessionOptions {
             barrier_deadline: Duration::from_secs(5),
-            inline_step_max_worlds: 64,
+            inline_max_cost: uavsim_server::config::DEFAULT_INLINE_MAX_COST,
         },
         Some(Arc::new(Metrics::new())),
     ))

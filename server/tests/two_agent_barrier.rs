@@ -20,11 +20,11 @@ fn interceptor_actions(n: usize, k: usize) -> Vec<f64> {
         .collect()
 }
 
-async fn run(inline_step_max_worlds: usize) {
+async fn run(inline_max_cost: u64) {
     let n = 3usize;
     let seed = 77;
     let mut cfg = config();
-    cfg.inline_step_max_worlds = inline_step_max_worlds;
+    cfg.inline_max_cost = inline_max_cost;
     let server = start_with(cfg).await;
     let (s, mut ce, e, mut ci, i) = two_agents(&server, n as u32, seed, |_| {}).await;
 

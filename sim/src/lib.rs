@@ -45,7 +45,8 @@ pub mod world;
 pub mod world3d;
 
 pub use batch::{
-    Batch, BatchOptions, MAX_ACTION_REPEAT, MAX_WORLDS, WORLD_STATE_NAMES, WORLD_STATE_SIZE,
+    Batch, BatchOptions, TickCost, MAX_ACTION_REPEAT, MAX_WORLDS, WORLD_STATE_NAMES,
+    WORLD_STATE_SIZE,
 };
 pub use bezier::{dt_min, DtMinLimits};
 pub use config::SimConfig;

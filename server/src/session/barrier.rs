@@ -1,6 +1,6 @@
 //! When ticks happen: an agent's arrival at the barrier ([`Session::submit`]),
-//! its wait for the partner, the run of a complete tick (inline or on
-//! rayon's pool) and the single-agent fast path ([`Session::step_single`]).
+//! its wait for the partner, the run of a complete tick (inline or on the
+//! tick pool, by its cost) and the single-agent fast path ([`Session::step_single`]).
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::{Arc, MutexGuard};
@@ -12,6 +12,7 @@ use super::tick::{deliver, execute, Arrival, PendingTick, Replies, TickKind};
 use super::{Session, State};
 use crate::edge::Actions;
 use crate::error::{Error, Reason, Result};
+use crate::pool::TickPool;
 use crate::reply::Reply;
 
 /// Withdraws an arrival from the pending tick if its future is dropped (the
@@ -154,9 +155,9 @@ impl Session {
     /// Checks and errors are those of [`Session::submit`].
     ///
     /// `None` when the session needs the general path: two agent roles, or
-    /// a batch large enough to step on rayon's pool.
+    /// a step dear enough to run on the tick pool.
     pub fn step_single(&self, agent_id: &str, actions: Actions<'_>) -> Option<Result<Reply>> {
-        if self.agent_roles.len() != 1 || self.num_worlds > self.opts.inline_step_max_worlds {
+        if self.agent_roles.len() != 1 || self.step_cost.units() > self.opts.inline_max_cost {
             return None;
         }
         let mut guard = self.lock();
@@ -321,10 +322,26 @@ impl Session {
         .ok()
     }
 
-    /// Runs a complete tick: inline for small batches, else on rayon's pool.
+    /// What `kind` costs on this session, in work units.
+    fn tick_units(&self, kind: &TickKind) -> u64 {
+        match kind {
+            TickKind::Step => self.step_cost.units(),
+            TickKind::Reset { mask, .. } => {
+                let worlds = mask.as_ref().map_or(self.num_worlds, |m| {
+                    m.iter().filter(|&&reset| reset).count()
+                });
+                let o = &self.spec.options;
+                uavsim::TickCost::reset(o.scenario, o.dimensions, worlds).units()
+            }
+        }
+    }
+
+    /// Runs a complete tick: inline when its cost is within the inline
+    /// budget, else on the fair tick pool ([`crate::pool`]).
     fn run_tick(self: &Arc<Self>, st: &mut MutexGuard<'_, State>, tick: PendingTick) {
         let tick_no = self.meta.ticks() + 1;
-        if self.num_worlds <= self.opts.inline_step_max_worlds {
+        let units = self.tick_units(&tick.kind);
+        if units <= self.opts.inline_max_cost {
             let batch = st.batch.as_mut().expect("batch present");
             let replies = match self.execute_guarded(batch, &tick, tick_no) {
                 Some(r) => r,
@@ -345,16 +362,21 @@ impl Session {
         // its worlds from a worker (no thread blocked on the pool, nobody
         // else to wake), and the job itself puts the batch back and answers,
         // so the batch returns even if every waiting caller is cancelled.
-        rayon::spawn(move || {
-            // rayon aborts the process on a spawned job's panic; the tick's
-            // own panics are caught inside, this guards its bookkeeping.
-            let done = catch_unwind(AssertUnwindSafe(|| {
-                session.finish_tick(batch, tick, tick_no)
-            }));
-            if done.is_err() {
-                session.close("failed: its tick's bookkeeping panicked");
-            }
-        });
+        let tenant = Arc::clone(&self.ownership().tenant);
+        TickPool::global().submit(
+            &tenant,
+            units,
+            Box::new(move || {
+                // rayon aborts the process on a job's panic; the tick's own
+                // panics are caught inside, this guards its bookkeeping.
+                let done = catch_unwind(AssertUnwindSafe(|| {
+                    session.finish_tick(batch, tick, tick_no)
+                }));
+                if done.is_err() {
+                    session.close("failed: its tick's bookkeeping panicked");
+                }
+            }),
+        );
     }
 
     /// Runs a tick taken off the async runtime, puts the batch back and

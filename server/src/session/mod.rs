@@ -9,11 +9,13 @@
 //! the last arrival runs the tick. Every agent then receives its own role's
 //! view. An arrival that waits longer than the barrier deadline is withdrawn
 //! and gets DEADLINE_EXCEEDED with nothing advanced; a partner leaving or
-//! disconnecting aborts the pending tick (ABORTED). Small batches are stepped
-//! inline under the session's lock; large ones on rayon's pool, where the
-//! sim fans its worlds out over the cores, so the async runtime never stalls.
+//! disconnecting aborts the pending tick (ABORTED). A tick whose cost
+//! ([`uavsim::TickCost`]) is within the inline budget runs inline under the
+//! session's lock; a dearer one on the fair tick pool ([`crate::pool`]),
+//! where the sim fans its worlds out over the cores, so the async runtime
+//! never stalls.
 //!
-//! A session with a single agent role and a batch small enough to step
+//! A session with a single agent role and a step cheap enough to run
 //! inline has nobody to wait for: [`Session::step_single`] steps it at once,
 //! with the same checks and errors, without the barrier's channel and from
 //! reused buffers (the zero-allocation hot path).
@@ -35,7 +37,7 @@ use std::sync::{Arc, Mutex, MutexGuard, TryLockError};
 use std::time::Duration;
 
 use tokio_util::sync::CancellationToken;
-use uavsim::{Batch, Role};
+use uavsim::{Batch, Role, TickCost};
 
 use crate::error::{Error, Reason, Result};
 use crate::ids::{new_id, show};
@@ -90,8 +92,9 @@ struct Scratch {
 pub struct SessionOptions {
     /// How long an arrival waits for its partner.
     pub barrier_deadline: Duration,
-    /// Batches of at most this many worlds step inline on the async runtime.
-    pub inline_step_max_worlds: usize,
+    /// Ticks of at most this many work units ([`uavsim::TickCost`]) run
+    /// inline on the async runtime; dearer ones on the tick pool ([`crate::pool`]).
+    pub inline_max_cost: u64,
 }
 
 /// A session of N worlds and up to two agents.
@@ -104,6 +107,8 @@ pub struct Session {
     spec: SessionSpec,
     agent_roles: Vec<Role>,
     num_worlds: usize,
+    /// What one step costs (fixed by the session's settings).
+    step_cost: TickCost,
     opts: SessionOptions,
     metrics: Option<Arc<Metrics>>,
     state: Mutex<State>,
@@ -161,6 +166,7 @@ impl Session {
             spec: SessionSpec::of(&batch),
             agent_roles: batch.agent_roles().to_vec(),
             num_worlds: batch.num_worlds(),
+            step_cost: batch.step_cost(),
             opts,
             metrics,
             state: Mutex::new(State {
@@ -224,6 +230,10 @@ impl Session {
     /// Number of worlds N.
     pub fn num_worlds(&self) -> usize {
         self.num_worlds
+    }
+    /// What one step of the session costs.
+    pub fn step_cost(&self) -> &TickCost {
+        &self.step_cost
     }
     /// Observations per role and world (13 in 2-D, 27 in 3-D).
     pub fn observation_size(&self) -> usize {

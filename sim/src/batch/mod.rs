@@ -16,12 +16,14 @@ use crate::world::{World, WorldContext};
 use crate::world3d::observation::{spec3, ACTION3_NAMES};
 use crate::world3d::{Pilot3, Quad3Params, World3, World3Context};
 
+pub mod cost;
 mod drive;
 mod kernel;
 pub mod model;
 mod options;
 mod states;
 
+pub use cost::TickCost;
 pub use options::{BatchOptions, MAX_ACTION_REPEAT, MAX_WORLDS};
 pub use states::{WORLD_STATE_NAMES, WORLD_STATE_SIZE};
 
@@ -193,6 +195,22 @@ impl Batch {
             episode_steps: vec![0; n],
             opts,
         })
+    }
+
+    /// What one step of this batch costs ([`TickCost`]).
+    pub fn step_cost(&self) -> TickCost {
+        TickCost::step(
+            self.opts.scenario,
+            self.opts.dimensions,
+            self.num_worlds(),
+            self.config().substeps,
+            self.opts.action_repeat,
+        )
+    }
+
+    /// What resetting `worlds` of this batch's worlds costs.
+    pub fn reset_cost(&self, worlds: usize) -> TickCost {
+        TickCost::reset(self.opts.scenario, self.opts.dimensions, worlds)
     }
 
     /// Number of worlds N.
