@@ -166,9 +166,12 @@ async fn two_agent_and_large_sessions_take_the_barrier_path() {
     let s = session(Scenario::Intercept, 2, AutoresetMode::NextStep);
     let (agent, _left) = s.join(Role::Evader, s.ownership().owner_token()).unwrap();
     assert!(step(&s, &agent, &[0u8; 2 * ACTION_SIZE * 8]).is_none());
-    let big = session(Scenario::FlyToPoint, 65, AutoresetMode::NextStep);
+    // The fewest worlds whose step is over the inline budget.
+    let per_world = uavsim::TickCost::step(Scenario::FlyToPoint, 2, 1, 2, 1).units();
+    let n = (uavsim_server::config::DEFAULT_INLINE_MAX_COST / per_world + 1) as usize;
+    let big = session(Scenario::FlyToPoint, n, AutoresetMode::NextStep);
     let (agent, _left) = big
         .join(Role::Evader, big.ownership().owner_token())
         .unwrap();
-    assert!(step(&big, &agent, &[0u8; 65 * ACTION_SIZE * 8]).is_none());
+    assert!(step(&big, &agent, &vec![0u8; n * ACTION_SIZE * 8]).is_none());
 }
