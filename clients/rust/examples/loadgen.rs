@@ -41,6 +41,16 @@ struct Args {
     /// Worlds per session.
     #[arg(long, default_value_t = 1)]
     worlds: u32,
+    /// 2 (the planar world) or 3 (the quadrotor world).
+    #[arg(long, default_value_t = 2)]
+    dimensions: u32,
+    /// RK4 substeps per control period (the `substeps` setting; the
+    /// server's default when unset).
+    #[arg(long)]
+    substeps: Option<u32>,
+    /// Control periods per step.
+    #[arg(long, default_value_t = 1)]
+    action_repeat: u32,
     /// Seconds to run (after setup).
     #[arg(long, default_value_t = 10.0)]
     duration: f64,
@@ -127,17 +137,19 @@ async fn setup(
     args: &Args,
     index: usize,
 ) -> Result<(uavsim_client::Session, uavsim_client::Agent, Vec<f64>), uavsim_client::Error> {
-    let session = client
-        .create_session(
-            SessionConfig::new(Scenario::FlyToPoint)
-                .num_worlds(args.worlds)
-                .seed(index as u64)
-                .label(format!("loadgen-{index}")),
-        )
-        .await?;
+    let mut config = SessionConfig::new(Scenario::FlyToPoint)
+        .num_worlds(args.worlds)
+        .seed(index as u64)
+        .dimensions(args.dimensions)
+        .action_repeat(args.action_repeat)
+        .label(format!("loadgen-{index}"));
+    if let Some(n) = args.substeps {
+        config = config.setting("substeps", n.to_string());
+    }
+    let session = client.create_session(config).await?;
     let agent = session.join(Role::Evader).await?;
     // Roughly hover: episodes go on, the NEXT_STEP autoreset handles ends.
-    let actions = vec![0.59; agent.num_worlds() * 2];
+    let actions = vec![0.59; agent.num_worlds() * agent.action_size()];
     agent.reset(None, None).await?;
     Ok((session, agent, actions))
 }
