@@ -5,7 +5,7 @@
 //! left), and a [`ConnState`] that the admission layer ([`crate::admission`])
 //! counts its RPCs and unsent reply bytes in. The accept loop caps live
 //! connections, backs off on accept errors such as EMFILE instead of spinning
-//! (logging them once per interval), and a connection that does not send the
+//! (logging them, and refusals, once per interval: [`crate::log_every`]), and a connection that does not send the
 //! 24-byte HTTP/2 preface within the handshake timeout, or whose replies stay
 //! unread past the reader timeout, is closed.
 
@@ -19,6 +19,7 @@ use std::sync::{Arc, Mutex, Weak};
 use std::task::{Context, Poll};
 use std::time::{Duration, Instant};
 
+use prometheus_client::metrics::counter::Counter;
 use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
 use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::Semaphore;
@@ -27,14 +28,13 @@ use tokio_stream::Stream;
 use tokio_util::sync::{CancellationToken, WaitForCancellationFutureOwned};
 use tonic::transport::server::Connected;
 
+use crate::log_every::LogEvery;
 use crate::session::Session;
 
 static NEXT_CONN: AtomicU64 = AtomicU64::new(1);
 
 /// Bytes of the HTTP/2 client preface (`PRI * HTTP/2.0...`).
 const PREFACE_BYTES: usize = 24;
-/// Accept errors are logged at most once per this interval.
-const LOG_EVERY: Duration = Duration::from_secs(5);
 
 /// What bounds connections and the bytes held for them.
 #[derive(Clone, Copy, Debug)]
@@ -331,38 +331,6 @@ impl AsyncWrite for TrackedStream {
     }
 }
 
-/// Logs a repeated condition once per [`LOG_EVERY`], with the count since.
-#[derive(Debug)]
-struct RateLog {
-    what: &'static str,
-    last: Option<Instant>,
-    suppressed: u64,
-}
-
-impl RateLog {
-    fn new(what: &'static str) -> Self {
-        Self {
-            what,
-            last: None,
-            suppressed: 0,
-        }
-    }
-    fn hit(&mut self, detail: &dyn std::fmt::Display) {
-        let now = Instant::now();
-        if self.last.is_some_and(|t| now - t < LOG_EVERY) {
-            self.suppressed += 1;
-            return;
-        }
-        tracing::warn!(
-            repeats_since_last_log = self.suppressed,
-            "{}: {detail}",
-            self.what
-        );
-        self.last = Some(now);
-        self.suppressed = 0;
-    }
-}
-
 /// The accepted connections of a listener, tracked, capped and with
 /// back-off on accept errors (see the module docs).
 pub struct Incoming {
@@ -370,8 +338,9 @@ pub struct Incoming {
     conns: Arc<Connections>,
     backoff: Duration,
     pause: Option<Pin<Box<Sleep>>>,
-    errors: RateLog,
-    refused: RateLog,
+    errors: LogEvery,
+    refused: LogEvery,
+    refused_count: Option<Counter>,
 }
 
 impl std::fmt::Debug for Incoming {
@@ -386,7 +355,7 @@ const BACKOFF_MAX: Duration = Duration::from_secs(1);
 
 /// True for accept errors about one connection (retry at once); others,
 /// such as EMFILE, ENFILE, ENOBUFS and ENOMEM, persist until resources free.
-fn per_connection_error(e: &io::Error) -> bool {
+pub(crate) fn per_connection_error(e: &io::Error) -> bool {
     matches!(
         e.kind(),
         io::ErrorKind::ConnectionAborted
@@ -404,8 +373,17 @@ pub fn incoming(listener: TcpListener, conns: Arc<Connections>) -> Incoming {
         conns,
         backoff: BACKOFF_MIN,
         pause: None,
-        errors: RateLog::new("accept failed; backing off"),
-        refused: RateLog::new("connection refused"),
+        errors: LogEvery::new("accept failed; backing off"),
+        refused: LogEvery::new("connection refused"),
+        refused_count: None,
+    }
+}
+
+impl Incoming {
+    /// Counts the connections refused for the cap in `counter` too.
+    pub fn counting(mut self, counter: Counter) -> Self {
+        self.refused_count = Some(counter);
+        self
     }
 }
 
@@ -423,7 +401,10 @@ impl Stream for Incoming {
                 Ok((stream, peer)) => {
                     this.backoff = BACKOFF_MIN;
                     if this.conns.live() >= this.conns.limits.max_connections {
-                        this.refused.hit(&format_args!(
+                        if let Some(c) = &this.refused_count {
+                            c.inc();
+                        }
+                        this.refused.hit(format_args!(
                             "{peer}: the server holds its maximum of {} connections",
                             this.conns.limits.max_connections
                         ));
@@ -435,7 +416,7 @@ impl Stream for Incoming {
                 Err(e) if per_connection_error(&e) => continue,
                 Err(e) => {
                     this.errors
-                        .hit(&format_args!("{e} (retrying in {:?})", this.backoff));
+                        .hit(format_args!("{e} (retrying in {:?})", this.backoff));
                     this.pause = Some(Box::pin(tokio::time::sleep(this.backoff)));
                     this.backoff = (this.backoff * 2).min(BACKOFF_MAX);
                 }

@@ -47,6 +47,7 @@ pub mod error;
 pub mod harness;
 pub mod health;
 pub mod ids;
+pub mod log_every;
 pub mod metrics;
 pub mod pool;
 pub mod registry;
@@ -269,9 +270,10 @@ impl Server {
         let grace = config.shutdown_grace;
         let stop = shutdown.clone();
         let accepted = Arc::clone(&connections);
+        let grpc_refused = metrics.refused_connections("grpc");
         let task = tokio::spawn(async move {
             let serve = router.serve_with_incoming_shutdown(
-                conn::incoming(listener, Arc::clone(&accepted)),
+                conn::incoming(listener, Arc::clone(&accepted)).counting(grpc_refused),
                 signal,
             );
             let bounded = async {

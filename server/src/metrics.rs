@@ -15,6 +15,7 @@
 //! | `uavsim_ticks_total{kind}` | counter | completed step / reset ticks |
 //! | `uavsim_step_duration_seconds` | histogram | one Step (unary or on a stream), validation to reply, barrier wait included |
 //! | `uavsim_errors_total{code}` | counter | failed RPCs and rejected stream requests by gRPC code |
+//! | `uavsim_connections_refused_total{listener}` | counter | connections closed at once for a listener's cap (`grpc`, `viewer`, `metrics`, `doorbell`) |
 //!
 //! Requests shed by the per-connection limit are answered by tonic outside
 //! the layers and are not in `uavsim_errors_total`; those shed by the
@@ -64,6 +65,7 @@ pub struct Metrics {
     /// Duration of one Step RPC or stream step, seconds.
     pub step_seconds: Histogram,
     errors: Family<Label, Counter>,
+    connections_refused: Family<Label, Counter>,
 }
 
 impl std::fmt::Debug for Metrics {
@@ -115,6 +117,7 @@ impl Metrics {
             ticks: Family::default(),
             step_seconds: Histogram::new(exponential_buckets(10e-6, 2.0, 20)),
             errors: Family::default(),
+            connections_refused: Family::default(),
         };
         registry.register("sessions", "Live sessions", m.sessions.clone());
         registry.register("worlds", "Worlds over all live sessions", m.worlds.clone());
@@ -148,6 +151,11 @@ impl Metrics {
             "Failed RPCs and rejected stream requests by gRPC status code",
             m.errors.clone(),
         );
+        registry.register(
+            "connections_refused",
+            "Connections closed at once for a listener's cap, by listener",
+            m.connections_refused.clone(),
+        );
         Self { registry, ..m }
     }
 
@@ -170,6 +178,14 @@ impl Metrics {
         self.errors
             .get_or_create(&[("code", code_name(code))])
             .get()
+    }
+
+    /// The counter of connections `listener` refused for its cap (shared:
+    /// increment the returned handle).
+    pub fn refused_connections(&self, listener: &'static str) -> Counter {
+        self.connections_refused
+            .get_or_create(&[("listener", listener)])
+            .clone()
     }
 
     /// The OpenMetrics text of every metric, with the gauges read from `load` now.
