@@ -8,6 +8,8 @@ use uavsim_proto::v1 as pb;
 
 use crate::auth::{self, BearerToken, Tenant, TenantToken};
 use crate::conn::ConnLimits;
+use crate::http_listener::HttpLimits;
+use crate::viewer::ViewerLimits;
 
 /// The default inline budget: about 50 us of one core, what 64 3-D worlds
 /// of the default settings cost a step.
@@ -93,6 +95,15 @@ pub struct ServerConfig {
     /// Serve the same-host step doorbell ([`crate::doorbell`]) beside
     /// shared step results (Linux only; ignored elsewhere).
     pub doorbell: bool,
+    /// Connections open at most on each of the viewer's and the metrics'
+    /// listeners; more are closed at once.
+    pub http_max_connections: usize,
+    /// A viewer or metrics connection must send a whole request head within
+    /// this long (also the wait for its next request when kept alive).
+    pub http_header_timeout: Duration,
+    /// A viewer or metrics connection that moves no bytes either way this
+    /// long is closed (an event stream whose browser stopped reading).
+    pub http_idle_timeout: Duration,
 }
 
 /// TLS material, PEM-encoded.
@@ -151,6 +162,9 @@ impl Default for ServerConfig {
             metrics_listen: None,
             viewer_listen: None,
             doorbell: true,
+            http_max_connections: HttpLimits::default().max_connections,
+            http_header_timeout: HttpLimits::default().header_timeout,
+            http_idle_timeout: HttpLimits::default().idle_timeout,
         }
     }
 }
@@ -165,6 +179,22 @@ impl ServerConfig {
             max_rpcs_per_connection: self.max_concurrent_rpcs_per_connection,
             reply_budget_per_connection: self.reply_budget_per_connection,
             reply_budget_total: self.reply_budget_total,
+        }
+    }
+
+    /// The limits of the viewer's and the metrics' listeners.
+    pub fn http_limits(&self) -> HttpLimits {
+        HttpLimits {
+            max_connections: self.http_max_connections,
+            header_timeout: self.http_header_timeout,
+            idle_timeout: self.http_idle_timeout,
+        }
+    }
+
+    /// The viewer's limits.
+    pub fn viewer_limits(&self) -> ViewerLimits {
+        ViewerLimits {
+            http: self.http_limits(),
         }
     }
 

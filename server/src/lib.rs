@@ -46,6 +46,7 @@ pub mod error;
 #[doc(hidden)]
 pub mod harness;
 pub mod health;
+pub mod http_listener;
 pub mod ids;
 pub mod log_every;
 pub mod metrics;
@@ -181,6 +182,8 @@ impl Server {
                 listener,
                 Arc::clone(&registry),
                 auth.clone(),
+                config.viewer_limits(),
+                metrics.refused_connections("viewer"),
                 shutdown.clone(),
             ));
         }
@@ -231,6 +234,7 @@ impl Server {
                 listener,
                 Arc::clone(&metrics),
                 Arc::clone(&registry) as Arc<dyn metrics::Load>,
+                config.http_limits(),
                 shutdown.clone(),
             ));
         }

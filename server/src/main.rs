@@ -178,6 +178,19 @@ struct Args {
     /// open to processes of this user).
     #[arg(long, env = "UAVSIM_NO_DOORBELL")]
     no_doorbell: bool,
+    /// Connections open at most on each of the viewer's and the metrics'
+    /// listeners; more are closed at once.
+    #[arg(long, env = "UAVSIM_HTTP_MAX_CONNECTIONS", default_value_t = 256)]
+    http_max_connections: usize,
+    /// Seconds a viewer or metrics connection has to send a whole request
+    /// head (also the wait for its next request when kept alive).
+    #[arg(long, env = "UAVSIM_HTTP_HEADER_TIMEOUT", default_value_t = 10.0)]
+    http_header_timeout: f64,
+    /// Seconds a viewer or metrics connection may move no bytes either way
+    /// before it is closed (an event stream whose browser stopped reading;
+    /// a quiet stream gets a keep-alive comment well within it).
+    #[arg(long, env = "UAVSIM_HTTP_IDLE_TIMEOUT", default_value_t = 60.0)]
+    http_idle_timeout: f64,
     /// Log format.
     #[arg(long, env = "UAVSIM_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     log_format: LogFormat,
@@ -354,6 +367,9 @@ async fn run(cli: Cli) -> std::process::ExitCode {
             metrics_listen: args.metrics_listen,
             viewer_listen: args.viewer_listen,
             doorbell: !args.no_doorbell,
+            http_max_connections: args.http_max_connections.max(1),
+            http_header_timeout: positive_seconds("http-header-timeout", args.http_header_timeout)?,
+            http_idle_timeout: positive_seconds("http-idle-timeout", args.http_idle_timeout)?,
             ..ServerConfig::default()
         })
     })();

@@ -1,6 +1,7 @@
 //! Prometheus metrics: what the server counts, the tower layer that counts
-//! the status code of every failed RPC, and a minimal HTTP/1.1 endpoint
-//! (`GET` or `HEAD /metrics`) behind `--metrics-listen`. A scrape whose
+//! the status code of every failed RPC, and the HTTP/1.1 endpoint
+//! (`GET` or `HEAD /metrics`, axum on a capped listener) behind
+//! `--metrics-listen`. A scrape whose
 //! `Accept` names `application/openmetrics-text` gets OpenMetrics; any other
 //! gets the Prometheus text format 0.0.4, which older parsers (Python's
 //! `prometheus_client`, say) read without mis-typing the counters.
@@ -26,17 +27,22 @@ use std::net::SocketAddr;
 use std::pin::Pin;
 use std::sync::Arc;
 use std::task::{Context, Poll};
-use std::time::Duration;
 
+use axum::extract::State;
+use axum::http::{header, HeaderMap, Method, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use axum::Router;
 use prometheus_client::metrics::counter::Counter;
 use prometheus_client::metrics::family::Family;
 use prometheus_client::metrics::gauge::Gauge;
 use prometheus_client::metrics::histogram::{exponential_buckets, Histogram};
-use tokio::io::{AsyncReadExt, AsyncWriteExt};
-use tokio::net::{TcpListener, TcpStream};
+use tokio::net::TcpListener;
 use tokio_util::sync::CancellationToken;
 use tonic::codegen::http;
 use tonic::Code;
+
+use crate::http_listener::{HttpLimits, HttpListener};
 
 type Label = [(&'static str, &'static str); 1];
 
@@ -291,101 +297,66 @@ where
     }
 }
 
-/// Serves `GET /metrics` (and `HEAD`) on `listener` until `stop` fires.
-/// Plain HTTP/1.1, one request per connection; anything else gets 404 or 405.
+/// What the metrics router's handler reads.
+#[derive(Clone)]
+struct Scrape {
+    metrics: Arc<Metrics>,
+    registry: Arc<dyn Load>,
+}
+
+/// Serves `GET /metrics` (and `HEAD`) on `listener`, capped as
+/// [`crate::http_listener`] caps it, until `stop` fires; another path gets
+/// 404, another method 405.
 pub async fn serve(
     listener: TcpListener,
     metrics: Arc<Metrics>,
     registry: Arc<dyn Load>,
+    limits: HttpLimits,
     stop: CancellationToken,
 ) {
-    loop {
-        let accepted = tokio::select! {
-            _ = stop.cancelled() => break,
-            a = listener.accept() => a,
-        };
-        match accepted {
-            Ok((conn, peer)) => {
-                let metrics = Arc::clone(&metrics);
-                let registry = Arc::clone(&registry);
-                tokio::spawn(async move {
-                    let r = tokio::time::timeout(
-                        Duration::from_secs(10),
-                        answer(conn, &metrics, registry.as_ref()),
-                    )
-                    .await;
-                    if !matches!(r, Ok(Ok(()))) {
-                        tracing::debug!(%peer, "metrics request failed or timed out");
-                    }
-                });
-            }
-            Err(e) => {
-                tracing::warn!("metrics accept failed: {e}");
-                tokio::time::sleep(Duration::from_millis(50)).await;
-            }
-        }
-    }
+    let refused = metrics.refused_connections("metrics");
+    let app = Router::new()
+        .route("/metrics", get(scrape))
+        .fallback(not_here)
+        .with_state(Scrape { metrics, registry });
+    let l = HttpListener {
+        name: "metrics",
+        limits,
+        refused,
+        tune: |tcp| {
+            let _ = tcp.set_nodelay(true);
+        },
+    };
+    crate::http_listener::serve(listener, app, l, stop).await;
 }
 
-async fn answer(
-    mut conn: TcpStream,
-    metrics: &Metrics,
-    registry: &dyn Load,
-) -> std::io::Result<()> {
-    let mut buf = Vec::with_capacity(1024);
-    let mut chunk = [0u8; 1024];
-    while !buf.windows(4).any(|w| w == b"\r\n\r\n") {
-        let n = conn.read(&mut chunk).await?;
-        if n == 0 {
-            break;
-        }
-        buf.extend_from_slice(&chunk[..n]);
-        if buf.len() > 16 * 1024 {
-            break;
-        }
-    }
-    let head = String::from_utf8_lossy(&buf);
-    let mut lines = head.lines();
-    let mut parts = lines.next().unwrap_or("").split_whitespace();
-    let (method, path) = (parts.next().unwrap_or(""), parts.next().unwrap_or(""));
-    let path = path.split('?').next().unwrap_or("");
-    let accept = lines
-        .filter_map(|l| l.split_once(':'))
-        .find(|(k, _)| k.trim().eq_ignore_ascii_case("accept"))
-        .map(|(_, v)| v.trim());
-    let (status, ctype, body) = match (method, path) {
-        ("GET" | "HEAD", "/metrics") => {
-            let open = metrics.render(registry);
-            if wants_openmetrics(accept) {
-                (
-                    "200 OK",
-                    "application/openmetrics-text; version=1.0.0; charset=utf-8",
-                    open,
-                )
-            } else {
-                (
-                    "200 OK",
-                    "text/plain; version=0.0.4; charset=utf-8",
-                    prometheus_text(&open),
-                )
-            }
-        }
-        ("GET" | "HEAD", _) => ("404 Not Found", "text/plain", "try /metrics\n".to_string()),
-        _ => (
-            "405 Method Not Allowed",
-            "text/plain",
-            "only GET or HEAD /metrics\n".to_string(),
-        ),
+async fn scrape(State(s): State<Scrape>, headers: HeaderMap) -> Response {
+    let open = s.metrics.render(s.registry.as_ref());
+    let accept = headers.get(header::ACCEPT).and_then(|v| v.to_str().ok());
+    let (ctype, body) = if wants_openmetrics(accept) {
+        (
+            "application/openmetrics-text; version=1.0.0; charset=utf-8",
+            open,
+        )
+    } else {
+        (
+            "text/plain; version=0.0.4; charset=utf-8",
+            prometheus_text(&open),
+        )
     };
-    let mut resp = format!(
-        "HTTP/1.1 {status}\r\nContent-Type: {ctype}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
-        body.len()
-    );
-    if method != "HEAD" {
-        resp.push_str(&body);
+    ([(header::CONTENT_TYPE, ctype)], body).into_response()
+}
+
+async fn not_here(method: Method) -> Response {
+    if method == Method::GET || method == Method::HEAD {
+        (StatusCode::NOT_FOUND, "try /metrics\n").into_response()
+    } else {
+        (
+            StatusCode::METHOD_NOT_ALLOWED,
+            "only GET or HEAD /metrics\n",
+        )
+            .into_response()
     }
-    conn.write_all(resp.as_bytes()).await?;
-    conn.shutdown().await
 }
 
 /// Whether an `Accept` header asks for OpenMetrics (Prometheus itself does;

@@ -11,6 +11,10 @@
 //! `/api/sessions/{id}/frames` one session's frames as an event stream.
 //! Frames come from the session's [`ViewTap`], which drops frames rather
 //! than wait for a slow browser.
+//!
+//! The listener is capped as [`crate::http_listener`] caps it (connections,
+//! header and idle timeouts: an event stream whose browser stopped reading
+//! moves no bytes and is closed, and its slot comes back).
 
 mod tap;
 
@@ -24,15 +28,16 @@ use axum::http::{header, HeaderMap, StatusCode};
 use axum::response::sse::{Event, KeepAlive, Sse};
 use axum::response::{Html, IntoResponse, Response};
 use axum::routing::get;
-use axum::serve::ListenerExt;
 use axum::{Json, Router};
 use futures_util::stream::{self, Stream};
+use prometheus_client::metrics::counter::Counter;
 use serde::Serialize;
 use tokio::net::TcpListener;
-use tokio::sync::Semaphore;
+use tokio::sync::{OwnedSemaphorePermit, Semaphore};
 use tokio_util::sync::CancellationToken;
 
 use crate::auth::{Auth, Tenant};
+use crate::http_listener::{HttpLimits, HttpListener};
 use crate::registry::Registry;
 
 pub use tap::{Frame, ViewTap, WorldView, FRAME_INTERVAL, MAX_VIEW_WORLDS};
@@ -45,6 +50,17 @@ pub const MAX_VIEWERS: usize = 32;
 /// short write queue, and frames beyond it are dropped, not buffered.
 pub const VIEWER_SEND_BUFFER: usize = 32 * 1024;
 
+/// What bounds the viewer.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ViewerLimits {
+    /// Its listener's connections and timeouts.
+    pub http: HttpLimits,
+}
+
+/// How often a quiet event stream gets a comment (sooner under a short idle
+/// timeout, so that a reading browser's stream is never idle).
+const KEEP_ALIVE: Duration = Duration::from_secs(10);
+
 /// The page, served as is.
 const INDEX_HTML: &str = include_str!("index.html");
 
@@ -54,6 +70,8 @@ struct Viewer {
     registry: Arc<Registry>,
     auth: Auth,
     streams: Arc<Semaphore>,
+    /// Comments sent on a quiet stream this often, well within the idle timeout.
+    keep_alive: Duration,
     stop: CancellationToken,
 }
 
@@ -82,18 +100,22 @@ struct SessionView {
     idle_s: f64,
 }
 
-/// Serves the viewer on `listener` until `stop` fires; open event streams
-/// end then too.
+/// Serves the viewer on `listener` under `limits` until `stop` fires; open
+/// event streams end then too. `refused` counts the connections refused
+/// for the listener's cap.
 pub async fn serve(
     listener: TcpListener,
     registry: Arc<Registry>,
     auth: Auth,
+    limits: ViewerLimits,
+    refused: Counter,
     stop: CancellationToken,
 ) {
     let viewer = Viewer {
         registry,
         auth,
         streams: Arc::new(Semaphore::new(MAX_VIEWERS)),
+        keep_alive: (limits.http.idle_timeout / 3).clamp(Duration::from_millis(100), KEEP_ALIVE),
         stop: stop.clone(),
     };
     let app = Router::new()
@@ -101,16 +123,18 @@ pub async fn serve(
         .route("/api/sessions", get(sessions))
         .route("/api/sessions/{id}/frames", get(frames))
         .with_state(viewer);
-    let listener = listener.tap_io(|tcp| {
-        let _ = tcp.set_nodelay(true);
-        if let Err(e) = socket2::SockRef::from(&*tcp).set_send_buffer_size(VIEWER_SEND_BUFFER) {
-            tracing::debug!("viewer connection: SO_SNDBUF: {e}");
-        }
-    });
-    let served = axum::serve(listener, app).with_graceful_shutdown(stop.cancelled_owned());
-    if let Err(e) = served.await {
-        tracing::error!("viewer error: {e}");
-    }
+    let l = HttpListener {
+        name: "viewer",
+        limits: limits.http,
+        refused,
+        tune: |tcp| {
+            let _ = tcp.set_nodelay(true);
+            if let Err(e) = socket2::SockRef::from(tcp).set_send_buffer_size(VIEWER_SEND_BUFFER) {
+                tracing::debug!("viewer connection: SO_SNDBUF: {e}");
+            }
+        },
+    };
+    crate::http_listener::serve(listener, app, l, stop).await;
 }
 
 async fn index() -> impl IntoResponse {
@@ -223,7 +247,7 @@ async fn frames(
     // Only the receiver is kept: a closed session's tap says so and ends the stream.
     drop(session);
     Sse::new(frame_events(rx, v.stop.clone(), permit))
-        .keep_alive(KeepAlive::new().interval(Duration::from_secs(10)))
+        .keep_alive(KeepAlive::new().interval(v.keep_alive))
         .into_response()
 }
 
@@ -233,7 +257,7 @@ async fn frames(
 fn frame_events(
     rx: tokio::sync::watch::Receiver<tap::Latest>,
     stop: CancellationToken,
-    permit: tokio::sync::OwnedSemaphorePermit,
+    permit: OwnedSemaphorePermit,
 ) -> impl Stream<Item = Result<Event, Infallible>> {
     stream::unfold(
         (rx, stop, permit, false),

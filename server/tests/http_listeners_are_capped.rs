@@ -1,0 +1,148 @@
+//! The viewer's and the metrics' listeners are capped like the gRPC port:
+//! connections beyond the cap are closed at once (and counted), one that has
+//! not sent a whole request head within the header timeout is closed, and
+//! the gRPC port and a fresh request are served all along.
+
+mod common;
+
+use std::net::SocketAddr;
+use std::time::{Duration, Instant};
+
+use common::*;
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio::net::TcpStream;
+use uavsim_proto::v1 as pb;
+use uavsim_server::{Server, ServerConfig};
+
+const CAP: usize = 8;
+const EXTRA: usize = 40;
+const HEADER_TIMEOUT: Duration = Duration::from_millis(1500);
+
+fn capped() -> ServerConfig {
+    ServerConfig {
+        viewer_listen: Some("127.0.0.1:0".parse().unwrap()),
+        metrics_listen: Some("127.0.0.1:0".parse().unwrap()),
+        http_max_connections: CAP,
+        http_header_timeout: HEADER_TIMEOUT,
+        ..config()
+    }
+}
+
+/// Time until the server closes `s` (EOF or an error), at most `limit`.
+async fn closed_within(s: &mut TcpStream, limit: Duration) -> Option<Duration> {
+    let t0 = Instant::now();
+    let mut buf = [0u8; 1024];
+    loop {
+        match tokio::time::timeout(limit.saturating_sub(t0.elapsed()), s.read(&mut buf)).await {
+            Err(_) => return None,
+            Ok(Ok(0)) | Ok(Err(_)) => return Some(t0.elapsed()),
+            Ok(Ok(_)) => {}
+        }
+    }
+}
+
+/// A connection that sent half a request head, as a slow-loris client does.
+async fn half_sent(addr: SocketAddr, path: &str) -> TcpStream {
+    let mut s = TcpStream::connect(addr).await.unwrap();
+    let head = format!("GET {path} HTTP/1.1\r\nHost: x\r\n");
+    s.write_all(head.as_bytes()).await.unwrap();
+    s
+}
+
+/// The counter of connections `listener` refused, read from the registry.
+fn refused(server: &Server, listener: &str) -> f64 {
+    let scrape = server.metrics().render(server.registry().as_ref());
+    let name = format!("uavsim_connections_refused_total{{listener=\"{listener}\"}} ");
+    scrape
+        .lines()
+        .find_map(|l| l.strip_prefix(name.as_str()))
+        .map_or(0.0, |v| v.parse().unwrap())
+}
+
+/// Fills `addr` with half-sent requests, checks that more are closed at
+/// once and the half-sent ones after the header timeout, while gRPC works.
+async fn capped_listener(server: &Server, addr: SocketAddr, path: &str, name: &str) {
+    let t0 = Instant::now();
+    let mut held = Vec::new();
+    for _ in 0..CAP {
+        held.push(half_sent(addr, path).await);
+    }
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    let mut extra = Vec::new();
+    for _ in 0..EXTRA {
+        extra.push(half_sent(addr, path).await);
+    }
+    for s in extra.iter_mut() {
+        let t = closed_within(s, Duration::from_millis(500)).await;
+        assert!(
+            t.is_some(),
+            "{name}: a connection beyond the cap is closed at once"
+        );
+    }
+    assert!(
+        t0.elapsed() < HEADER_TIMEOUT,
+        "checked before any timed out"
+    );
+    assert_eq!(
+        refused(server, name),
+        EXTRA as f64,
+        "{name}: refusals counted"
+    );
+    // The gRPC port is untouched by it.
+    client(server)
+        .await
+        .get_server_info(pb::GetServerInfoRequest {})
+        .await
+        .unwrap();
+    // The half-sent ones are closed after the header timeout, not before.
+    for s in held.iter_mut() {
+        let t = closed_within(s, HEADER_TIMEOUT * 3).await;
+        let since = t0.elapsed();
+        assert!(t.is_some(), "{name}: a half-sent request head is closed");
+        assert!(
+            since >= HEADER_TIMEOUT - Duration::from_millis(200),
+            "{name}: closed after {since:?}"
+        );
+    }
+}
+
+#[tokio::test]
+async fn the_viewer_listener_is_capped() {
+    let server = start_with(capped()).await;
+    let v = server.viewer_addr().unwrap();
+    capped_listener(&server, v, "/api/sessions", "viewer").await;
+    // Their slots came back: a fresh request is served.
+    let r = common::http::get(v, "/api/sessions", &[]).await;
+    assert_eq!(r.status, 200, "{}", r.body);
+    server.shutdown().await;
+}
+
+#[tokio::test]
+async fn the_metrics_listener_is_capped() {
+    let server = start_with(capped()).await;
+    let m = server.metrics_addr().unwrap();
+    capped_listener(&server, m, "/metrics", "metrics").await;
+    // A kept-alive connection is served, then closed once it asks nothing
+    // more within the header timeout.
+    let mut s = TcpStream::connect(m).await.unwrap();
+    s.write_all(b"GET /metrics HTTP/1.1\r\nHost: x\r\n\r\n")
+        .await
+        .unwrap();
+    let mut got = Vec::new();
+    let mut buf = [0u8; 4096];
+    while !String::from_utf8_lossy(&got).contains("uavsim_sessions") {
+        let n = tokio::time::timeout(Duration::from_secs(5), s.read(&mut buf))
+            .await
+            .expect("a response")
+            .unwrap();
+        assert!(n > 0, "the response ends early");
+        got.extend_from_slice(&buf[..n]);
+    }
+    assert!(got.starts_with(b"HTTP/1.1 200 OK"));
+    let t = closed_within(&mut s, HEADER_TIMEOUT * 3).await;
+    assert!(
+        t.is_some_and(|t| t >= HEADER_TIMEOUT - Duration::from_millis(200)),
+        "an idle kept-alive connection is closed after the header timeout: {t:?}"
+    );
+    server.shutdown().await;
+}
