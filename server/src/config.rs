@@ -104,6 +104,9 @@ pub struct ServerConfig {
     /// A viewer or metrics connection that moves no bytes either way this
     /// long is closed (an event stream whose browser stopped reading).
     pub http_idle_timeout: Duration,
+    /// Viewer event streams one tenant holds at most (of the server's
+    /// [`crate::viewer::MAX_VIEWERS`]).
+    pub viewer_streams_per_tenant: usize,
 }
 
 /// TLS material, PEM-encoded.
@@ -165,6 +168,7 @@ impl Default for ServerConfig {
             http_max_connections: HttpLimits::default().max_connections,
             http_header_timeout: HttpLimits::default().header_timeout,
             http_idle_timeout: HttpLimits::default().idle_timeout,
+            viewer_streams_per_tenant: ViewerLimits::default().streams_per_tenant,
         }
     }
 }
@@ -195,6 +199,7 @@ impl ServerConfig {
     pub fn viewer_limits(&self) -> ViewerLimits {
         ViewerLimits {
             http: self.http_limits(),
+            streams_per_tenant: self.viewer_streams_per_tenant,
         }
     }
 

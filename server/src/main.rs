@@ -191,6 +191,9 @@ struct Args {
     /// a quiet stream gets a keep-alive comment well within it).
     #[arg(long, env = "UAVSIM_HTTP_IDLE_TIMEOUT", default_value_t = 60.0)]
     http_idle_timeout: f64,
+    /// Viewer event streams one tenant holds at most (of 32); beyond it 429.
+    #[arg(long, env = "UAVSIM_VIEWER_STREAMS_PER_TENANT", default_value_t = 8)]
+    viewer_streams_per_tenant: usize,
     /// Log format.
     #[arg(long, env = "UAVSIM_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     log_format: LogFormat,
@@ -370,6 +373,7 @@ async fn run(cli: Cli) -> std::process::ExitCode {
             http_max_connections: args.http_max_connections.max(1),
             http_header_timeout: positive_seconds("http-header-timeout", args.http_header_timeout)?,
             http_idle_timeout: positive_seconds("http-idle-timeout", args.http_idle_timeout)?,
+            viewer_streams_per_tenant: args.viewer_streams_per_tenant.max(1),
             ..ServerConfig::default()
         })
     })();

@@ -14,13 +14,15 @@
 //!
 //! The listener is capped as [`crate::http_listener`] caps it (connections,
 //! header and idle timeouts: an event stream whose browser stopped reading
-//! moves no bytes and is closed, and its slot comes back).
+//! moves no bytes and is closed). Of the [`MAX_VIEWERS`] event-stream slots
+//! one tenant holds at most [`ViewerLimits::streams_per_tenant`] (429
+//! beyond it), so that one tenant cannot leave the others only 503s.
 
 mod tap;
 
 use std::collections::HashMap;
 use std::convert::Infallible;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use axum::extract::{Path, Query, State};
@@ -51,10 +53,21 @@ pub const MAX_VIEWERS: usize = 32;
 pub const VIEWER_SEND_BUFFER: usize = 32 * 1024;
 
 /// What bounds the viewer.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug)]
 pub struct ViewerLimits {
     /// Its listener's connections and timeouts.
     pub http: HttpLimits,
+    /// Event streams one tenant holds at most (of [`MAX_VIEWERS`]).
+    pub streams_per_tenant: usize,
+}
+
+impl Default for ViewerLimits {
+    fn default() -> Self {
+        Self {
+            http: HttpLimits::default(),
+            streams_per_tenant: 8,
+        }
+    }
 }
 
 /// How often a quiet event stream gets a comment (sooner under a short idle
@@ -70,9 +83,32 @@ struct Viewer {
     registry: Arc<Registry>,
     auth: Auth,
     streams: Arc<Semaphore>,
+    /// Open event streams by tenant name.
+    per_tenant: Arc<Mutex<HashMap<Arc<str>, usize>>>,
+    streams_per_tenant: usize,
     /// Comments sent on a quiet stream this often, well within the idle timeout.
     keep_alive: Duration,
     stop: CancellationToken,
+}
+
+/// One open event stream's slots, the server's and its tenant's; given
+/// back when the stream ends.
+struct StreamSlot {
+    _permit: OwnedSemaphorePermit,
+    tenant: Arc<str>,
+    per_tenant: Arc<Mutex<HashMap<Arc<str>, usize>>>,
+}
+
+impl Drop for StreamSlot {
+    fn drop(&mut self) {
+        let mut map = self.per_tenant.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(n) = map.get_mut(&self.tenant) {
+            *n -= 1;
+            if *n == 0 {
+                map.remove(&self.tenant);
+            }
+        }
+    }
 }
 
 /// One role of a listed session.
@@ -115,6 +151,8 @@ pub async fn serve(
         registry,
         auth,
         streams: Arc::new(Semaphore::new(MAX_VIEWERS)),
+        per_tenant: Arc::default(),
+        streams_per_tenant: limits.streams_per_tenant.max(1),
         keep_alive: (limits.http.idle_timeout / 3).clamp(Duration::from_millis(100), KEEP_ALIVE),
         stop: stop.clone(),
     };
@@ -182,6 +220,37 @@ impl Viewer {
     }
 }
 
+impl Viewer {
+    /// A stream slot for `tenant`: 429 when the tenant holds its share
+    /// already, 503 when the server holds [`MAX_VIEWERS`].
+    #[allow(clippy::result_large_err)]
+    fn stream_slot(&self, tenant: &Tenant) -> Result<StreamSlot, Response> {
+        let mut map = self.per_tenant.lock().unwrap_or_else(|e| e.into_inner());
+        let held = map.get(&tenant.name).copied().unwrap_or(0);
+        if held >= self.streams_per_tenant {
+            return Err(refuse(
+                StatusCode::TOO_MANY_REQUESTS,
+                format!(
+                    "this tenant holds its {} event streams already; close one",
+                    self.streams_per_tenant
+                ),
+            ));
+        }
+        let Ok(permit) = Arc::clone(&self.streams).try_acquire_owned() else {
+            return Err(refuse(
+                StatusCode::SERVICE_UNAVAILABLE,
+                format!("{MAX_VIEWERS} viewers are watching already"),
+            ));
+        };
+        *map.entry(Arc::clone(&tenant.name)).or_insert(0) += 1;
+        Ok(StreamSlot {
+            _permit: permit,
+            tenant: Arc::clone(&tenant.name),
+            per_tenant: Arc::clone(&self.per_tenant),
+        })
+    }
+}
+
 async fn sessions(
     State(v): State<Viewer>,
     headers: HeaderMap,
@@ -237,16 +306,14 @@ async fn frames(
         Ok(s) if !s.is_closed() && (tenant.admin || *s.ownership().tenant == *tenant.name) => s,
         _ => return refuse(StatusCode::NOT_FOUND, format!("no live session {id}")),
     };
-    let Ok(permit) = Arc::clone(&v.streams).try_acquire_owned() else {
-        return refuse(
-            StatusCode::SERVICE_UNAVAILABLE,
-            format!("{MAX_VIEWERS} viewers are watching already"),
-        );
+    let slot = match v.stream_slot(&tenant) {
+        Ok(s) => s,
+        Err(r) => return r,
     };
     let rx = session.view().subscribe();
     // Only the receiver is kept: a closed session's tap says so and ends the stream.
     drop(session);
-    Sse::new(frame_events(rx, v.stop.clone(), permit))
+    Sse::new(frame_events(rx, v.stop.clone(), slot))
         .keep_alive(KeepAlive::new().interval(v.keep_alive))
         .into_response()
 }
@@ -257,11 +324,11 @@ async fn frames(
 fn frame_events(
     rx: tokio::sync::watch::Receiver<tap::Latest>,
     stop: CancellationToken,
-    permit: OwnedSemaphorePermit,
+    slot: StreamSlot,
 ) -> impl Stream<Item = Result<Event, Infallible>> {
     stream::unfold(
-        (rx, stop, permit, false),
-        |(mut rx, stop, permit, done)| async move {
+        (rx, stop, slot, false),
+        |(mut rx, stop, slot, done)| async move {
             if done {
                 return None;
             }
@@ -281,7 +348,7 @@ fn frame_events(
                     }
                 };
                 let closed = frame.closed;
-                return Some((Ok(event), (rx, stop, permit, closed)));
+                return Some((Ok(event), (rx, stop, slot, closed)));
             }
         },
     )
