@@ -7,109 +7,16 @@
 
 mod common;
 
-use std::os::linux::net::SocketAddrExt;
-
+use common::doorbell::*;
 use common::region::{arrays, read_region};
 use common::*;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
-use tokio::net::UnixStream;
 use uavsim_proto::v1 as pb;
 use uavsim_server::ServerConfig;
 
 const INVALID_ARGUMENT: u8 = 3;
 const NOT_FOUND: u8 = 5;
 const FAILED_PRECONDITION: u8 = 9;
-
-/// What the server answered to one frame.
-#[derive(Debug, PartialEq)]
-enum Answer {
-    Tick(u64),
-    Refused {
-        code: u8,
-        reason: String,
-        message: String,
-    },
-}
-
-async fn connect(address: &str) -> UnixStream {
-    let name = address.strip_prefix('@').expect("an abstract address");
-    let addr = std::os::unix::net::SocketAddr::from_abstract_name(name).unwrap();
-    let s = std::os::unix::net::UnixStream::connect_addr(&addr).unwrap();
-    s.set_nonblocking(true).unwrap();
-    UnixStream::from_std(s).unwrap()
-}
-
-fn hello(token: u64, session: &str, agent: &str) -> Vec<u8> {
-    let mut f = b"UAVSIMD1".to_vec();
-    f.extend_from_slice(&token.to_le_bytes());
-    for id in [session, agent] {
-        f.extend_from_slice(&(id.len() as u16).to_le_bytes());
-        f.extend_from_slice(id.as_bytes());
-    }
-    f
-}
-
-fn step_frame(actions: &[u8]) -> Vec<u8> {
-    let mut f = vec![1u8];
-    f.extend_from_slice(&0u32.to_le_bytes());
-    f.extend_from_slice(&(actions.len() as u32).to_le_bytes());
-    f.extend_from_slice(actions);
-    f
-}
-
-async fn answer(s: &mut UnixStream) -> Answer {
-    let code = s.read_u8().await.expect("an answer");
-    if code == 0 {
-        return Answer::Tick(s.read_u64_le().await.unwrap());
-    }
-    let mut reason = vec![0; s.read_u16_le().await.unwrap() as usize];
-    s.read_exact(&mut reason).await.unwrap();
-    let mut message = vec![0; s.read_u32_le().await.unwrap() as usize];
-    s.read_exact(&mut message).await.unwrap();
-    Answer::Refused {
-        code,
-        reason: String::from_utf8(reason).unwrap(),
-        message: String::from_utf8(message).unwrap(),
-    }
-}
-
-async fn call(s: &mut UnixStream, frame: &[u8]) -> Answer {
-    s.write_all(frame).await.unwrap();
-    answer(s).await
-}
-
-fn assert_refused(a: Answer, want_code: u8, want_reason: &str) {
-    match a {
-        Answer::Refused { code, reason, .. } => {
-            assert_eq!((code, reason.as_str()), (want_code, want_reason))
-        }
-        other => panic!("expected a refusal, got {other:?}"),
-    }
-}
-
-/// A ready session of `n` worlds with a region; its doorbell socket after the hello.
-async fn bound(
-    c: &mut Client,
-    n: u32,
-    seed: u64,
-) -> (String, String, pb::ShareStepResultsResponse, UnixStream) {
-    let (s, a, _) = ready_session(c, n, seed).await;
-    let region = c
-        .share_step_results(pb::ShareStepResultsRequest {
-            session_id: s.clone(),
-            agent_id: a.clone(),
-        })
-        .await
-        .unwrap()
-        .into_inner();
-    assert!(region.doorbell.starts_with('@'), "{:?}", region.doorbell);
-    let mut sock = connect(&region.doorbell).await;
-    assert_eq!(
-        call(&mut sock, &hello(region.token, &s, &a)).await,
-        Answer::Tick(0)
-    );
-    (s, a, region, sock)
-}
 
 #[tokio::test]
 async fn doorbell_steps_equal_the_network_steps() {

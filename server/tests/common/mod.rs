@@ -3,6 +3,7 @@
 #![allow(dead_code)]
 
 pub mod certs;
+pub mod doorbell;
 pub mod hostile;
 pub mod http;
 pub mod proc;
