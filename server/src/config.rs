@@ -107,6 +107,11 @@ pub struct ServerConfig {
     /// Viewer event streams one tenant holds at most (of the server's
     /// [`crate::viewer::MAX_VIEWERS`]).
     pub viewer_streams_per_tenant: usize,
+    /// A doorbell socket that sends no frame this long is closed (before
+    /// the hello: the shorter of this and [`crate::doorbell::HELLO_TIMEOUT`]).
+    pub doorbell_idle_timeout: Duration,
+    /// Doorbell sockets one agent holds at most; a hello beyond it is refused.
+    pub doorbell_sockets_per_agent: usize,
 }
 
 /// TLS material, PEM-encoded.
@@ -169,6 +174,8 @@ impl Default for ServerConfig {
             http_header_timeout: HttpLimits::default().header_timeout,
             http_idle_timeout: HttpLimits::default().idle_timeout,
             viewer_streams_per_tenant: ViewerLimits::default().streams_per_tenant,
+            doorbell_idle_timeout: Duration::from_secs(600),
+            doorbell_sockets_per_agent: 4,
         }
     }
 }

@@ -166,6 +166,8 @@ impl Server {
                 max_message_bytes: config.max_message_bytes,
                 request_timeout: config.request_timeout,
                 reader_timeout: config.reader_timeout,
+                idle_timeout: config.doorbell_idle_timeout,
+                sockets_per_agent: config.doorbell_sockets_per_agent,
             };
             let (svc, registry) = (svc.clone(), Arc::clone(&registry));
             tokio::spawn(doorbell::serve(
@@ -173,6 +175,7 @@ impl Server {
                 svc,
                 registry,
                 limits,
+                metrics.refused_connections("doorbell"),
                 shutdown.clone(),
             ));
         }

@@ -194,6 +194,12 @@ struct Args {
     /// Viewer event streams one tenant holds at most (of 32); beyond it 429.
     #[arg(long, env = "UAVSIM_VIEWER_STREAMS_PER_TENANT", default_value_t = 8)]
     viewer_streams_per_tenant: usize,
+    /// Seconds a doorbell socket may send no frame before it is closed.
+    #[arg(long, env = "UAVSIM_DOORBELL_IDLE_TIMEOUT", default_value_t = 600.0)]
+    doorbell_idle_timeout: f64,
+    /// Doorbell sockets one agent holds at most; a hello beyond it is refused.
+    #[arg(long, env = "UAVSIM_DOORBELL_SOCKETS_PER_AGENT", default_value_t = 4)]
+    doorbell_sockets_per_agent: usize,
     /// Log format.
     #[arg(long, env = "UAVSIM_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     log_format: LogFormat,
@@ -374,6 +380,11 @@ async fn run(cli: Cli) -> std::process::ExitCode {
             http_header_timeout: positive_seconds("http-header-timeout", args.http_header_timeout)?,
             http_idle_timeout: positive_seconds("http-idle-timeout", args.http_idle_timeout)?,
             viewer_streams_per_tenant: args.viewer_streams_per_tenant.max(1),
+            doorbell_idle_timeout: positive_seconds(
+                "doorbell-idle-timeout",
+                args.doorbell_idle_timeout,
+            )?,
+            doorbell_sockets_per_agent: args.doorbell_sockets_per_agent.max(1),
             ..ServerConfig::default()
         })
     })();

@@ -355,6 +355,17 @@ impl Session {
         Ok((id, left))
     }
 
+    /// The token fired when `agent_id` leaves, disconnects or the session
+    /// closes (the doorbell closes its sockets on it); `None`: no such agent.
+    pub fn agent_left(&self, agent_id: &str) -> Option<CancellationToken> {
+        let st = self.lock();
+        st.agents
+            .iter()
+            .flatten()
+            .find(|a| a.id == agent_id)
+            .map(|a| a.left.clone())
+    }
+
     /// The agents' shared step-results regions ([`crate::shared`]).
     pub fn shared(&self) -> &SharedResults {
         &self.shared
