@@ -78,6 +78,8 @@ pub struct Connections {
     /// Reply bytes reserved or buffered over all connections.
     pub(crate) held_total: AtomicUsize,
     table: Mutex<HashMap<u64, Weak<ConnState>>>,
+    /// Stalled readers are a client's doing: logged once per interval.
+    stalled_log: LogEvery,
 }
 
 impl Connections {
@@ -89,6 +91,7 @@ impl Connections {
             live: AtomicUsize::new(0),
             held_total: AtomicUsize::new(0),
             table: Mutex::new(HashMap::new()),
+            stalled_log: LogEvery::new("closed a connection whose client read none of its replies"),
         })
     }
 
@@ -120,12 +123,10 @@ impl Connections {
             let waiting = c.unread.load(Ordering::Acquire) + c.buffered.load(Ordering::Acquire);
             let since = now.saturating_sub(c.last_progress_ms.load(Ordering::Acquire));
             if waiting > 0 && since > limit && !c.kill.is_cancelled() {
-                tracing::warn!(
-                    conn = c.id,
-                    unread_bytes = waiting,
-                    "closing a connection whose client read none of its replies for {} ms",
-                    since
-                );
+                self.stalled_log.hit(format_args!(
+                    "conn {}: {waiting} bytes unread for {since} ms",
+                    c.id
+                ));
                 c.kill.cancel();
                 closed += 1;
             }
