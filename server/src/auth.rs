@@ -92,9 +92,14 @@ pub struct TenantToken {
     pub tenant: Tenant,
 }
 
+/// The name of the tenant `--admin-token` makes; no tenants-file line may
+/// take it, so that tenant's sessions and quota are nobody else's.
+pub const ADMIN_TENANT: &str = "admin";
+
 impl TenantToken {
     /// Parses one line of a tenants file: `NAME TOKEN [max_sessions=N]
-    /// [max_worlds=N] [max_cost=N] [admin]`.
+    /// [max_worlds=N] [max_cost=N] [admin]`. Every field is whole (a `#`
+    /// inside one is part of it); the name [`ADMIN_TENANT`] is refused.
     pub fn parse_line(line: &str) -> Result<Self, String> {
         let mut words = line.split_whitespace();
         let (Some(name), Some(token)) = (words.next(), words.next()) else {
@@ -102,6 +107,11 @@ impl TenantToken {
                 "expected `NAME TOKEN [max_sessions=N] [max_worlds=N] [max_cost=N] [admin]`".into(),
             );
         };
+        if name == ADMIN_TENANT {
+            return Err(format!(
+                "the tenant name {ADMIN_TENANT:?} is reserved for --admin-token"
+            ));
+        }
         let mut tenant = Tenant {
             name: name.into(),
             ..Tenant::default()
@@ -116,6 +126,12 @@ impl TenantToken {
                         Some(v.parse::<u64>().map_err(|_| format!("{w}: not a count"))?)
                 }
                 None if w == "admin" => tenant.admin = true,
+                // A trailing comment would otherwise pass for a bad option.
+                _ if w.starts_with('#') => {
+                    return Err(format!(
+                        "{w}: `#` starts a comment only at the start of a line"
+                    ))
+                }
                 _ => return Err(format!("{w}: unknown option")),
             }
         }
@@ -124,6 +140,45 @@ impl TenantToken {
             tenant,
         })
     }
+}
+
+/// Parses a whole tenants file: one [`TenantToken::parse_line`] a line;
+/// blank lines and lines whose first visible character is `#` are skipped.
+/// Any bad line, a name or a token given twice, or a token among `others`
+/// (`--token`, `--admin-token`) refuses the whole file, naming the line:
+/// with a duplicate, which line wins would be a guess.
+pub fn parse_tenants_file(text: &str, others: &[&BearerToken]) -> Result<Vec<TenantToken>, String> {
+    let mut out: Vec<(usize, TenantToken)> = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let n = i + 1;
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let t = TenantToken::parse_line(line).map_err(|e| format!("line {n}: {e}"))?;
+        for (m, seen) in &out {
+            if seen.tenant.name == t.tenant.name {
+                return Err(format!(
+                    "line {n}: tenant {:?} is already named on line {m}",
+                    &*t.tenant.name
+                ));
+            }
+            if seen.token == t.token {
+                return Err(format!(
+                    "line {n}: tenant {:?} has the same token as line {m}",
+                    &*t.tenant.name
+                ));
+            }
+        }
+        if others.contains(&&t.token) {
+            return Err(format!(
+                "line {n}: tenant {:?} has the token of --token or --admin-token",
+                &*t.tenant.name
+            ));
+        }
+        out.push((n, t));
+    }
+    Ok(out.into_iter().map(|(_, t)| t).collect())
 }
 
 /// The interceptor: when no token is configured everything passes, as the
@@ -259,6 +314,43 @@ mod tests {
         assert!(!constant_time_eq(b"ab", b"abc"));
         assert!(!constant_time_eq(b"abcd", b"abc"));
         assert!(!constant_time_eq(b"", b"abc"));
+    }
+
+    fn file(text: &str) -> Result<Vec<TenantToken>, String> {
+        parse_tenants_file(text, &[])
+    }
+
+    #[test]
+    fn a_hash_inside_a_token_is_part_of_it() {
+        let t =
+            file("# tenants\n  # indented comment\n\ncarol x#longsecret max_sessions=2\n").unwrap();
+        assert_eq!(t.len(), 1);
+        assert_eq!(t[0].token.expose(), "x#longsecret");
+        assert_eq!(t[0].tenant.max_sessions, Some(2));
+        let e = file("carol tok max_sessions=2 # the lab's\n").unwrap_err();
+        assert!(e.starts_with("line 1: #:"), "{e}");
+        assert!(e.contains("start of a line"), "{e}");
+    }
+
+    #[test]
+    fn reserved_and_duplicate_entries_refuse_the_file() {
+        let e = file("alice a1\n\nadmin tok-x\n").unwrap_err();
+        assert!(e.starts_with("line 3:") && e.contains("reserved"), "{e}");
+        let e = file("alice a1\nbob b1\nalice a2\n").unwrap_err();
+        assert!(e.starts_with("line 3:") && e.contains("line 1"), "{e}");
+        let e = file("alice a1\n# c\nbob a1\n").unwrap_err();
+        assert!(
+            e.starts_with("line 3:") && e.contains("same token as line 1"),
+            "{e}"
+        );
+        assert!(!e.contains("a1"), "the message never shows the token: {e}");
+        let admin = BearerToken::new("root-tok").unwrap();
+        let e = parse_tenants_file("alice a1\nbob root-tok\n", &[&admin]).unwrap_err();
+        assert!(
+            e.starts_with("line 2:") && e.contains("--admin-token"),
+            "{e}"
+        );
+        assert_eq!(file("alice a1\nbob b1 admin\n").unwrap().len(), 2);
     }
 
     #[test]

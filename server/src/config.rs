@@ -230,7 +230,7 @@ impl ServerConfig {
             tokens.push(TenantToken {
                 token: t.clone(),
                 tenant: Tenant {
-                    name: "admin".into(),
+                    name: auth::ADMIN_TENANT.into(),
                     admin: true,
                     ..Tenant::default()
                 },

@@ -18,7 +18,7 @@ use std::time::Duration;
 
 use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
 use tracing_subscriber::EnvFilter;
-use uavsim_server::{BearerToken, Server, ServerConfig, TenantToken, TlsConfig};
+use uavsim_server::{auth, BearerToken, Server, ServerConfig, TenantToken, TlsConfig};
 
 mod healthcheck;
 
@@ -122,8 +122,10 @@ struct Args {
     #[arg(long, env = "UAVSIM_ADMIN_TOKEN", hide_env_values = true)]
     admin_token: Option<String>,
     /// More tokens, one tenant a line: `NAME TOKEN [max_sessions=N]
-    /// [max_worlds=N] [max_cost=N] [admin]` (`#` starts a comment). Each tenant sees and
-    /// closes only its own sessions.
+    /// [max_worlds=N] [max_cost=N] [admin]`; a line starting with `#` is a comment, a `#`
+    /// elsewhere is part of its field. A bad line, the name `admin`, or a
+    /// name or token given twice refuses the file. Each tenant sees and
+    /// reaches only its own sessions.
     #[arg(long, env = "UAVSIM_TENANTS_FILE")]
     tenants_file: Option<PathBuf>,
     /// Sessions at most for the unnamed tenant (--token, or every caller of
@@ -260,24 +262,16 @@ fn shutdown_signal() -> impl std::future::Future<Output = ()> {
     }
 }
 
-fn tenants(args: &Args) -> Result<Vec<TenantToken>, String> {
+/// The tenants file, parsed strictly ([`auth::parse_tenants_file`]):
+/// `others` are the `--token` and `--admin-token` it must not repeat.
+fn tenants(args: &Args, others: &[&BearerToken]) -> Result<Vec<TenantToken>, String> {
     let Some(p) = &args.tenants_file else {
         return Ok(Vec::new());
     };
     let text = String::from_utf8(read("tenants-file", p)?)
         .map_err(|_| format!("--tenants-file {}: not UTF-8", p.display()))?;
-    let mut out = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        let line = line.split('#').next().unwrap_or("").trim();
-        if line.is_empty() {
-            continue;
-        }
-        out.push(
-            TenantToken::parse_line(line)
-                .map_err(|e| format!("--tenants-file {} line {}: {e}", p.display(), i + 1))?,
-        );
-    }
-    Ok(out)
+    auth::parse_tenants_file(&text, others)
+        .map_err(|e| format!("--tenants-file {} {e}", p.display()))
 }
 
 fn read(flag: &str, path: &Path) -> Result<Vec<u8>, String> {
@@ -340,6 +334,18 @@ async fn run(cli: Cli) -> std::process::ExitCode {
     let args = cli.serve;
     init_tracing(&args);
     let config = (|| -> Result<ServerConfig, String> {
+        let token = token(&args)?;
+        let admin_token = args
+            .admin_token
+            .as_deref()
+            .map(BearerToken::new)
+            .transpose()
+            .map_err(|e| format!("--admin-token: {e}"))?;
+        if token.is_some() && token == admin_token {
+            return Err("--admin-token: is the same as --token".into());
+        }
+        let others: Vec<&BearerToken> = token.iter().chain(&admin_token).collect();
+        let tenants = tenants(&args, &others)?;
         Ok(ServerConfig {
             listen: args.listen,
             max_sessions: args.max_sessions,
@@ -355,14 +361,9 @@ async fn run(cli: Cli) -> std::process::ExitCode {
             max_total_worlds: args.max_total_worlds,
             max_concurrent_rpcs_per_connection: args.max_rpcs_per_connection.max(1),
             max_streams_per_connection: args.max_streams_per_connection.max(1),
-            token: token(&args)?,
-            admin_token: args
-                .admin_token
-                .as_deref()
-                .map(BearerToken::new)
-                .transpose()
-                .map_err(|e| format!("--admin-token: {e}"))?,
-            tenants: tenants(&args)?,
+            token,
+            admin_token,
+            tenants,
             default_quota: (args.quota_sessions, args.quota_worlds),
             default_quota_cost: args.quota_cost,
             max_connections: args.max_connections.max(1),
