@@ -112,6 +112,10 @@ pub struct ServerConfig {
     pub doorbell_idle_timeout: Duration,
     /// Doorbell sockets one agent holds at most; a hello beyond it is refused.
     pub doorbell_sockets_per_agent: usize,
+    /// Shared step-results regions one tenant holds at most
+    /// ([`crate::shared`]); the server-wide [`crate::shared::MAX_REGIONS`]
+    /// still bounds them all.
+    pub max_regions_per_tenant: usize,
 }
 
 /// TLS material, PEM-encoded.
@@ -176,6 +180,7 @@ impl Default for ServerConfig {
             viewer_streams_per_tenant: ViewerLimits::default().streams_per_tenant,
             doorbell_idle_timeout: Duration::from_secs(600),
             doorbell_sockets_per_agent: 4,
+            max_regions_per_tenant: crate::shared::DEFAULT_REGIONS_PER_TENANT,
         }
     }
 }

@@ -173,6 +173,16 @@ impl Error {
         }
     }
 
+    /// NOT_FOUND for session `id`: what an unknown id gets, and what a
+    /// caller of another tenant gets for a session that exists (the same
+    /// words, so that the answer does not tell the two apart).
+    pub fn no_session(id: &str) -> Self {
+        Self::refused(
+            Reason::SessionNotFound,
+            format!("no session {}", crate::ids::show(id)),
+        )
+    }
+
     /// Why the request failed.
     pub fn reason(&self) -> Reason {
         match self {

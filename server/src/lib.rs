@@ -160,7 +160,8 @@ impl Server {
         let svc =
             SimulatorService::new(Arc::clone(&registry), config.limits(), streams_end.clone())
                 .with_metrics(Some(Arc::clone(&metrics)))
-                .with_doorbell(doorbell.as_ref().map(|(_, address)| address.clone()));
+                .with_doorbell(doorbell.as_ref().map(|(_, address)| address.clone()))
+                .with_regions_per_tenant(config.max_regions_per_tenant);
         if let Some((listener, _)) = doorbell {
             let limits = doorbell::DoorbellLimits {
                 max_message_bytes: config.max_message_bytes,

@@ -175,6 +175,10 @@ struct Args {
     /// default; read-only, and it asks for --token like every RPC).
     #[arg(long, env = "UAVSIM_VIEWER_LISTEN")]
     viewer_listen: Option<SocketAddr>,
+    /// Shared step-results regions one tenant may hold at once (each is a
+    /// file descriptor; the server holds 256 at most over all tenants).
+    #[arg(long, env = "UAVSIM_MAX_REGIONS_PER_TENANT", default_value_t = 64)]
+    max_regions_per_tenant: usize,
     /// Serve no step doorbell: same-host clients then step over gRPC even
     /// with shared step results (the doorbell is a Linux abstract socket,
     /// open to processes of this user).
@@ -386,6 +390,7 @@ async fn run(cli: Cli) -> std::process::ExitCode {
                 args.doorbell_idle_timeout,
             )?,
             doorbell_sockets_per_agent: args.doorbell_sockets_per_agent.max(1),
+            max_regions_per_tenant: args.max_regions_per_tenant,
             ..ServerConfig::default()
         })
     })();

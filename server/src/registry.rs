@@ -10,7 +10,6 @@ use uavsim::Batch;
 use crate::auth::Tenant;
 use crate::edge::{CreateLimits, NewSession};
 use crate::error::{Error, Reason, Result};
-use crate::ids::show;
 use crate::metrics::{Load, Metrics};
 use crate::session::{Ownership, Session, SessionOptions, TickHook};
 
@@ -252,9 +251,54 @@ impl Registry {
             .unwrap_or_else(|e| e.into_inner())
             .get(id)
             .cloned()
-            .ok_or_else(|| {
-                Error::refused(Reason::SessionNotFound, format!("no session {}", show(id)))
-            })
+            .ok_or_else(|| Error::no_session(id))
+    }
+
+    /// The session `id` if `tenant` may reach it: its own, or one it holds
+    /// an agent in (joined with the session's credential). Any other is
+    /// NOT_FOUND exactly as an unknown id is, so that its existence stays hidden.
+    pub fn get_owned(&self, id: &str, tenant: &Tenant) -> Result<Arc<Session>> {
+        let session = self.get(id)?;
+        if session.admits(tenant) {
+            Ok(session)
+        } else {
+            Err(Error::no_session(id))
+        }
+    }
+
+    /// [`Registry::get_owned`], with `agent_id` an agent `tenant` joined
+    /// (another's is NOT_FOUND as an unknown agent): the check of every
+    /// agent-scoped RPC.
+    pub fn get_agent(&self, id: &str, agent_id: &str, tenant: &Tenant) -> Result<Arc<Session>> {
+        let session = self.get_owned(id, tenant)?;
+        session.check_agent_of(agent_id, tenant)?;
+        Ok(session)
+    }
+
+    /// The session `id` for a JoinSession of `tenant` holding `credential`:
+    /// one it may reach, or any whose credential it holds (a partner handed
+    /// the join secret); otherwise NOT_FOUND as an unknown id.
+    pub fn get_joinable(
+        &self,
+        id: &str,
+        tenant: &Tenant,
+        credential: &str,
+    ) -> Result<Arc<Session>> {
+        let session = self.get(id)?;
+        if session.admits(tenant) || session.takes_credential(credential) {
+            Ok(session)
+        } else {
+            Err(Error::no_session(id))
+        }
+    }
+
+    /// The session `id` as GetSession shows it: [`Registry::get_owned`],
+    /// or any for an admin (who lists them all).
+    pub fn get_visible(&self, id: &str, tenant: &Tenant) -> Result<Arc<Session>> {
+        if tenant.admin {
+            return self.get(id);
+        }
+        self.get_owned(id, tenant)
     }
 
     /// Every live session, in id order.
@@ -306,7 +350,14 @@ impl Registry {
     ) -> Result<()> {
         let session = self.get(id)?;
         if !tenant.admin {
-            session.check_owner(owner_token)?;
+            // The owner token closes from any tenant; without it, a caller
+            // that cannot reach the session learns nothing of it.
+            session
+                .check_owner(owner_token)
+                .map_err(|e| match session.admits(tenant) {
+                    true => e,
+                    false => Error::no_session(id),
+                })?;
         }
         self.close(id, why)
     }
@@ -321,9 +372,7 @@ impl Registry {
             .write()
             .unwrap_or_else(|e| e.into_inner())
             .remove(id)
-            .ok_or_else(|| {
-                Error::refused(Reason::SessionNotFound, format!("no session {}", show(id)))
-            })?;
+            .ok_or_else(|| Error::no_session(id))?;
         // Outside the registry's lock: closing takes the session's.
         session.close(why);
         Ok(())

@@ -15,7 +15,7 @@ use uavsim_proto::v1 as pb;
 use uavsim_proto::v1::simulator_server::Simulator;
 
 use crate::admission::{conn_of, reserve, Reservation};
-use crate::auth::tenant_of;
+use crate::auth::{tenant_of, Tenant};
 use crate::conn::{watch_connection, ConnInfo};
 use crate::convert::{session_info, session_spec};
 use crate::edge::{self, reply_bytes_per_world, Actions};
@@ -25,7 +25,7 @@ use crate::metrics::Metrics;
 use crate::registry::Registry;
 use crate::reply::encode_f64le;
 use crate::session::{Session, TickKind};
-use crate::shared;
+use crate::shared::{RegionQuota, DEFAULT_REGIONS_PER_TENANT};
 use crate::stream::{self, ResponseStream, StreamOut};
 
 /// Bytes a reply takes beyond its per-world arrays, at most.
@@ -66,6 +66,7 @@ pub struct SimulatorService {
     shutting_down: CancellationToken,
     metrics: Option<Arc<Metrics>>,
     doorbell: Option<Arc<str>>,
+    regions: Arc<RegionQuota>,
 }
 
 impl SimulatorService {
@@ -81,7 +82,14 @@ impl SimulatorService {
             shutting_down,
             metrics: None,
             doorbell: None,
+            regions: RegionQuota::new(DEFAULT_REGIONS_PER_TENANT),
         }
+    }
+
+    /// Lets each tenant hold at most `cap` shared step-results regions.
+    pub fn with_regions_per_tenant(mut self, cap: usize) -> Self {
+        self.regions = RegionQuota::new(cap);
+        self
     }
 
     /// Names the step doorbell's address ([`crate::doorbell`]) in
@@ -101,8 +109,11 @@ impl SimulatorService {
         &self,
         req: pb::ResetRequest,
         conn: Option<&ConnInfo>,
+        tenant: &Tenant,
     ) -> Result<(pb::ResetResponse, Option<Reservation>)> {
-        let session = self.registry.get(&req.session_id)?;
+        let session = self
+            .registry
+            .get_agent(&req.session_id, &req.agent_id, tenant)?;
         let reservation = reserve_on(conn, tick_reply_bytes(&session))?;
         let mask = edge::reset_mask(&req.mask, session.num_worlds())?;
         let kind = TickKind::Reset {
@@ -113,14 +124,26 @@ impl SimulatorService {
         Ok((reply.into_reset()?, reservation))
     }
 
-    /// A Step as the RPC runs it (also the doorbell's step), timed.
+    /// The doorbell's step, timed. No tenant is asked: the doorbell's
+    /// hello matched the agent's region token, which only a
+    /// ShareStepResults of the agent's own tenant hands out.
     pub(crate) async fn step_inner(
         &self,
         req: pb::StepRequest,
         conn: Option<&ConnInfo>,
     ) -> Result<(pb::StepResponse, Option<Reservation>)> {
+        self.step_timed(req, conn, None).await
+    }
+
+    /// A Step as the RPC runs it for `tenant` (`None`: the doorbell's), timed.
+    async fn step_timed(
+        &self,
+        req: pb::StepRequest,
+        conn: Option<&ConnInfo>,
+        tenant: Option<&Tenant>,
+    ) -> Result<(pb::StepResponse, Option<Reservation>)> {
         let t0 = std::time::Instant::now();
-        let r = self.step_once(req, conn).await;
+        let r = self.step_once(req, conn, tenant).await;
         if let Some(m) = &self.metrics {
             if r.is_ok() {
                 m.step_seconds.observe(t0.elapsed().as_secs_f64());
@@ -133,8 +156,12 @@ impl SimulatorService {
         &self,
         req: pb::StepRequest,
         conn: Option<&ConnInfo>,
+        tenant: Option<&Tenant>,
     ) -> Result<(pb::StepResponse, Option<Reservation>)> {
-        let session = self.registry.get(&req.session_id)?;
+        let session = match tenant {
+            Some(t) => self.registry.get_agent(&req.session_id, &req.agent_id, t)?,
+            None => self.registry.get(&req.session_id)?,
+        };
         if req.shared_results {
             // Refused before anything steps: the tick must not be lost.
             session.shared().check(&req.agent_id)?;
@@ -158,18 +185,26 @@ impl SimulatorService {
 
     /// Answers one stream request; the reply's bytes stay reserved on the
     /// connection until the stream hands it to the encoder.
-    async fn stream_one(&self, req: pb::StreamRequest, conn: Option<ConnInfo>) -> StreamOut {
+    async fn stream_one(
+        &self,
+        req: pb::StreamRequest,
+        conn: Option<ConnInfo>,
+        tenant: &Tenant,
+    ) -> StreamOut {
         use pb::stream_response::Kind as Out;
         let conn = conn.as_ref();
         let kind = match req.kind {
             Some(pb::stream_request::Kind::Step(s)) => {
                 let span = tracing::debug_span!("stream_step", session_id = %s.session_id);
-                let r = self.step_inner(s, conn).instrument(span).await;
+                let r = self
+                    .step_timed(s, conn, Some(tenant))
+                    .instrument(span)
+                    .await;
                 r.map(|(r, res)| (Out::Step(r), res))
             }
             Some(pb::stream_request::Kind::Reset(r)) => {
                 let span = tracing::debug_span!("stream_reset", session_id = %r.session_id);
-                let r = self.reset_inner(r, conn).instrument(span).await;
+                let r = self.reset_inner(r, conn, tenant).instrument(span).await;
                 r.map(|(r, res)| (Out::Reset(r), res))
             }
             None => Err(Error::invalid("kind", "a step or a reset is required")),
@@ -292,12 +327,13 @@ impl Simulator for SimulatorService {
         &self,
         request: Request<pb::GetSessionRequest>,
     ) -> Result<Response<pb::SessionInfo>, Status> {
+        let tenant = tenant_of(&request);
         let conn = conn_of(request.extensions()).cloned();
         let req = request.into_inner();
         let _e = tracing::debug_span!("GetSession", session_id = %req.session_id).entered();
         let r = self
             .registry
-            .get(&req.session_id)
+            .get_visible(&req.session_id, &tenant)
             .and_then(|s| budgeted(conn.as_ref(), session_info(&s.info())));
         log_result(&r);
         Ok(r?)
@@ -345,11 +381,14 @@ impl Simulator for SimulatorService {
         &self,
         request: Request<pb::JoinSessionRequest>,
     ) -> Result<Response<pb::JoinSessionResponse>, Status> {
+        let tenant = tenant_of(&request);
         let conn = conn_of(request.extensions()).cloned();
         let req = request.into_inner();
         let _e = tracing::info_span!("JoinSession", session_id = %req.session_id).entered();
         let r = (|| {
-            let session = self.registry.get(&req.session_id)?;
+            let session = self
+                .registry
+                .get_joinable(&req.session_id, &tenant, &req.credential)?;
             let role = edge::role("role", req.role)?;
             let reply = pb::JoinSessionResponse {
                 agent_id: String::new(),
@@ -357,11 +396,13 @@ impl Simulator for SimulatorService {
             };
             // Reserved before joining, so that a refusal takes no role.
             let reservation = reserve_on(conn.as_ref(), prost::Message::encoded_len(&reply) + 64)?;
-            let (agent_id, left) = session.join(role, &req.credential)?;
+            let (agent_id, left) = session.join_as(role, &req.credential, &tenant.name)?;
             if let Some(conn) = &conn {
                 watch_connection(&session, agent_id.clone(), left, conn);
             }
-            tracing::info!(%role, %agent_id, conn = conn.as_ref().map(|c| c.id), "agent joined");
+            // The agent id is a handle on the agent: never above DEBUG.
+            tracing::info!(%role, conn = conn.as_ref().map(|c| c.id), "agent joined");
+            tracing::debug!(%agent_id, "agent joined");
             Ok(with_reservation(
                 pb::JoinSessionResponse { agent_id, ..reply },
                 reservation,
@@ -375,15 +416,17 @@ impl Simulator for SimulatorService {
         &self,
         request: Request<pb::LeaveSessionRequest>,
     ) -> Result<Response<pb::LeaveSessionResponse>, Status> {
+        let tenant = tenant_of(&request);
         let req = request.into_inner();
         let _e = tracing::info_span!("LeaveSession", session_id = %req.session_id).entered();
         let r = self
             .registry
-            .get(&req.session_id)
+            .get_agent(&req.session_id, &req.agent_id, &tenant)
             .and_then(|s| s.leave(&req.agent_id))
             .map(|()| pb::LeaveSessionResponse {});
         if r.is_ok() {
-            tracing::info!(agent_id = %req.agent_id, "agent left");
+            tracing::info!("agent left");
+            tracing::debug!(agent_id = %req.agent_id, "agent left");
         }
         log_result(&r);
         Ok(Response::new(r?))
@@ -393,11 +436,12 @@ impl Simulator for SimulatorService {
         &self,
         request: Request<pb::ResetRequest>,
     ) -> Result<Response<pb::ResetResponse>, Status> {
+        let tenant = tenant_of(&request);
         let conn = conn_of(request.extensions()).cloned();
         let req = request.into_inner();
         let span = tracing::debug_span!("Reset", session_id = %req.session_id);
         let r = self
-            .reset_inner(req, conn.as_ref())
+            .reset_inner(req, conn.as_ref(), &tenant)
             .instrument(span.clone())
             .await;
         span.in_scope(|| log_result(&r));
@@ -409,11 +453,12 @@ impl Simulator for SimulatorService {
         &self,
         request: Request<pb::StepRequest>,
     ) -> Result<Response<pb::StepResponse>, Status> {
+        let tenant = tenant_of(&request);
         let conn = conn_of(request.extensions()).cloned();
         let req = request.into_inner();
         let span = tracing::debug_span!("Step", session_id = %req.session_id);
         let r = self
-            .step_inner(req, conn.as_ref())
+            .step_timed(req, conn.as_ref(), Some(&tenant))
             .instrument(span.clone())
             .await;
         span.in_scope(|| log_result(&r));
@@ -425,16 +470,18 @@ impl Simulator for SimulatorService {
         &self,
         request: Request<pb::ShareStepResultsRequest>,
     ) -> Result<Response<pb::ShareStepResultsResponse>, Status> {
+        let tenant = tenant_of(&request);
         let req = request.into_inner();
         let _e = tracing::debug_span!("ShareStepResults", session_id = %req.session_id).entered();
-        let r = self.registry.get(&req.session_id).and_then(|s| {
-            s.check_agent(&req.agent_id)?;
-            let caps = shared::capacities(s.num_worlds(), s.observation_size());
-            let joined = |id: &str| s.check_agent(id).is_ok();
-            let mut reply = s.shared().share(&req.agent_id, caps, new_token(), joined)?;
+        let r = (|| {
+            let s = self
+                .registry
+                .get_agent(&req.session_id, &req.agent_id, &tenant)?;
+            let lease = || self.regions.take(&tenant.name);
+            let mut reply = s.share_results(&req.agent_id, new_token(), lease)?;
             reply.doorbell = self.doorbell.as_deref().unwrap_or_default().to_string();
             Ok(reply)
-        });
+        })();
         log_result(&r);
         Ok(Response::new(r?))
     }
@@ -443,12 +490,13 @@ impl Simulator for SimulatorService {
         &self,
         request: Request<pb::GetWorldStatesRequest>,
     ) -> Result<Response<pb::WorldStates>, Status> {
+        let tenant = tenant_of(&request);
         let conn = conn_of(request.extensions()).cloned();
         let req = request.into_inner();
         let _e = tracing::debug_span!("GetWorldStates", session_id = %req.session_id).entered();
         let r = self
             .registry
-            .get(&req.session_id)
+            .get_agent(&req.session_id, &req.agent_id, &tenant)
             .and_then(|s| s.world_states(&req.agent_id))
             .and_then(|(tick, states)| {
                 let reply = pb::WorldStates {
@@ -468,14 +516,15 @@ impl Simulator for SimulatorService {
         &self,
         request: Request<Streaming<pb::StreamRequest>>,
     ) -> Result<Response<Self::StepStreamStream>, Status> {
+        let tenant = tenant_of(&request);
         let conn = conn_of(request.extensions()).cloned();
         let (answering, refusing) = (self.clone(), self.clone());
         let responses = stream::serve(
             request.into_inner(),
             self.shutting_down.clone(),
             move |req| {
-                let (svc, conn) = (answering.clone(), conn.clone());
-                async move { svc.stream_one(req, conn).await }
+                let (svc, conn, tenant) = (answering.clone(), conn.clone(), Arc::clone(&tenant));
+                async move { svc.stream_one(req, conn, &tenant).await }
             },
             move |request_id, e| refusing.refusal(request_id, e),
         );

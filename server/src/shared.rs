@@ -7,9 +7,13 @@
 //! the client read-only through `/proc/<pid>/fd/<fd>`; its unary Steps with
 //! `shared_results` then carry only the tick, and the arrays land in the
 //! region. The layout is the proto's `ShareStepResultsResponse` comment.
+//!
+//! Each region is held under a [`Lease`] of its tenant's [`RegionQuota`],
+//! and lives no longer than its agent: the session drops it when the agent
+//! leaves or disconnects and when the session closes.
 
 use std::collections::HashMap;
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 use bytes::Bytes;
 use subtle::ConstantTimeEq;
@@ -20,6 +24,82 @@ use crate::error::{Error, Reason, Result};
 /// Regions alive at most in the whole server: each holds a file
 /// descriptor, which a flood of sessions must not exhaust.
 pub const MAX_REGIONS: usize = 256;
+
+/// Regions one tenant holds at most unless configured
+/// ([`crate::ServerConfig::max_regions_per_tenant`]).
+pub const DEFAULT_REGIONS_PER_TENANT: usize = 64;
+
+/// How many regions each tenant holds, against one cap for every tenant:
+/// one tenant filling the server's [`MAX_REGIONS`] must not leave the
+/// others none.
+#[derive(Debug)]
+pub struct RegionQuota {
+    cap: usize,
+    held: Mutex<HashMap<Arc<str>, usize>>,
+}
+
+impl RegionQuota {
+    /// A quota of `cap` regions per tenant.
+    pub fn new(cap: usize) -> Arc<Self> {
+        Arc::new(Self {
+            cap,
+            held: Mutex::default(),
+        })
+    }
+
+    /// One more region for `tenant`, given back when the lease drops; or
+    /// RESOURCE_EXHAUSTED (`TENANT_QUOTA`) when it holds its cap.
+    pub fn take(self: &Arc<Self>, tenant: &Arc<str>) -> Result<Lease> {
+        let mut held = self.lock();
+        let n = held.entry(Arc::clone(tenant)).or_default();
+        if *n >= self.cap {
+            return Err(Error::refused(
+                Reason::TenantQuota,
+                format!(
+                    "this tenant already holds its {} shared step-results regions: \
+                     step over the network, or let an agent that shares leave",
+                    self.cap
+                ),
+            ));
+        }
+        *n += 1;
+        Ok(Lease {
+            quota: Arc::clone(self),
+            tenant: Arc::clone(tenant),
+        })
+    }
+
+    /// Regions `tenant` holds now.
+    pub fn held(&self, tenant: &str) -> usize {
+        self.lock().get(tenant).copied().unwrap_or(0)
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, HashMap<Arc<str>, usize>> {
+        // Counts only change by one under the lock: a poisoned map is whole.
+        self.held
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+    }
+}
+
+/// One region's place in its tenant's [`RegionQuota`].
+#[derive(Debug)]
+pub struct Lease {
+    quota: Arc<RegionQuota>,
+    tenant: Arc<str>,
+}
+
+impl Drop for Lease {
+    fn drop(&mut self) {
+        let mut held = self.quota.lock();
+        if let Some(n) = held.get_mut(&self.tenant) {
+            *n = n.saturating_sub(1);
+            if *n == 0 {
+                held.remove(&self.tenant);
+            }
+        }
+    }
+}
 
 /// Arrays of a StepResponse, in field order.
 pub const ARRAYS: usize = 10;
@@ -36,7 +116,13 @@ pub fn capacities(num_worlds: usize, obs_size: usize) -> [usize; ARRAYS] {
 /// The regions of one session's agents, by agent id.
 #[derive(Default)]
 pub struct SharedResults {
-    regions: Mutex<HashMap<String, platform::Region>>,
+    regions: Mutex<HashMap<String, Held>>,
+}
+
+/// A region and its place in its tenant's quota (given back with it).
+struct Held {
+    region: platform::Region,
+    _lease: Lease,
 }
 
 impl std::fmt::Debug for SharedResults {
@@ -46,27 +132,51 @@ impl std::fmt::Debug for SharedResults {
 }
 
 impl SharedResults {
-    /// A new region for `agent_id` sized by `caps` (replacing its old one);
-    /// regions of agents for whom `joined` is false are dropped first, so a
-    /// session never holds more than its agents' regions.
+    /// A new region for `agent_id` sized by `caps`. An agent that has one
+    /// gets it replaced under the same lease (so a tenant at its cap can
+    /// still re-share, and a failure leaves the old region in place);
+    /// otherwise `lease` is taken first. The caller has checked the agent.
     pub fn share(
         &self,
         agent_id: &str,
         caps: [usize; ARRAYS],
         token: u64,
-        joined: impl Fn(&str) -> bool,
+        lease: impl FnOnce() -> Result<Lease>,
     ) -> Result<pb::ShareStepResultsResponse> {
-        let region = platform::Region::new(caps, token)?;
-        let reply = pb::ShareStepResultsResponse {
+        let mut regions = self.lock();
+        let region = match regions.get_mut(agent_id) {
+            Some(held) => {
+                held.region = platform::Region::new(caps, token)?;
+                &held.region
+            }
+            None => {
+                let lease = lease()?;
+                let region = platform::Region::new(caps, token)?;
+                let held = regions.entry(agent_id.to_string()).or_insert(Held {
+                    region,
+                    _lease: lease,
+                });
+                &held.region
+            }
+        };
+        Ok(pb::ShareStepResultsResponse {
             path: region.path(),
             size: region.len() as u64,
             token,
             doorbell: String::new(),
-        };
-        let mut regions = self.lock();
-        regions.retain(|id, _| joined(id));
-        regions.insert(agent_id.to_string(), region);
-        Ok(reply)
+        })
+    }
+
+    /// Drops `agent_id`'s region, if any (its agent left).
+    pub fn remove(&self, agent_id: &str) {
+        let gone = self.lock().remove(agent_id);
+        drop(gone);
+    }
+
+    /// Drops every region (the session closed).
+    pub fn clear(&self) {
+        let gone = std::mem::take(&mut *self.lock());
+        drop(gone);
     }
 
     /// Ok when `agent_id` has a region (FAILED_PRECONDITION otherwise).
@@ -82,14 +192,14 @@ impl SharedResults {
     pub fn has_token(&self, agent_id: &str, token: u64) -> bool {
         self.lock()
             .get(agent_id)
-            .is_some_and(|r| bool::from(r.token().ct_eq(&token)))
+            .is_some_and(|h| bool::from(h.region.token().ct_eq(&token)))
     }
 
     /// Moves `reply`'s arrays into `agent_id`'s region, leaving them empty
     /// and `shared_results` set (FAILED_PRECONDITION without a region).
     pub fn deliver(&self, agent_id: &str, reply: &mut pb::StepResponse) -> Result<()> {
         let mut regions = self.lock();
-        let region = regions.get_mut(agent_id).ok_or_else(not_shared)?;
+        let region = &mut regions.get_mut(agent_id).ok_or_else(not_shared)?.region;
         let tick = reply.tick;
         let arrays: [&mut Bytes; ARRAYS] = [
             &mut reply.observations,
@@ -111,7 +221,7 @@ impl SharedResults {
         Ok(())
     }
 
-    fn lock(&self) -> std::sync::MutexGuard<'_, HashMap<String, platform::Region>> {
+    fn lock(&self) -> std::sync::MutexGuard<'_, HashMap<String, Held>> {
         // A panic elsewhere cannot leave a region half-valid for the server:
         // the client checks each step's tick.
         self.regions

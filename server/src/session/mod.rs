@@ -31,6 +31,7 @@ mod barrier;
 mod meta;
 mod ownership;
 mod states;
+mod tenancy;
 mod tick;
 
 use std::sync::{Arc, Mutex, MutexGuard, TryLockError};
@@ -40,7 +41,7 @@ use tokio_util::sync::CancellationToken;
 use uavsim::{Batch, Role, TickCost};
 
 use crate::error::{Error, Reason, Result};
-use crate::ids::{new_id, show};
+use crate::ids::new_id;
 use crate::metrics::Metrics;
 use crate::reply::StepEncoder;
 use crate::shared::SharedResults;
@@ -61,6 +62,8 @@ pub type TickHook = Arc<dyn Fn(&str) + Send + Sync>;
 /// An agent holding a role.
 struct Agent {
     id: String,
+    /// The tenant that joined it: only its calls reach this agent.
+    tenant: Arc<str>,
     /// Fired when the agent leaves (stops its disconnect watcher).
     left: CancellationToken,
 }
@@ -309,8 +312,18 @@ impl Session {
 
     /// Takes `role` for a caller holding `credential` (the owner token or
     /// the join secret) and returns the new agent's id and a token fired
-    /// when it leaves.
+    /// when it leaves. The agent is the session's own tenant's.
     pub fn join(&self, role: Role, credential: &str) -> Result<(String, CancellationToken)> {
+        self.join_as(role, credential, &self.ownership.tenant)
+    }
+
+    /// [`Session::join`] for an agent of `tenant`.
+    pub fn join_as(
+        &self,
+        role: Role,
+        credential: &str,
+        tenant: &Arc<str>,
+    ) -> Result<(String, CancellationToken)> {
         if !self.ownership.may_join(credential) {
             return Err(Error::refused(
                 Reason::BadCredential,
@@ -347,6 +360,7 @@ impl Session {
         let left = CancellationToken::new();
         st.agents[role.index()] = Some(Agent {
             id: id.clone(),
+            tenant: Arc::clone(tenant),
             left: left.clone(),
         });
         st.departed[role.index()] = false;
@@ -387,20 +401,7 @@ impl Session {
                     .as_ref()
                     .is_some_and(|a| a.id == agent_id)
             })
-            .ok_or_else(|| {
-                Error::refused(
-                    Reason::AgentNotFound,
-                    // A client that opens a connection per call (grpcurl) meets
-                    // this after JoinSession: say why.
-                    format!(
-                        "agent {} has not joined session {}, or has left it: an agent \
-                         belongs to the connection it joined on, and leaves when that \
-                         connection closes",
-                        show(agent_id),
-                        self.id
-                    ),
-                )
-            })
+            .ok_or_else(|| self.no_agent(agent_id))
     }
 
     /// Gives `agent_id`'s role back; a partner waiting in a tick gets ABORTED.
@@ -427,6 +428,9 @@ impl Session {
 
     fn remove_agent(&self, st: &mut State, role: Role, why: &str) {
         if let Some(agent) = st.agents[role.index()].take() {
+            // Its region goes with it: nobody else may use it, and it counts
+            // against its tenant's cap.
+            self.shared.remove(&agent.id);
             agent.left.cancel();
             st.departed[role.index()] = true;
             self.meta.set_joined(role, false);
@@ -479,6 +483,7 @@ impl Session {
     fn close_locked(&self, st: &mut State, why: &str) {
         self.meta.set_closed();
         self.view.close();
+        self.shared.clear();
         self.meta.clear_joined();
         for agent in st.agents.iter_mut().filter_map(Option::take) {
             agent.left.cancel();
