@@ -8,6 +8,11 @@
 //! `shared_results` then carry only the tick, and the arrays land in the
 //! region. The layout is the proto's `ShareStepResultsResponse` comment.
 //!
+//! Only the server writes a region: once mapped, it is sealed against
+//! future writes (`F_SEAL_FUTURE_WRITE`), so another process opening the
+//! same `/proc` path read-write can neither `write()` it nor map it
+//! writable; the server's own mapping, made first, still works.
+//!
 //! Each region is held under a [`Lease`] of its tenant's [`RegionQuota`],
 //! and lives no longer than its agent: the session drops it when the agent
 //! leaves or disconnects and when the session closes.
@@ -294,7 +299,7 @@ mod platform {
             .map_err(|e| failed("memfd_create", e))?;
             rustix::fs::ftruncate(&fd, len as u64).map_err(|e| failed("ftruncate", e))?;
             // Sealed at its size: no process can make the server's writes fault.
-            rustix::fs::fcntl_add_seals(&fd, SealFlags::SHRINK | SealFlags::GROW | SealFlags::SEAL)
+            rustix::fs::fcntl_add_seals(&fd, SealFlags::SHRINK | SealFlags::GROW)
                 .map_err(|e| failed("seal", e))?;
             // SAFETY: a fresh shared mapping of a file of exactly `len` bytes
             // that can no longer change size.
@@ -309,6 +314,16 @@ mod platform {
                 )
             }
             .map_err(|e| failed("mmap", e))? as *mut u8;
+            // Only now, with the server's writable mapping made: from here no
+            // write() and no new writable mapping, by anyone (the server
+            // needs neither). SEAL last, so nobody can change the seals.
+            let sealed =
+                rustix::fs::fcntl_add_seals(&fd, SealFlags::FUTURE_WRITE | SealFlags::SEAL);
+            if let Err(e) = sealed {
+                // SAFETY: the mapping just made, unmapped once.
+                let _ = unsafe { rustix::mm::munmap(ptr as *mut _, len) };
+                return Err(failed("seal against writes", e));
+            }
             std::mem::forget(slot);
             let mut region = Self {
                 fd,
