@@ -204,14 +204,16 @@ class Agent:
         Returns:
             True when the region is mapped; False when the server is not
             reachable that way (another host, container or OS, an older
-            server, its cap of regions reached): steps then go over the
-            network as before.
+            server, its cap of regions or this tenant's reached): steps then
+            go over the network as before (an agent that already shares
+            keeps its region).
         """
         req = pb.ShareStepResultsRequest(session_id=self.session_id, agent_id=self.agent_id)
         try:
             reply = self.client._call("ShareStepResults", req, timeout)
         except UavsimError as exc:
-            # An older server or another OS, a failed memfd, the server's cap on regions.
+            # An older server or another OS, a failed memfd, the server's or
+            # the tenant's cap on regions.
             if exc.code in (
                 grpc.StatusCode.UNIMPLEMENTED,
                 grpc.StatusCode.INTERNAL,
