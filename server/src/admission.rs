@@ -31,10 +31,10 @@ use futures_util::FutureExt;
 use http_body::{Body, Frame, SizeHint};
 use tokio::sync::{OwnedSemaphorePermit, Semaphore};
 use tonic::codegen::http;
-use tonic::Status;
+use tonic::{Response, Status};
 
 use crate::conn::{ConnInfo, ConnState};
-use crate::error::{Error, Reason};
+use crate::error::{Error, Reason, Result};
 
 /// Largest piece of a reply handed to HTTP/2 at once.
 pub const CHUNK_BYTES: usize = 16 * 1024;
@@ -124,6 +124,32 @@ pub fn reserve(conn: &ConnInfo, bytes: usize) -> Result<Reservation, Error> {
         ));
     }
     Ok(reservation)
+}
+
+/// Reserves `bytes` on the request's connection (nothing without one, as
+/// when the fuzzing harness calls the service directly).
+pub(crate) fn reserve_on(conn: Option<&ConnInfo>, bytes: usize) -> Result<Option<Reservation>> {
+    conn.map(|c| reserve(c, bytes)).transpose()
+}
+
+/// `reply` as a response whose bytes are counted on the connection, or
+/// RESOURCE_EXHAUSTED when its budget is spent.
+pub(crate) fn budgeted<T: prost::Message>(
+    conn: Option<&ConnInfo>,
+    reply: T,
+) -> Result<Response<T>> {
+    let reservation = reserve_on(conn, reply.encoded_len())?;
+    Ok(with_reservation(reply, reservation))
+}
+
+/// `reply` as a response that carries `reservation` (its bytes stay
+/// counted on the connection until the body is sent).
+pub(crate) fn with_reservation<T>(reply: T, reservation: Option<Reservation>) -> Response<T> {
+    let mut resp = Response::new(reply);
+    if let Some(r) = reservation {
+        resp.extensions_mut().insert(r);
+    }
+    resp
 }
 
 /// The `grpc-timeout` header's duration (`<digits><H|M|S|m|u|n>`), if valid.

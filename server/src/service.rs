@@ -14,7 +14,7 @@ use uavsim::SimConfig;
 use uavsim_proto::v1 as pb;
 use uavsim_proto::v1::simulator_server::Simulator;
 
-use crate::admission::{conn_of, reserve, Reservation};
+use crate::admission::{budgeted, conn_of, reserve_on, with_reservation, Reservation};
 use crate::auth::{tenant_of, Tenant};
 use crate::conn::{watch_connection, ConnInfo};
 use crate::convert::{session_info, session_spec};
@@ -35,27 +35,6 @@ const REPLY_OVERHEAD: usize = 256;
 /// connection before the tick (so a refusal advances nothing).
 fn tick_reply_bytes(session: &Session) -> usize {
     session.num_worlds() * reply_bytes_per_world(session.observation_size()) + REPLY_OVERHEAD
-}
-
-/// Reserves `bytes` on the request's connection (nothing without one, as
-/// when the fuzzing harness calls the service directly).
-fn reserve_on(conn: Option<&ConnInfo>, bytes: usize) -> Result<Option<Reservation>> {
-    conn.map(|c| reserve(c, bytes)).transpose()
-}
-
-/// `reply` as a response whose bytes are counted on the connection, or
-/// RESOURCE_EXHAUSTED when its budget is spent.
-fn budgeted<T: prost::Message>(conn: Option<&ConnInfo>, reply: T) -> Result<Response<T>> {
-    let reservation = reserve_on(conn, reply.encoded_len())?;
-    Ok(with_reservation(reply, reservation))
-}
-
-fn with_reservation<T>(reply: T, reservation: Option<Reservation>) -> Response<T> {
-    let mut resp = Response::new(reply);
-    if let Some(r) = reservation {
-        resp.extensions_mut().insert(r);
-    }
-    resp
 }
 
 /// The service's state, shared by every RPC.

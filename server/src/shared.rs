@@ -74,11 +74,6 @@ impl RegionQuota {
         })
     }
 
-    /// Regions `tenant` holds now.
-    pub fn held(&self, tenant: &str) -> usize {
-        self.lock().get(tenant).copied().unwrap_or(0)
-    }
-
     fn lock(&self) -> std::sync::MutexGuard<'_, HashMap<Arc<str>, usize>> {
         // Counts only change by one under the lock: a poisoned map is whole.
         self.held

@@ -79,7 +79,7 @@ async fn a_region_refuses_every_writer_but_the_server() {
 
     // The server's own writes still land: the same bytes as the network.
     for k in 0..20 {
-        let acts = pack(&vec![if k % 2 == 0 { 0.9 } else { 0.3 }; 16]);
+        let acts = pack(&[if k % 2 == 0 { 0.9 } else { 0.3 }; 16]);
         let net = step(&mut c, &s_net, &a_net, acts.clone()).await.unwrap();
         let shm = c
             .step(pb::StepRequest {
