@@ -270,9 +270,14 @@ impl Registry {
     /// (another's is NOT_FOUND as an unknown agent): the check of every
     /// agent-scoped RPC.
     pub fn get_agent(&self, id: &str, agent_id: &str, tenant: &Tenant) -> Result<Arc<Session>> {
-        let session = self.get_owned(id, tenant)?;
-        session.check_agent_of(agent_id, tenant)?;
-        Ok(session)
+        let session = self.get(id)?;
+        // An agent of this tenant's proves the session reachable: one lock
+        // on the hot path. Only a refusal asks which NOT_FOUND to give.
+        match session.check_agent_of(agent_id, tenant) {
+            Ok(()) => Ok(session),
+            Err(_) if !session.admits(tenant) => Err(Error::no_session(id)),
+            Err(e) => Err(e),
+        }
     }
 
     /// The session `id` for a JoinSession of `tenant` holding `credential`:

@@ -203,3 +203,67 @@ async fn another_tenant_cannot_reach_a_session_or_its_agent() {
         .unwrap();
     server.shutdown().await;
 }
+
+#[tokio::test]
+async fn a_partner_tenant_reaches_only_its_own_agent() {
+    let mut cfg = config();
+    cfg.tenants = vec![
+        TenantToken::parse_line("alice tok-alice").unwrap(),
+        TenantToken::parse_line("bob tok-bob").unwrap(),
+    ];
+    let server = start_with(cfg).await;
+    let mut alice = as_token(&server, "tok-alice").await;
+    let mut bob = as_token(&server, "tok-bob").await;
+    let created = alice
+        .create_session(create_req(pb::Scenario::Intercept, 1, 2))
+        .await
+        .unwrap()
+        .into_inner();
+    let s = created.session_id.clone();
+    let join = |role: pb::Role, credential: &str| pb::JoinSessionRequest {
+        session_id: s.clone(),
+        role: role as i32,
+        credential: credential.into(),
+    };
+    let e = alice
+        .join_session(join(pb::Role::Evader, &created.owner_token))
+        .await
+        .unwrap()
+        .into_inner()
+        .agent_id;
+    // Bob was handed the join secret: he plays the interceptor.
+    let i = bob
+        .join_session(join(pb::Role::Interceptor, &created.join_secret))
+        .await
+        .unwrap()
+        .into_inner()
+        .agent_id;
+    // Each reaches the session, but not the other's agent.
+    for (c, other) in [(&mut bob, &e), (&mut alice, &i)] {
+        assert_status(
+            c.leave_session(pb::LeaveSessionRequest {
+                session_id: s.clone(),
+                agent_id: other.clone(),
+            })
+            .await,
+            Code::NotFound,
+            "has not joined",
+        );
+        c.get_session(pb::GetSessionRequest {
+            session_id: s.clone(),
+        })
+        .await
+        .unwrap();
+    }
+    // Both agents are still there and tick together.
+    let reset = |a: &str| pb::ResetRequest {
+        session_id: s.clone(),
+        agent_id: a.to_string(),
+        mask: Bytes::new(),
+        seed: None,
+    };
+    let (ra, rb) = tokio::join!(alice.reset(reset(&e)), bob.reset(reset(&i)));
+    assert_eq!(ra.unwrap().into_inner().tick, 1);
+    assert_eq!(rb.unwrap().into_inner().tick, 1);
+    server.shutdown().await;
+}
