@@ -254,21 +254,11 @@ impl Registry {
             .ok_or_else(|| Error::no_session(id))
     }
 
-    /// The session `id` if `tenant` may reach it: its own, or one it holds
-    /// an agent in (joined with the session's credential). Any other is
-    /// NOT_FOUND exactly as an unknown id is, so that its existence stays hidden.
-    pub fn get_owned(&self, id: &str, tenant: &Tenant) -> Result<Arc<Session>> {
-        let session = self.get(id)?;
-        if session.admits(tenant) {
-            Ok(session)
-        } else {
-            Err(Error::no_session(id))
-        }
-    }
-
-    /// [`Registry::get_owned`], with `agent_id` an agent `tenant` joined
-    /// (another's is NOT_FOUND as an unknown agent): the check of every
-    /// agent-scoped RPC.
+    /// The session `id` and its agent `agent_id`, if `tenant` joined that
+    /// agent: the check of every agent-scoped RPC. A session the tenant
+    /// cannot reach (not its own, no agent of its in it) is NOT_FOUND in
+    /// the words an unknown id gets; another tenant's agent in a session it
+    /// can reach is NOT_FOUND as an unknown agent.
     pub fn get_agent(&self, id: &str, agent_id: &str, tenant: &Tenant) -> Result<Arc<Session>> {
         let session = self.get(id)?;
         // An agent of this tenant's proves the session reachable: one lock
@@ -295,15 +285,6 @@ impl Registry {
         } else {
             Err(Error::no_session(id))
         }
-    }
-
-    /// The session `id` as GetSession shows it: [`Registry::get_owned`],
-    /// or any for an admin (who lists them all).
-    pub fn get_visible(&self, id: &str, tenant: &Tenant) -> Result<Arc<Session>> {
-        if tenant.admin {
-            return self.get(id);
-        }
-        self.get_owned(id, tenant)
     }
 
     /// Every live session, in id order.
@@ -355,14 +336,7 @@ impl Registry {
     ) -> Result<()> {
         let session = self.get(id)?;
         if !tenant.admin {
-            // The owner token closes from any tenant; without it, a caller
-            // that cannot reach the session learns nothing of it.
-            session
-                .check_owner(owner_token)
-                .map_err(|e| match session.admits(tenant) {
-                    true => e,
-                    false => Error::no_session(id),
-                })?;
+            session.check_owner(owner_token)?;
         }
         self.close(id, why)
     }

@@ -306,13 +306,12 @@ impl Simulator for SimulatorService {
         &self,
         request: Request<pb::GetSessionRequest>,
     ) -> Result<Response<pb::SessionInfo>, Status> {
-        let tenant = tenant_of(&request);
         let conn = conn_of(request.extensions()).cloned();
         let req = request.into_inner();
         let _e = tracing::debug_span!("GetSession", session_id = %req.session_id).entered();
         let r = self
             .registry
-            .get_visible(&req.session_id, &tenant)
+            .get(&req.session_id)
             .and_then(|s| budgeted(conn.as_ref(), session_info(&s.info())));
         log_result(&r);
         Ok(r?)

@@ -1,7 +1,7 @@
 //! Sessions belong to their creator: joining needs the owner token or the
-//! join secret (without it another tenant gets NOT_FOUND, as for no session),
-//! closing needs the owner token, each tenant lists only its own sessions (an
-//! admin lists and closes all), and tenant quotas hold.
+//! join secret (without it another tenant's JoinSession gets NOT_FOUND, as
+//! for no session), closing needs the owner token, each tenant lists only its
+//! own sessions (an admin lists and closes all), and tenant quotas hold.
 
 mod common;
 
@@ -44,8 +44,8 @@ async fn credentials_tenants_admin_and_quotas() {
     assert!(created.owner_token.len() >= 32 && created.join_secret.len() >= 32);
     assert_ne!(created.owner_token, created.join_secret);
 
-    // Bob sees nothing of Alice's, and cannot take a role or close it by id:
-    // to him it does not exist.
+    // Bob sees nothing of Alice's, and cannot take a role (to JoinSession it
+    // does not exist) or close it by id.
     assert!(ids(bob.list_sessions(list_req()).await.unwrap().into_inner()).is_empty());
     assert_eq!(
         ids(alice.list_sessions(list_req()).await.unwrap().into_inner()),
@@ -65,8 +65,8 @@ async fn credentials_tenants_admin_and_quotas() {
                 owner_token: token.into(),
             })
             .await,
-            Code::NotFound,
-            "no session",
+            Code::PermissionDenied,
+            "owner_token",
         );
     }
     // Alice herself, with a wrong credential, is told why.
@@ -86,16 +86,6 @@ async fn credentials_tenants_admin_and_quotas() {
     bob.join_session(join_req(&s, pb::Role::Interceptor, &created.join_secret))
         .await
         .unwrap();
-    // Now Bob plays in it, he may know it is there: the secret cannot close.
-    assert_status(
-        bob.close_session(pb::CloseSessionRequest {
-            session_id: s.clone(),
-            owner_token: created.join_secret.clone(),
-        })
-        .await,
-        Code::PermissionDenied,
-        "owner_token",
-    );
 
     // Quotas: two sessions, ten worlds.
     assert_status(

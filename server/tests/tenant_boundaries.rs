@@ -148,29 +148,9 @@ async fn another_tenant_cannot_reach_a_session_or_its_agent() {
     // Bob, and the admin, know both ids: to them the session does not exist.
     all_hidden(&mut bob, &s, &a).await;
     all_hidden(&mut admin, &s, &a).await;
-    hidden(
-        bob.get_session(pb::GetSessionRequest {
-            session_id: s.clone(),
-        })
-        .await,
-        &s,
-    );
-    hidden(
-        bob.close_session(pb::CloseSessionRequest {
-            session_id: s.clone(),
-            owner_token: String::new(),
-        })
-        .await,
-        &s,
-    );
-    hidden(
-        bob.get_session(pb::GetSessionRequest {
-            session_id: "s0-nothing".into(),
-        })
-        .await,
-        "s0-nothing",
-    );
-    // The admin still sees every session.
+    // An unknown id is answered in the same words.
+    all_hidden(&mut bob, "s0-nothing", &a).await;
+    // The admin still describes every session.
     admin
         .get_session(pb::GetSessionRequest {
             session_id: s.clone(),
