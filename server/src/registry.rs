@@ -266,6 +266,11 @@ impl Registry {
         match session.check_agent_of(agent_id, tenant) {
             Ok(()) => Ok(session),
             Err(_) if !session.admits(tenant) => Err(Error::no_session(id)),
+            // Closing took its agents: say why, as the session would.
+            Err(_) if session.is_closed() => Err(Error::refused(
+                Reason::SessionClosed,
+                format!("session {id} is closed"),
+            )),
             Err(e) => Err(e),
         }
     }
