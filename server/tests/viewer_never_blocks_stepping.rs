@@ -39,14 +39,18 @@ async fn stuck_viewer_does_not_slow_or_stall_stepping() {
     }
     let final_tick = steps + 1;
     let frames_due = started.elapsed().as_millis() as usize / 50;
+    // A frame is published at most every 50 ms, so the latest is at most
+    // that many steps old at this rate (twice, for the timer's slack).
+    let steps_per_frame = (steps as f64 * 0.05 / started.elapsed().as_secs_f64()).ceil() as u64;
+    let stale = 2 * steps_per_frame.max(25);
 
     // A second, live viewer gets the latest frame at once, then the next
     // step's.
     let mut live = Events::open(v, &path).await;
     let latest = live.next().await.expect("the latest frame");
     assert!(
-        latest["tick"].as_u64().unwrap() + 50 >= final_tick,
-        "{}",
+        latest["tick"].as_u64().unwrap() + stale >= final_tick,
+        "latest frame at tick {}, final tick {final_tick}, at most {stale} behind",
         latest["tick"]
     );
     step(&mut c, &s, &a, actions(64)).await.expect("step");
