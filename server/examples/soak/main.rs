@@ -16,7 +16,13 @@
 //! - unread StepStreams of 1,024 worlds, flooded with requests;
 //! - 200 silent TCP connections, renewed as the server closes them;
 //! - garbage request bytes to every method, and settings that cannot work;
-//! - a session hog that creates sessions until its quota refuses it.
+//! - a session hog that creates sessions until its quota refuses it;
+//! - the clients of `crowd.rs`: a cost bomb, half-sent viewer requests,
+//!   parked doorbell sockets, a region hog, unread viewer streams and a
+//!   greedy tenant of 500 StepStreams (a `loadgen` process).
+//!
+//! Beside the hostile clients the honest ones also probe the doorbell, the
+//! shared results and the viewer (`crowd::probe`); each failure is an error.
 //!
 //! It prints, and writes to `bench/results/soak.{json,md}`, the honest
 //! clients' p50/p99/max latency, calls and errors in both phases, the
@@ -36,6 +42,8 @@ use tonic::metadata::MetadataValue;
 use tonic::transport::Channel;
 use uavsim_proto::v1 as pb;
 use uavsim_proto::v1::simulator_client::SimulatorClient;
+
+mod crowd;
 
 const HONEST_TOKEN: &str = "soak-honest-token";
 const HOSTILE_TOKEN: &str = "soak-hostile-token";
@@ -76,6 +84,7 @@ fn args() -> Args {
 struct ServerProc {
     child: Child,
     addr: SocketAddr,
+    viewer: SocketAddr,
     peak_rss_kib: Arc<AtomicU64>,
     stop: Arc<AtomicBool>,
 }
@@ -98,7 +107,8 @@ impl ServerProc {
         std::fs::write(
             &tenants,
             format!(
-                "honest {HONEST_TOKEN}\nhostile {HOSTILE_TOKEN} max_sessions=64 max_worlds=200000\n"
+                "honest {HONEST_TOKEN}\nhostile {HOSTILE_TOKEN} max_sessions=64 max_worlds=200000\ngreedy {} max_sessions=600\n",
+                crowd::GREEDY_TOKEN
             ),
         )
         .unwrap();
@@ -106,20 +116,26 @@ impl ServerProc {
             .args(["--listen", "127.0.0.1:0", "--tenants-file"])
             .arg(&tenants)
             .args(["--log", "warn", "--reader-timeout", "10"])
+            .args(["--viewer-listen", "127.0.0.1:0", "--max-sessions", "2048"])
             .stdout(Stdio::piped())
             .stderr(Stdio::null())
             .spawn()
             .unwrap_or_else(|e| panic!("start {bin}: {e} (build it with cargo build --release)"));
-        let mut line = String::new();
-        std::io::BufRead::read_line(
-            &mut std::io::BufReader::new(child.stdout.take().unwrap()),
-            &mut line,
-        )
-        .unwrap();
-        let addr = line
-            .trim()
+        let mut out = std::io::BufReader::new(child.stdout.take().unwrap());
+        let mut line = || {
+            let mut line = String::new();
+            std::io::BufRead::read_line(&mut out, &mut line).unwrap();
+            line.trim().to_string()
+        };
+        let addr = line()
             .strip_prefix("uavsim-server listening on ")
             .expect("the listening line")
+            .parse()
+            .unwrap();
+        let viewer = line()
+            .strip_prefix("uavsim-server viewer on http://")
+            .and_then(|v| v.strip_suffix('/'))
+            .expect("the viewer line")
             .parse()
             .unwrap();
         let peak = Arc::new(AtomicU64::new(0));
@@ -134,6 +150,7 @@ impl ServerProc {
         Self {
             child,
             addr,
+            viewer,
             peak_rss_kib: peak,
             stop,
         }
@@ -331,8 +348,9 @@ async fn unread_connection(
     let _ = tokio::time::timeout(end.saturating_duration_since(Instant::now()), conn).await;
 }
 
-async fn hostile(addr: SocketAddr, end: Instant, stats: Arc<AtomicU64>) {
+async fn hostile(addr: SocketAddr, viewer: SocketAddr, end: Instant, stats: Arc<AtomicU64>) {
     let mut tasks = Vec::new();
+    crowd::hostile(addr, viewer, end, &mut tasks);
     // A big session of the hostile tenant to reset and stream on.
     let big = ready(addr, HOSTILE_TOKEN, 4096, 99).await;
     let (big_s, big_a) = big
@@ -544,26 +562,45 @@ async fn main() {
     eprintln!("baseline: {base:?}, peak RSS {base_rss} KiB");
     let end = Instant::now() + a.hostile;
     let reconnects = Arc::new(AtomicU64::new(0));
-    let attack = tokio::spawn(hostile(addr, end, Arc::clone(&reconnects)));
+    let attack = tokio::spawn(hostile(addr, server.viewer, end, Arc::clone(&reconnects)));
+    let greedy = crowd::greedy(addr, a.hostile.as_secs());
+    if greedy.is_none() {
+        eprintln!("soak: no loadgen beside this binary: no greedy tenant");
+    }
     // The hostile clients get a head start to fill what they can.
     tokio::time::sleep(Duration::from_secs(5).min(a.hostile / 4)).await;
-    let under = honest_phase(addr, end.saturating_duration_since(Instant::now()), 100).await;
+    let probes = Arc::new(crowd::Probes::default());
+    let probing = tokio::spawn(crowd::probe(addr, server.viewer, end, Arc::clone(&probes)));
+    let mut under = honest_phase(addr, end.saturating_duration_since(Instant::now()), 100).await;
+    let _ = probing.await;
+    under.errors += probes.failures();
     let _ = attack.await;
+    let greedy_line = greedy
+        .and_then(|g| g.wait_with_output().ok())
+        .map(|o| {
+            String::from_utf8_lossy(&o.stdout)
+                .lines()
+                .filter(|l| l.starts_with("steps:") || l.starts_with("latency"))
+                .collect::<Vec<_>>()
+                .join("; ")
+        })
+        .unwrap_or_else(|| "not run".into());
+    eprintln!("probes: {}; greedy tenant: {greedy_line}", probes.line());
     let peak = server.peak_rss_kib.load(Ordering::Relaxed);
     let ratio = under.p99_us as f64 / base.p99_us.max(1) as f64;
     eprintln!("under attack: {under:?}, peak RSS {peak} KiB, p99 ratio {ratio:.2}");
     let json = format!(
-        "{{\n  \"load_average_at_start\": \"{load}\",\n  \"honest_clients\": {HONEST_CLIENTS},\n  \"honest_worlds\": {HONEST_WORLDS},\n  \"baseline\": {{\"seconds\": {}, \"calls\": {}, \"errors\": {}, \"p50_us\": {}, \"p99_us\": {}, \"max_us\": {}, \"peak_rss_kib\": {base_rss}}},\n  \"hostile\": {{\"seconds\": {}, \"calls\": {}, \"errors\": {}, \"p50_us\": {}, \"p99_us\": {}, \"max_us\": {}, \"peak_rss_kib\": {peak}, \"zero_window_connections_closed\": {}}},\n  \"p99_ratio\": {ratio:.3}\n}}\n",
+        "{{\n  \"load_average_at_start\": \"{load}\",\n  \"honest_clients\": {HONEST_CLIENTS},\n  \"honest_worlds\": {HONEST_WORLDS},\n  \"baseline\": {{\"seconds\": {}, \"calls\": {}, \"errors\": {}, \"p50_us\": {}, \"p99_us\": {}, \"max_us\": {}, \"peak_rss_kib\": {base_rss}}},\n  \"hostile\": {{\"seconds\": {}, \"calls\": {}, \"errors\": {}, \"p50_us\": {}, \"p99_us\": {}, \"max_us\": {}, \"peak_rss_kib\": {peak}, \"zero_window_connections_closed\": {}}},\n  \"probes\": \"{}\",\n  \"greedy_tenant\": \"{greedy_line}\",\n  \"p99_ratio\": {ratio:.3}\n}}\n",
         a.baseline.as_secs(), base.calls, base.errors, base.p50_us, base.p99_us, base.max_us,
         a.hostile.as_secs(), under.calls, under.errors, under.p50_us, under.p99_us, under.max_us,
-        reconnects.load(Ordering::Relaxed),
+        reconnects.load(Ordering::Relaxed), probes.line(),
     );
     let md = format!(
-        "# Soak: honest clients beside hostile ones\n\n`target/release/examples/soak --baseline-s {} --hostile-s {}` (load average at start: {load}).\n\n| phase | seconds | honest calls | errors | p50 us | p99 us | max us | server peak RSS |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n| honest only | {} | {} | {} | {} | {} | {} | {} MiB |\n| beside hostile clients | {} | {} | {} | {} | {} | {} | {} MiB |\n\np99 ratio (hostile / baseline): {ratio:.2}. Zero-window connections opened and closed by the server: {}.\n",
+        "# Soak: honest clients beside hostile ones\n\n`target/release/examples/soak --baseline-s {} --hostile-s {}` (load average at start: {load}).\n\n| phase | seconds | honest calls | errors | p50 us | p99 us | max us | server peak RSS |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n| honest only | {} | {} | {} | {} | {} | {} | {} MiB |\n| beside hostile clients | {} | {} | {} | {} | {} | {} | {} MiB |\n\np99 ratio (hostile / baseline): {ratio:.2}. Zero-window connections opened and closed by the server: {}. Honest probes (counted in the errors above): {}. Greedy tenant: {greedy_line}.\n",
         a.baseline.as_secs(), a.hostile.as_secs(),
         a.baseline.as_secs(), base.calls, base.errors, base.p50_us, base.p99_us, base.max_us, base_rss / 1024,
         a.hostile.as_secs(), under.calls, under.errors, under.p50_us, under.p99_us, under.max_us, peak / 1024,
-        reconnects.load(Ordering::Relaxed),
+        reconnects.load(Ordering::Relaxed), probes.line(),
     );
     println!("{md}");
     if let Some(dir) = std::path::Path::new(&a.out).parent() {
