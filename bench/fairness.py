@@ -160,6 +160,7 @@ def main(argv=None) -> int:
     res = fairness(args.quick, args.secs, **(debug_bins() if args.debug else {}))
     md = markdown(res)
     print(md)
+    print(json.dumps(res))
     if args.out:
         Path(f"{args.out}.json").write_text(json.dumps(res, indent=2))
         Path(f"{args.out}.md").write_text(md)

@@ -6,6 +6,7 @@ bench/placement.py and bench/update_bench.py in their sections).
 
 from __future__ import annotations
 
+import fairness
 import latency
 import placement
 import scaling
@@ -25,6 +26,8 @@ GOALS = {
     "inprocess_steps_per_core": 3_000_000,
     "two_core_scaling_4096": 1.8,
     "server_code_allocs_per_step": 0,
+    # Issue 38: a light client's p99 beside a heavy tenant, over its p99 alone.
+    "light_p99_beside_heavy": fairness.GOAL_RATIO,
 }
 
 
@@ -89,8 +92,37 @@ def _latency_goals(res: dict) -> list:
     return out
 
 
+def _fairness_goals(res: dict) -> list:
+    fa = res.get("fairness")
+    if not fa:
+        return []
+    out = []
+    for phase, label in (("bomb", "the cost bomb"), ("greedy", "500 greedy StepStream sessions")):
+        r = fa.get(f"beside_{phase}", {})
+        ratio = r.get("p99_ratio")
+        nice = fa.get("beside_greedy_nice19", {})
+        detail = (
+            f"p50 / p99 {fmt(r.get('p50_ms'))} / {fmt(r.get('p99_ms'))} ms beside, "
+            f"{fmt(fa['alone'].get('p50_ms'))} / {fmt(fa['alone'].get('p99_ms'))} ms alone; light errors "
+            f"{r.get('errors')}; heavy world-steps/s {fmt(r.get('heavy', {}).get('world_steps_per_s'))}"
+            if ratio is not None
+            else fa.get("error", r.get("error", "not measured"))
+        )
+        if phase == "greedy" and nice.get("p99_ratio") is not None:
+            detail += f"; with the greedy client at nice 19 (the server's share): {fmt(nice['p99_ratio'])}x"
+        out.append(
+            _goal(
+                f"light 1-world client's p99 beside {label} <= {GOALS['light_p99_beside_heavy']:.0f}x alone",
+                ratio,
+                bool(r.get("met")),
+                detail,
+            )
+        )
+    return out
+
+
 def evaluate(res: dict) -> list:
-    goals = _latency_goals(res)
+    goals = _latency_goals(res) + _fairness_goals(res)
     crit = res.get("rust_inprocess", {}).get("criterion", {})
 
     def per_s(name):
@@ -299,6 +331,10 @@ def markdown(res: dict) -> str:
     if sc:
         L.append("\n## Concurrent 1-world sessions (`bench/scaling.py`, unary, 4 loadgen processes)\n")
         L.append(sc["error"] if "error" in sc else scaling.table(sc))
+    fa = res.get("fairness")
+    if fa:
+        L.append("\n## A light client beside heavy tenants (`bench/fairness.py`)\n")
+        L.append(fa["error"] if "error" in fa else fairness.markdown(fa))
     up = res.get("updates")
     if up:
         L.append("\n## Gradient updates (`bench/update_bench.py`, ms per update, medians)\n")

@@ -25,7 +25,9 @@ Measures, on this machine, in this order:
      reading browser (bench/viewer_cost.py);
  11. 1 to 1,024 concurrent 1-world sessions from 4 loadgen processes (bench/scaling.py);
  12. the 1-world unary Step from Rust and Python against a TCP ping-pong, at
-     default placement, with the CPU per call (bench/latency.py).
+     default placement, with the CPU per call (bench/latency.py);
+ 13. a light client's latency alone and beside a cost bomb and a greedy tenant
+     of 500 StepStreams (bench/fairness.py).
 Writes bench/results/latest.json and bench/results/latest.md and prints the table.
 
 This file is the entry point (the sections' ``--skip`` names and ``main``); the
@@ -48,6 +50,7 @@ import latency
 import placement
 from allocations import allocations
 from common import HERE, SERVER_BIN, loadavg, log, machine
+from fairness import fairness
 from local import numpy_baseline, render, rust_inprocess, sac, updates
 from remote import python_remote, rust_remote, worker_threads_1
 from report import GOALS, evaluate, markdown
@@ -70,6 +73,7 @@ SECTION_KEYS = {
     "viewer": "viewer",
     "scaling": "scaling",
     "latency": "latency",
+    "fairness": "fairness",
 }
 
 
@@ -79,7 +83,7 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--skip",
         default="",
-        help="comma list of sections to skip: rust,python,loadgen,numpy,sac,worker1,alloc,placement,updates,render,viewer,scaling,latency",
+        help="comma list of sections to skip: rust,python,loadgen,numpy,sac,worker1,alloc,placement,updates,render,viewer,scaling,latency,fairness",
     )
     ap.add_argument("--out", default=str(HERE / "results"))
     ap.add_argument(
@@ -137,6 +141,8 @@ def main(argv=None) -> int:
         res["scaling"] = scaling(args.quick)
     if "latency" not in skip:
         res["latency"] = latency.run(args.quick, log=log)
+    if "fairness" not in skip:
+        res["fairness"] = fairness(args.quick)
     res["loadavg_end"] = loadavg()
     res["wall_s"] = time.time() - t0
     out = Path(args.out)

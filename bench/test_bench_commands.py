@@ -2,7 +2,8 @@
 gradient-update timer on the trainer's own Learner and on SB3's, the
 renderer's frame rate, SB3's SAC against a server it starts, and the web
 viewer's cost to stepping, the concurrent sessions, the single-call latency
-against its floor and the split of a vector-env step (debug binaries) (a few
+against its floor, the split of a vector-env step and a light client beside
+heavy tenants (debug binaries) (a few
 iterations or seconds each; the figures themselves come from runs made
 alone)."""
 
@@ -82,3 +83,14 @@ def test_vector_env_split_times_each_link_of_a_step():
     # The server's own time per step (its histogram) lies inside the call.
     assert 0 < out["server_us_per_step"] < out["in_call_us_per_step"]
     assert out["transport_us_per_step"] == out["in_call_us_per_step"] - out["server_us_per_step"]
+
+
+def test_fairness_measures_the_light_client_in_every_phase():
+    out = run("fairness.py", "--debug", "--secs", "0.5")
+    for phase in ("alone", "beside_bomb", "beside_greedy", "beside_greedy_nice19"):
+        row = out[phase]
+        assert "error" not in row, row
+        assert row["errors"] == 0 and row["steps_per_s"] > 0 and row["p99_ms"] >= row["p50_ms"] > 0
+        if phase != "alone":
+            assert row["heavy"]["world_steps_per_s"] > 0 and row["heavy"]["errors"] == 0, row["heavy"]
+            assert row["p99_ratio"] > 0
