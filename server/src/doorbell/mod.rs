@@ -29,7 +29,7 @@ use std::time::Duration;
 use bytes::Bytes;
 use futures_util::FutureExt;
 use prometheus_client::metrics::counter::Counter;
-use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt, BufReader};
+use tokio::io::{AsyncBufReadExt, AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt, BufReader};
 use tokio::net::{UnixListener, UnixStream};
 use tokio_util::sync::CancellationToken;
 use uavsim_proto::v1 as pb;
@@ -138,7 +138,7 @@ pub async fn serve(
             logs.stranger.hit("it may not step this user's sessions");
             continue;
         }
-        let (pending, evicted) = slots.pending();
+        let (pending, evicted) = slots.pending(has_bytes(&stream));
         if evicted {
             refused.inc();
             logs.evicted.hit(format_args!(
@@ -155,6 +155,25 @@ pub async fn serve(
         };
         let shutdown = shutdown.clone();
         tokio::spawn(conn.run(stream, pending, shutdown));
+        // Lets the new connection read its first bytes (and so count as
+        // speaking) before a burst of later connects looks for a victim.
+        tokio::task::yield_now().await;
+    }
+}
+
+/// True when `stream` has bytes waiting (its client spoke as it connected,
+/// as an honest one sends its hello); looked at without reading them.
+fn has_bytes(stream: &UnixStream) -> bool {
+    #[cfg(target_os = "linux")]
+    {
+        use rustix::net::{recv, RecvFlags};
+        let mut byte = [0u8; 1];
+        recv(stream, &mut byte, RecvFlags::PEEK | RecvFlags::DONTWAIT).is_ok_and(|(n, _)| n > 0)
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        let _ = stream;
+        false
     }
 }
 
@@ -212,7 +231,13 @@ impl Connection {
         let hello = tokio::select! {
             _ = shutdown.cancelled() => return,
             _ = pending.evicted.cancelled() => return,
-            r = tokio::time::timeout(hello_within, self.hello(&mut rd)) => r,
+            r = tokio::time::timeout(hello_within, async {
+                // Its first bytes make it evicted last (see `slots`).
+                if rd.fill_buf().await.is_ok_and(|b| !b.is_empty()) {
+                    pending.spoke();
+                }
+                self.hello(&mut rd).await
+            }) => r,
         };
         let bound = match hello {
             Ok(Ok(Some(b))) => b,

@@ -1,11 +1,15 @@
 //! Who may hold a doorbell socket: connections still owing their hello
-//! have a small pool of their own (the longest-waiting is closed to make
-//! room for a new one), so that idle or unauthenticated sockets cannot keep
-//! agents out; a hello'd socket takes one of the server's slots and one of
-//! its agent's.
+//! have a small pool of their own (the longest-waiting silent one is closed
+//! to make room for a new one), so that idle or unauthenticated sockets
+//! cannot keep agents out; a hello'd socket takes one of the server's slots
+//! and one of its agent's.
+//!
+//! A connection that has sent bytes is speaking: an honest client sends its
+//! hello as it connects, so a flood of silent sockets evicts only its own.
+//! Only when every place holds a speaking connection does the oldest go.
 
 use std::collections::{HashMap, VecDeque};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
 use tokio::sync::{OwnedSemaphorePermit, Semaphore};
@@ -16,8 +20,9 @@ use crate::error::{Error, Reason, Result};
 /// The doorbell's slots (see the module docs).
 pub(super) struct Slots {
     pending_max: usize,
-    /// Connections owing their hello, oldest first, with the token that closes each.
-    pending: Mutex<VecDeque<(u64, CancellationToken)>>,
+    /// Connections owing their hello, oldest first, with the token that
+    /// closes each and whether it has sent anything yet.
+    pending: Mutex<VecDeque<(u64, CancellationToken, Arc<AtomicBool>)>>,
     next: AtomicU64,
     bound: Arc<Semaphore>,
     bound_max: usize,
@@ -41,22 +46,30 @@ impl Slots {
         })
     }
 
-    /// A pending slot for a new connection; when all are taken, the
-    /// longest-waiting connection is closed for it (then `true`).
-    pub(super) fn pending(self: &Arc<Self>) -> (PendingSlot, bool) {
+    /// A pending slot for a new connection (`speaking` when it has sent
+    /// bytes already); when all are taken, the longest-waiting silent
+    /// connection (or, with none, the longest-waiting) is closed for it
+    /// (then `true`).
+    pub(super) fn pending(self: &Arc<Self>, speaking: bool) -> (PendingSlot, bool) {
         let id = self.next.fetch_add(1, Ordering::Relaxed);
         let evict = CancellationToken::new();
+        let spoke = Arc::new(AtomicBool::new(speaking));
         let mut q = self.pending.lock().unwrap_or_else(|e| e.into_inner());
         let evicted = q.len() >= self.pending_max;
         if evicted {
-            if let Some((_, oldest)) = q.pop_front() {
-                oldest.cancel();
+            let victim = q
+                .iter()
+                .position(|(_, _, spoke)| !spoke.load(Ordering::Acquire))
+                .unwrap_or(0);
+            if let Some((_, token, _)) = q.remove(victim) {
+                token.cancel();
             }
         }
-        q.push_back((id, evict.clone()));
+        q.push_back((id, evict.clone(), Arc::clone(&spoke)));
         let slot = PendingSlot {
             id,
             evicted: evict,
+            speaking: spoke,
             slots: Arc::clone(self),
         };
         (slot, evicted)
@@ -99,13 +112,22 @@ pub(super) struct PendingSlot {
     id: u64,
     /// Fired when a newer connection took this one's place.
     pub(super) evicted: CancellationToken,
+    /// Set once the connection has sent bytes: it is then evicted last.
+    speaking: Arc<AtomicBool>,
     slots: Arc<Slots>,
+}
+
+impl PendingSlot {
+    /// Marks the connection as speaking (its first bytes came).
+    pub(super) fn spoke(&self) {
+        self.speaking.store(true, Ordering::Release);
+    }
 }
 
 impl Drop for PendingSlot {
     fn drop(&mut self) {
         let mut q = self.slots.pending.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(i) = q.iter().position(|(id, _)| *id == self.id) {
+        if let Some(i) = q.iter().position(|(id, _, _)| *id == self.id) {
             q.remove(i);
         }
     }
