@@ -2,8 +2,11 @@
 //! serve their axum routers on, so that neither can be used to exhaust the
 //! server's file descriptors or memory.
 //!
-//! Each listener holds at most `max_connections`; a connection beyond it is
-//! closed at once (counted, and logged once per interval). hyper's own
+//! Each listener holds at most `max_connections`; beyond it a new connection
+//! takes the place of the oldest one that has not sent a request head (else
+//! of the oldest idle one), or is closed at once when every connection is in
+//! a request ([`crate::http_conns`]; both counted, and logged once per
+//! interval). hyper's own
 //! header-read timeout closes a connection that has not sent a whole request
 //! head within `header_timeout`, which hyper also applies to a keep-alive
 //! connection waiting for its next request. A connection that moves no
@@ -14,7 +17,6 @@
 use std::future::Future;
 use std::io;
 use std::pin::Pin;
-use std::sync::Arc;
 use std::task::{Context, Poll};
 use std::time::Duration;
 
@@ -25,10 +27,10 @@ use hyper_util::service::TowerToHyperService;
 use prometheus_client::metrics::counter::Counter;
 use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
 use tokio::net::{TcpListener, TcpStream};
-use tokio::sync::Semaphore;
 use tokio::time::{Instant, Sleep};
 use tokio_util::sync::CancellationToken;
 
+use crate::http_conns::Conns;
 use crate::log_every::LogEvery;
 
 /// Largest request head hyper buffers per connection (its minimum is 8 KiB):
@@ -73,7 +75,7 @@ pub struct HttpListener {
 /// Serves `app` on `listener` under `l`'s limits until `stop` fires; each
 /// open connection then finishes its response in flight and closes.
 pub async fn serve(listener: TcpListener, app: Router, l: HttpListener, stop: CancellationToken) {
-    let permits = Arc::new(Semaphore::new(l.limits.max_connections.max(1)));
+    let conns = Conns::new(l.limits.max_connections);
     let refused_log = LogEvery::new("connection refused");
     let errors_log = LogEvery::new("accept failed; backing off");
     let mut backoff = Duration::from_millis(5);
@@ -94,27 +96,35 @@ pub async fn serve(listener: TcpListener, app: Router, l: HttpListener, stop: Ca
             }
         };
         backoff = Duration::from_millis(5);
-        let Ok(permit) = Arc::clone(&permits).try_acquire_owned() else {
+        let Some((place, evicted)) = conns.admit() else {
             l.refused.inc();
             refused_log.hit(format_args!(
-                "{} {peer}: the listener holds its maximum of {} connections",
+                "{} {peer}: the listener holds its maximum of {} connections, all in a request",
                 l.name, l.limits.max_connections
             ));
             drop(tcp);
             continue;
         };
+        if evicted {
+            l.refused.inc();
+            refused_log.hit(format_args!(
+                "{}: at its maximum of {} connections, closed the oldest that sent no request",
+                l.name, l.limits.max_connections
+            ));
+        }
         (l.tune)(&tcp);
         let io = TokioIo::new(IdleIo::new(tcp, l.limits.idle_timeout));
         let conn = http1::Builder::new()
             .timer(TokioTimer::new())
             .header_read_timeout(l.limits.header_timeout)
             .max_buf_size(MAX_HEAD_BYTES)
-            .serve_connection(io, TowerToHyperService::new(app.clone()));
+            .serve_connection(io, TowerToHyperService::new(place.service(app.clone())));
         let (stop, name) = (stop.clone(), l.name);
         tokio::spawn(async move {
             tokio::pin!(conn);
             let r = tokio::select! {
                 r = conn.as_mut() => r,
+                _ = place.evicted.cancelled() => return,
                 _ = stop.cancelled() => {
                     conn.as_mut().graceful_shutdown();
                     conn.await
@@ -123,7 +133,7 @@ pub async fn serve(listener: TcpListener, app: Router, l: HttpListener, stop: Ca
             if let Err(e) = r {
                 tracing::debug!(%peer, "{name} connection closed: {e}");
             }
-            drop(permit);
+            drop(place);
         });
     }
 }

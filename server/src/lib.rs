@@ -46,6 +46,7 @@ pub mod error;
 #[doc(hidden)]
 pub mod harness;
 pub mod health;
+pub mod http_conns;
 pub mod http_listener;
 pub mod ids;
 pub mod log_every;

@@ -1,7 +1,10 @@
 //! The viewer's and the metrics' listeners are capped like the gRPC port:
-//! connections beyond the cap are closed at once (and counted), one that has
-//! not sent a whole request head within the header timeout is closed, and
-//! the gRPC port and a fresh request are served all along.
+//! at the cap a new connection takes the place of the oldest that has sent
+//! no request head (closed at once, and counted), so a flood of half-sent
+//! requests evicts only its own kind and an honest request is served; one
+//! that has not sent a whole head within the header timeout is closed; when
+//! every connection is in a request a new one is closed at once; and the
+//! gRPC port is served all along.
 
 mod common;
 
@@ -59,24 +62,21 @@ fn refused(server: &Server, listener: &str) -> f64 {
         .map_or(0.0, |v| v.parse().unwrap())
 }
 
-/// Fills `addr` with half-sent requests, checks that more are closed at
-/// once and the half-sent ones after the header timeout, while gRPC works.
+/// Floods `addr` with half-sent requests: each beyond the cap closes the
+/// oldest at once, an honest request is served meanwhile, the last ones are
+/// closed after the header timeout, and gRPC works throughout.
 async fn capped_listener(server: &Server, addr: SocketAddr, path: &str, name: &str) {
     let t0 = Instant::now();
-    let mut held = Vec::new();
-    for _ in 0..CAP {
-        held.push(half_sent(addr, path).await);
+    let mut flood = Vec::new();
+    for _ in 0..CAP + EXTRA {
+        flood.push(half_sent(addr, path).await);
     }
-    tokio::time::sleep(Duration::from_millis(100)).await;
-    let mut extra = Vec::new();
-    for _ in 0..EXTRA {
-        extra.push(half_sent(addr, path).await);
-    }
-    for s in extra.iter_mut() {
+    let (evicted, held) = flood.split_at_mut(EXTRA);
+    for s in evicted.iter_mut() {
         let t = closed_within(s, Duration::from_millis(500)).await;
         assert!(
             t.is_some(),
-            "{name}: a connection beyond the cap is closed at once"
+            "{name}: the oldest half-sent connection makes room at once"
         );
     }
     assert!(
@@ -86,24 +86,29 @@ async fn capped_listener(server: &Server, addr: SocketAddr, path: &str, name: &s
     assert_eq!(
         refused(server, name),
         EXTRA as f64,
-        "{name}: refusals counted"
+        "{name}: evictions counted"
     );
+    // An honest request among the flood takes a half-sent one's place.
+    let r = common::http::get(addr, path, &[]).await;
+    assert_eq!(r.status, 200, "{name}: {}", r.body);
     // The gRPC port is untouched by it.
     client(server)
         .await
         .get_server_info(pb::GetServerInfoRequest {})
         .await
         .unwrap();
-    // The half-sent ones are closed after the header timeout, not before.
+    // The half-sent ones left are closed after the header timeout, not before
+    // (but one, which the honest request took the place of).
+    let mut closed = 0;
     for s in held.iter_mut() {
         let t = closed_within(s, HEADER_TIMEOUT * 3).await;
         let since = t0.elapsed();
         assert!(t.is_some(), "{name}: a half-sent request head is closed");
-        assert!(
-            since >= HEADER_TIMEOUT - Duration::from_millis(200),
-            "{name}: closed after {since:?}"
-        );
+        if since >= HEADER_TIMEOUT - Duration::from_millis(200) {
+            closed += 1;
+        }
     }
+    assert!(closed >= CAP - 1, "{name}: {closed} of {CAP} timed out");
 }
 
 #[tokio::test]
@@ -114,6 +119,29 @@ async fn the_viewer_listener_is_capped() {
     // Their slots came back: a fresh request is served.
     let r = common::http::get(v, "/api/sessions", &[]).await;
     assert_eq!(r.status, 200, "{}", r.body);
+    // Connections in a request are never taken: with the cap's worth of
+    // event streams open, a new connection is closed at once.
+    let mut c = client(&server).await;
+    let (s, a, _) = ready_session(&mut c, 1, 1).await;
+    let path = format!("/api/sessions/{s}/frames");
+    let mut streams = Vec::new();
+    for _ in 0..CAP {
+        let e = common::http::Events::open(v, &path).await;
+        assert_eq!(e.status, 200);
+        streams.push(e);
+    }
+    let mut late = half_sent(v, "/api/sessions").await;
+    assert!(
+        closed_within(&mut late, Duration::from_millis(500))
+            .await
+            .is_some(),
+        "a connection beyond busy ones is closed at once"
+    );
+    tokio::time::sleep(Duration::from_millis(60)).await;
+    step(&mut c, &s, &a, actions(1)).await.unwrap();
+    for e in streams.iter_mut() {
+        assert!(e.next().await.is_some(), "the streams go on");
+    }
     server.shutdown().await;
 }
 
