@@ -135,6 +135,9 @@ pub async fn serve(listener: TcpListener, app: Router, l: HttpListener, stop: Ca
             }
             drop(place);
         });
+        // Lets the new connection read its request head (and so count as
+        // busy) before a burst of later connects looks for a place.
+        tokio::task::yield_now().await;
     }
 }
 

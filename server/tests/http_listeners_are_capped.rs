@@ -174,3 +174,58 @@ async fn the_metrics_listener_is_capped() {
     );
     server.shutdown().await;
 }
+
+/// The status of one GET of `path`, or `None` when the connection was
+/// closed before a response head came.
+async fn try_get(addr: SocketAddr, path: &str) -> Option<u16> {
+    let mut s = TcpStream::connect(addr).await.ok()?;
+    let head = format!("GET {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+    s.write_all(head.as_bytes()).await.ok()?;
+    let mut buf = [0u8; 12];
+    tokio::time::timeout(Duration::from_secs(2), s.read_exact(&mut buf))
+        .await
+        .ok()?
+        .ok()?;
+    std::str::from_utf8(&buf[9..12]).ok()?.parse().ok()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn honest_requests_survive_a_reconnecting_flood() {
+    let server = start_with(capped()).await;
+    let v = server.viewer_addr().unwrap();
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let mut flood = Vec::new();
+    for _ in 0..200 {
+        let stop = std::sync::Arc::clone(&stop);
+        flood.push(tokio::spawn(async move {
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                let Ok(mut s) = TcpStream::connect(v).await else {
+                    continue;
+                };
+                let _ = s
+                    .write_all(b"GET /api/sessions HTTP/1.1\r\nHost: x\r\n")
+                    .await;
+                let _ = closed_within(&mut s, Duration::from_secs(2)).await;
+            }
+        }));
+    }
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let before = refused(&server, "viewer");
+    let mut lost = 0;
+    for _ in 0..40 {
+        if try_get(v, "/api/sessions").await != Some(200) {
+            lost += 1;
+        }
+    }
+    let churn = refused(&server, "viewer") - before;
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    for f in flood {
+        let _ = f.await;
+    }
+    assert!(churn > 200.0, "the flood was evicted only {churn} times");
+    assert_eq!(
+        lost, 0,
+        "{lost} of 40 honest requests lost beside {churn} evictions"
+    );
+    server.shutdown().await;
+}
