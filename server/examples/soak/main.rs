@@ -2,13 +2,14 @@
 //! honest ones see is compared with a run without the hostile ones.
 //!
 //! ```text
-//! cargo build --release -p uavsim-server --bins --examples
-//! target/release/examples/soak --baseline-s 120 --hostile-s 600
+//! cargo build --release -p uavsim-server -p uavsim-client --bins --examples
+//! target/release/examples/soak --baseline-s 60 --hostile-s 240
 //! ```
 //!
 //! It starts the release server binary (`--server PATH`, default
-//! `target/release/uavsim-server`) on loopback with two tenants: `honest`
-//! and `hostile` (quota 64 sessions, 200k worlds). The honest clients (4
+//! `target/release/uavsim-server`) on loopback, with its viewer, and three
+//! tenants: `honest`, `hostile` (quota 64 sessions, 200k worlds) and
+//! `greedy` (600 sessions). The honest clients (4
 //! connections, a 16-world fly_to_point session each) step unary in a loop
 //! and record each call's latency. The hostile ones, all at once:
 //! - zero-window readers: connections that request ListSessions pages and
