@@ -76,6 +76,8 @@ pub struct HttpListener {
 /// open connection then finishes its response in flight and closes.
 pub async fn serve(listener: TcpListener, app: Router, l: HttpListener, stop: CancellationToken) {
     let conns = Conns::new(l.limits.max_connections);
+    let yield_every = (l.limits.max_connections / 16).max(1);
+    let mut accepted_since_yield = 0;
     let refused_log = LogEvery::new("connection refused");
     let errors_log = LogEvery::new("accept failed; backing off");
     let mut backoff = Duration::from_millis(5);
@@ -135,9 +137,15 @@ pub async fn serve(listener: TcpListener, app: Router, l: HttpListener, stop: Ca
             }
             drop(place);
         });
-        // Lets the new connection read its request head (and so count as
-        // busy) before a burst of later connects looks for a place.
-        tokio::task::yield_now().await;
+        // Lets new connections read their request heads (and so count as
+        // busy) before later connects take their places: an honest one is
+        // evicted only after `max_connections` newer ones, so a yield every
+        // sixteenth of that suffices and drains a flooded backlog sooner.
+        accepted_since_yield += 1;
+        if accepted_since_yield >= yield_every {
+            accepted_since_yield = 0;
+            tokio::task::yield_now().await;
+        }
     }
 }
 

@@ -223,20 +223,34 @@ async fn region_hog(addr: SocketAddr, end: Instant) {
 }
 
 /// An event stream of `session` for `token`: the answer's status code and
-/// the connection (left unread by the hog, dropped by the probe).
-async fn event_stream(viewer: SocketAddr, session: &str, token: &str) -> Option<(u16, TcpStream)> {
-    let mut c = TcpStream::connect(viewer).await.ok()?;
+/// the connection (left unread by the hog, dropped by the probe), or what
+/// went wrong.
+async fn event_stream(
+    viewer: SocketAddr,
+    session: &str,
+    token: &str,
+) -> Result<(u16, TcpStream), String> {
+    let t0 = Instant::now();
+    let mut c = TcpStream::connect(viewer)
+        .await
+        .map_err(|e| format!("connect: {e}"))?;
     let head = format!(
         "GET /api/sessions/{session}/frames HTTP/1.1\r\nHost: soak\r\nAuthorization: Bearer {token}\r\nAccept: text/event-stream\r\n\r\n"
     );
-    c.write_all(head.as_bytes()).await.ok()?;
-    let mut buf = [0u8; 12];
-    tokio::time::timeout(Duration::from_secs(5), c.read_exact(&mut buf))
+    c.write_all(head.as_bytes())
         .await
-        .ok()?
-        .ok()?;
-    let code = std::str::from_utf8(&buf[9..12]).ok()?.parse().ok()?;
-    Some((code, c))
+        .map_err(|e| format!("write: {e}"))?;
+    let mut buf = [0u8; 12];
+    match tokio::time::timeout(Duration::from_secs(5), c.read_exact(&mut buf)).await {
+        Err(_) => return Err("no answer within 5 s".into()),
+        Ok(Err(e)) => return Err(format!("read after {:?}: {e}", t0.elapsed())),
+        Ok(Ok(_)) => {}
+    }
+    let code = std::str::from_utf8(&buf[9..12])
+        .ok()
+        .and_then(|c| c.parse().ok())
+        .ok_or("not an HTTP status line")?;
+    Ok((code, c))
 }
 
 /// Opens `UNREAD_STREAMS` event streams of its own session and never reads.
@@ -247,7 +261,7 @@ async fn unread_streams(addr: SocketAddr, viewer: SocketAddr, end: Instant) {
     while Instant::now() < end {
         let mut open = Vec::new();
         for _ in 0..UNREAD_STREAMS {
-            if let Some((200, c)) = event_stream(viewer, &session, HOSTILE_TOKEN).await {
+            if let Ok((200, c)) = event_stream(viewer, &session, HOSTILE_TOKEN).await {
                 open.push(c);
             }
         }
@@ -355,7 +369,7 @@ pub async fn probe(addr: SocketAddr, viewer: SocketAddr, end: Instant, p: Arc<Pr
             }
         }
         let stream = event_stream(viewer, session.id(), HONEST_TOKEN).await;
-        let ok = matches!(stream, Some((200, _)));
+        let ok = matches!(stream, Ok((200, _)));
         if !ok {
             eprintln!("soak probe: viewer stream {:?}", stream.map(|s| s.0));
         }
