@@ -12,7 +12,6 @@ use std::time::Duration;
 use common::doorbell::*;
 use common::*;
 use tokio::io::AsyncReadExt;
-use uavsim_proto::v1 as pb;
 
 /// Silent reconnecting clients, far more than the 64 places owing a hello.
 const FLOODERS: usize = 300;
@@ -22,15 +21,9 @@ const HONEST_TRIES: usize = 40;
 async fn honest_hellos_survive_a_reconnecting_flood() {
     let server = start().await;
     let mut c = client(&server).await;
-    let (s, a, _) = ready_session(&mut c, 1, 1).await;
-    let region = c
-        .share_step_results(pb::ShareStepResultsRequest {
-            session_id: s.clone(),
-            agent_id: a.clone(),
-        })
-        .await
-        .unwrap()
-        .into_inner();
+    // The agent's first socket, closed again: its share of 4 stays free.
+    let (s, a, region, first) = bound(&mut c, 1, 1).await;
+    drop(first);
     let stop = Arc::new(AtomicBool::new(false));
     let evictions = Arc::new(AtomicU64::new(0));
     let mut flood = Vec::new();
