@@ -29,14 +29,7 @@ async fn a_region_refuses_every_writer_but_the_server() {
     let mut c = client(&server).await;
     let (s_net, a_net, _) = ready_session(&mut c, 8, 5).await;
     let (s, a, _) = ready_session(&mut c, 8, 5).await;
-    let region = c
-        .share_step_results(pb::ShareStepResultsRequest {
-            session_id: s.clone(),
-            agent_id: a.clone(),
-        })
-        .await
-        .unwrap()
-        .into_inner();
+    let region = share(&mut c, &s, &a).await;
     let len = region.size as usize;
 
     // The path opens read-write (nothing forbids the open itself) but

@@ -9,7 +9,7 @@ use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::UnixStream;
 use uavsim_proto::v1 as pb;
 
-use super::{ready_session, Client};
+use super::{ready_session, share, Client};
 
 /// What the server answered to one frame.
 #[derive(Debug, PartialEq)]
@@ -97,14 +97,7 @@ pub async fn bound(
     seed: u64,
 ) -> (String, String, pb::ShareStepResultsResponse, UnixStream) {
     let (s, a, _) = ready_session(c, n, seed).await;
-    let region = c
-        .share_step_results(pb::ShareStepResultsRequest {
-            session_id: s.clone(),
-            agent_id: a.clone(),
-        })
-        .await
-        .unwrap()
-        .into_inner();
+    let region = share(c, &s, &a).await;
     assert!(region.doorbell.starts_with('@'), "{:?}", region.doorbell);
     let mut sock = connect(&region.doorbell).await;
     assert_eq!(

@@ -198,6 +198,17 @@ pub async fn ready_session(
     (s, a, r)
 }
 
+/// Shares `agent`'s step results: its region and doorbell.
+pub async fn share(c: &mut Client, session: &str, agent: &str) -> pb::ShareStepResultsResponse {
+    c.share_step_results(pb::ShareStepResultsRequest {
+        session_id: session.to_string(),
+        agent_id: agent.to_string(),
+    })
+    .await
+    .expect("share step results")
+    .into_inner()
+}
+
 /// Resets every world.
 pub async fn reset(
     c: &mut Client,
